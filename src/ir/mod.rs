@@ -1,0 +1,6 @@
+//! Intermediate representation: the flat `Program` (program.rs), lowering from the AST
+//! (lower.rs) and the scalar expression tape (tape.rs).
+
+pub mod program;
+
+pub use program::*;

@@ -1,0 +1,242 @@
+//! The IR: a flat, loop-free `Program` of gate operations — the contract between the compiler
+//! (syntax, sema, lower) and the simulator/tape. The AST never reaches the simulator.
+//!
+//! Loops are unrolled, `def`s and includes expanded and constants folded. A gate argument is
+//! either a plain [`Value`] (numbers, strings, arrays) or a real-valued [`Expr`] over the
+//! program's inputs, trainable params, free `{parameters}` and measured values `qN`.
+
+use crate::source::Span;
+use num_complex::Complex64;
+
+/// A whole lowered circuit.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Program {
+    pub name: String,
+    pub version: String,
+    /// `target NAME (options)`, e.g. `fock` with `cutoff_dim=16`.
+    pub target: Option<Header>,
+    /// `type NAME (options)`, e.g. `tdm` programs.
+    pub program_type: Option<Header>,
+    /// Number of modes: max mode index used + 1 (Blackbird files carry no register size).
+    pub modes: usize,
+    /// Fock cutoff from `target ... (cutoff_dim=N)`, if given.
+    pub cutoff: Option<usize>,
+    pub inputs: Vec<InputDecl>,
+    pub params: Vec<ParamDecl>,
+    /// Names of free `{parameters}`, in order of first appearance.
+    pub free_params: Vec<String>,
+    pub outputs: Vec<OutputDecl>,
+    pub ops: Vec<Op>,
+}
+
+/// A `target` or `type` header line.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Header {
+    pub name: String,
+    pub options: Vec<(String, Value)>,
+}
+
+/// `input NAME[shape]`: values set by the caller on every evaluation (never differentiated).
+#[derive(Clone, Debug, PartialEq)]
+pub struct InputDecl {
+    pub name: String,
+    /// Empty for a scalar.
+    pub shape: Vec<usize>,
+    pub span: Span,
+}
+
+/// `param NAME[shape] ~ init`: trainable parameters. The flat parameter vector of a program is
+/// the concatenation of all params in declaration order, each row-major.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamDecl {
+    pub name: String,
+    /// Empty for a scalar.
+    pub shape: Vec<usize>,
+    pub init: ParamInit,
+    pub span: Span,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ParamInit {
+    Zeros,
+    Const(f64),
+    Normal { mean: f64, std: f64 },
+    Uniform { low: f64, high: f64 },
+}
+
+/// `output NAME = expr`: a scalar (shape `[]`) or a vector of scalar expressions whose leaves
+/// may be [`Observable`]s.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OutputDecl {
+    pub name: String,
+    /// Empty for a scalar; `[n]` for a vector of `n` elements.
+    pub shape: Vec<usize>,
+    /// Row-major elements (one for a scalar).
+    pub elements: Vec<Expr>,
+    pub span: Span,
+}
+
+/// One gate, preparation, channel, measurement or decomposition applied to modes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Op {
+    /// Canonical operation name as in the gate table (`Dgate`, `MeasureX`, ...); an alias
+    /// such as `Vac` is kept as written so the op list matches Blackbird's.
+    pub name: String,
+    pub args: Vec<Arg>,
+    pub kwargs: Vec<(String, Arg)>,
+    pub modes: Vec<usize>,
+    /// False for the alias form without parentheses (`MeasureX | 0`).
+    pub has_parens: bool,
+    /// Where the statement is in the source (inside an unrolled loop or `def`, the statement
+    /// in its body).
+    pub span: Span,
+}
+
+/// A gate argument.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Arg {
+    /// Known at compile time.
+    Value(Value),
+    /// Depends on inputs, params, free parameters or measured values.
+    Expr(Expr),
+}
+
+/// A compile-time value.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Value {
+    Int(i64),
+    Float(f64),
+    Complex(Complex64),
+    Bool(bool),
+    Str(String),
+    Array(Array),
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ScalarType {
+    Int,
+    Float,
+    Complex,
+    Bool,
+    Str,
+}
+
+/// A 2-D (or 1-D) array, row-major. Integer, float and bool arrays are widened to complex
+/// storage only if `dtype` is complex; otherwise `data` holds the real values in `re`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Array {
+    pub dtype: ScalarType,
+    pub shape: Vec<usize>,
+    pub data: Vec<Complex64>,
+}
+
+/// A real-valued scalar expression. Lets are inlined by lowering (the tape shares equal
+/// subexpressions).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Expr {
+    Const(f64),
+    /// Element `index` (flat, row-major) of `Program::inputs[input]`.
+    Input { input: usize, index: usize },
+    /// Element `index` (flat, row-major) of `Program::params[param]`.
+    Param { param: usize, index: usize },
+    /// A free `{name}` parameter, bound at run time.
+    Free(String),
+    /// `qN`: the outcome of a measurement on mode N (feed-forward).
+    Measured(usize),
+    Neg(Box<Expr>),
+    Binary(BinaryOp, Box<Expr>, Box<Expr>),
+    Call(Func, Vec<Expr>),
+    /// Only in outputs: an expectation value of the final state.
+    Observable(Observable),
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum BinaryOp {
+    Add,
+    Sub,
+    Mul,
+    Div,
+    Pow,
+}
+
+/// Functions callable in expressions: Blackbird's 15 and the `.cv` additions.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Func {
+    Sqrt,
+    Exp,
+    Log,
+    Sin,
+    Cos,
+    Tan,
+    Arcsin,
+    Arccos,
+    Arctan,
+    Sinh,
+    Cosh,
+    Tanh,
+    Arcsinh,
+    Arccosh,
+    Arctanh,
+    Abs,
+    Sign,
+    Atan2,
+    Pow,
+    Min,
+    Max,
+    Clip,
+}
+
+/// `mean(...)` / `var(...)` of a quadrature, photon number, or the squared norm.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Observable {
+    pub stat: Stat,
+    pub kind: ObservableKind,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stat {
+    Mean,
+    Var,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ObservableKind {
+    /// x quadrature of a mode (hbar = 2).
+    X(usize),
+    /// p quadrature of a mode.
+    P(usize),
+    /// x_phi = cos(phi) x + sin(phi) p of a mode.
+    Quad(usize, f64),
+    /// Photon number of a mode.
+    N(usize),
+    /// Squared norm (trace) of the truncated state; only with `Stat::Mean`.
+    Norm,
+}
+
+impl Program {
+    /// Total number of trainable real parameters (length of the flat parameter vector).
+    pub fn param_count(&self) -> usize {
+        self.params.iter().map(|p| p.shape.iter().product::<usize>()).sum()
+    }
+
+    /// Offset of `params[param]` in the flat parameter vector.
+    pub fn param_offset(&self, param: usize) -> usize {
+        self.params[..param]
+            .iter()
+            .map(|p| p.shape.iter().product::<usize>())
+            .sum()
+    }
+
+    /// Total number of real input values.
+    pub fn input_count(&self) -> usize {
+        self.inputs.iter().map(|p| p.shape.iter().product::<usize>()).sum()
+    }
+
+    /// Offset of `inputs[input]` in the flat input vector.
+    pub fn input_offset(&self, input: usize) -> usize {
+        self.inputs[..input]
+            .iter()
+            .map(|p| p.shape.iter().product::<usize>())
+            .sum()
+    }
+}

@@ -1,0 +1,10 @@
+//! cvc: a compiler, truncated-Fock simulator and PPO trainer for photonic
+//! (continuous-variable) quantum circuits written as `.cv` / Blackbird `.xbb` files.
+//!
+//! Data flows one way: `syntax` (tokens, parser, AST) -> `sema` (names, types, gate table,
+//! lints) -> `ir` (flat program, scalar tape) -> `sim` (Fock states, gates, observables,
+//! adjoint gradients) -> `rl` (environments, policies, PPO) -> `report` (plots, drawings).
+
+pub mod diag;
+pub mod ir;
+pub mod source;
