@@ -7,4 +7,5 @@
 
 pub mod diag;
 pub mod ir;
+pub mod sema;
 pub mod source;
