@@ -90,6 +90,19 @@ pub struct Op {
     /// Where the statement is in the source (inside an unrolled loop or `def`, the statement
     /// in its body).
     pub span: Span,
+    /// The loop iterations and `def` expansions this op came from, outermost first (empty at
+    /// top level). Ops from the same iteration / expansion share a group `id`; the circuit
+    /// drawer frames each group.
+    pub groups: Vec<Group>,
+}
+
+/// One unrolled loop iteration or one `def` expansion.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Group {
+    /// Unique within a program.
+    pub id: usize,
+    /// Human-readable, e.g. `for l = 0` or `layer(0.1) | [0, 1]`.
+    pub label: String,
 }
 
 /// A gate argument.
