@@ -65,6 +65,16 @@ pub struct Backends {
     pub tf: bool,
 }
 
+/// A shorthand that stands for another operation with some parameters fixed
+/// (`MeasureX` is `MeasureHomodyne(phi=0)`, `MeasureP` is `MeasureHomodyne(phi=pi/2)`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Shorthand {
+    /// Canonical name of the operation it expands to.
+    pub op: &'static str,
+    /// Parameters fixed by the shorthand, by name.
+    pub fixed: &'static [(&'static str, f64)],
+}
+
 /// One row of the table.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GateSpec {
@@ -74,12 +84,22 @@ pub struct GateSpec {
     pub aliases: &'static [&'static str],
     pub kind: OpKind,
     pub modes: ModeCount,
+    /// Constructor parameters in Strawberry Fields' order, with its defaults.
     pub params: &'static [ParamSpec],
     pub backends: Backends,
     /// True when `cvc`'s own simulator executes it (Fock backend, pure or mixed state).
     pub simulated: bool,
-    /// True when the operation has a derivative with respect to its real parameters.
+    /// True when `cvc`'s simulator provides the derivative with respect to its real parameters.
     pub differentiable: bool,
+    /// Set for a row that is a shorthand of another row (`MeasureX`); such a row has no
+    /// parameters of its own.
+    pub shorthand_for: Option<Shorthand>,
+    /// Positional arguments beyond `params` that Strawberry Fields' own Blackbird serializer
+    /// writes. Only `Fouriergate`: SF 0.23 stores its fixed angle pi/2 as a parameter and
+    /// serializes it (`Fouriergate(1.5707963267948966)`), which Blackbird accepts but SF's
+    /// loader then rejects (`Fouriergate()` takes no arguments). A checker should accept these
+    /// with a warning so that every program Blackbird accepts still checks.
+    pub serialized_extra: usize,
 }
 
 impl GateSpec {
@@ -92,6 +112,33 @@ impl GateSpec {
     /// Number of parameters that must be given.
     pub fn required_params(&self) -> usize {
         self.params.iter().filter(|p| p.default.is_none()).count()
+    }
+
+    /// The parameter of that name, if the operation has one (for keyword arguments).
+    pub fn param(&self, name: &str) -> Option<&'static ParamSpec> {
+        self.params.iter().find(|p| p.name == name)
+    }
+
+    /// The most positional arguments that may be given, counting `serialized_extra`.
+    pub fn max_positional(&self) -> usize {
+        self.params.len() + self.serialized_extra
+    }
+
+    /// True when `n` is a positional-argument count the operation accepts in itself
+    /// (without the serializer's extras); keyword arguments may supply the rest.
+    pub fn accepts_positional(&self, n: usize) -> bool {
+        n <= self.params.len()
+    }
+
+    /// Whether the given backend of Strawberry Fields 0.23 runs it.
+    pub fn runs_on(&self, backend: &str) -> bool {
+        match backend {
+            "fock" => self.backends.fock,
+            "gaussian" => self.backends.gaussian,
+            "bosonic" => self.backends.bosonic,
+            "tf" => self.backends.tf,
+            _ => false,
+        }
     }
 }
 
@@ -111,30 +158,448 @@ const fn pd(name: &'static str, kind: ParamKind, default: DefaultValue) -> Param
     }
 }
 
-const ALL_BACKENDS: Backends = Backends {
-    fock: true,
-    gaussian: true,
-    bosonic: true,
-    tf: true,
-};
+/// Backend set from the four flags, in the order fock, gaussian, bosonic, tf.
+const fn be(fock: bool, gaussian: bool, bosonic: bool, tf: bool) -> Backends {
+    Backends {
+        fock,
+        gaussian,
+        bosonic,
+        tf,
+    }
+}
 
-use DefaultValue as D;
-use ModeCount::Exactly;
-use ParamKind::*;
+const ALL_BACKENDS: Backends = be(true, true, true, true);
+/// Non-Gaussian operations that need a Fock representation (`fock` and `tf`).
+const FOCK_TF: Backends = be(true, false, false, true);
 
-/// The table. Order: gates, preparations, channels, measurements, decompositions.
-static TABLE: &[GateSpec] = &[
+/// A row with the common defaults: no aliases, not simulated, not differentiable.
+const fn row(
+    name: &'static str,
+    kind: OpKind,
+    modes: ModeCount,
+    params: &'static [ParamSpec],
+    backends: Backends,
+) -> GateSpec {
     GateSpec {
-        name: "Dgate",
+        name,
         aliases: &[],
-        kind: OpKind::Gate,
-        modes: Exactly(1),
-        params: &[p("r", Real), pd("phi", Real, D::Real(0.0))],
-        backends: ALL_BACKENDS,
+        kind,
+        modes,
+        params,
+        backends,
+        simulated: false,
+        differentiable: false,
+        shorthand_for: None,
+        serialized_extra: 0,
+    }
+}
+
+/// A gate that cvc simulates and differentiates.
+const fn gate(
+    name: &'static str,
+    modes: ModeCount,
+    params: &'static [ParamSpec],
+    backends: Backends,
+) -> GateSpec {
+    GateSpec {
         simulated: true,
         differentiable: true,
+        ..row(name, OpKind::Gate, modes, params, backends)
+    }
+}
+
+/// A preparation that cvc simulates (not differentiated: the simulator's derivatives are
+/// those of gates; a trainable preparation is written as vacuum followed by gates).
+const fn prep(
+    name: &'static str,
+    modes: ModeCount,
+    params: &'static [ParamSpec],
+    backends: Backends,
+) -> GateSpec {
+    GateSpec {
+        simulated: true,
+        ..row(name, OpKind::Preparation, modes, params, backends)
+    }
+}
+
+use DefaultValue as D;
+use ModeCount::{AtLeast, Exactly};
+use ParamKind::*;
+
+/// `select` of the Fock-type measurements: a photon number per mode (an int or a list).
+const SELECT_LIST: ParamSpec = pd("select", Array, D::None);
+
+/// The table, from `strawberryfields/ops.py` of Strawberry Fields 0.23 (constructor
+/// signatures, `ns`) and its compilers `fock`, `gaussian`, `bosonic` (primitives and
+/// decompositions) together with the backend methods that exist: an operation "runs on" a
+/// backend when that backend's compiler accepts it and the backend implements what its
+/// `_apply` calls. The `tf` backend uses the `fock` compiler; it lacks `prepare_gkp`,
+/// `thermal_loss` and `measure_threshold`. The `fock` backend lacks `gaussian_gate` (so
+/// `Ggate`, although a `fock` primitive, fails there) and `thermal_loss`.
+///
+/// Order: gates, preparations, channels, measurements, decompositions.
+static TABLE: &[GateSpec] = &[
+    // ---- gates (SF `ops.gates` plus `sMZgate`, `Ggate`, which SF leaves out of `__all__`)
+    // D(alpha), alpha = r e^{i phi}.
+    gate(
+        "Dgate",
+        Exactly(1),
+        &[p("r", Real), pd("phi", Real, D::Real(0.0))],
+        ALL_BACKENDS,
+    ),
+    // X(x) = D(x / sqrt(2 hbar)): position displacement.
+    gate("Xgate", Exactly(1), &[p("x", Real)], ALL_BACKENDS),
+    // Z(p) = D(i p / sqrt(2 hbar)): momentum displacement.
+    gate("Zgate", Exactly(1), &[p("p", Real)], ALL_BACKENDS),
+    // S(z), z = r e^{i phi}.
+    gate(
+        "Sgate",
+        Exactly(1),
+        &[p("r", Real), pd("phi", Real, D::Real(0.0))],
+        ALL_BACKENDS,
+    ),
+    // P(s) = exp(i s x^2 / (2 hbar)): quadratic phase.
+    gate("Pgate", Exactly(1), &[p("s", Real)], ALL_BACKENDS),
+    // V(gamma) = exp(i gamma x^3 / (3 hbar)): cubic phase, non-Gaussian.
+    gate("Vgate", Exactly(1), &[p("gamma", Real)], FOCK_TF),
+    // K(kappa) = exp(i kappa n^2): Kerr, non-Gaussian.
+    gate("Kgate", Exactly(1), &[p("kappa", Real)], FOCK_TF),
+    // R(theta) = exp(i theta n).
+    gate("Rgate", Exactly(1), &[p("theta", Real)], ALL_BACKENDS),
+    // BS(theta, phi); SF default is the 50:50 beamsplitter theta = pi/4.
+    gate(
+        "BSgate",
+        Exactly(2),
+        &[
+            pd("theta", Real, D::Real(std::f64::consts::FRAC_PI_4)),
+            pd("phi", Real, D::Real(0.0)),
+        ],
+        ALL_BACKENDS,
+    ),
+    // Mach-Zehnder: internal and external phases (gaussian/bosonic by decomposition).
+    gate(
+        "MZgate",
+        Exactly(2),
+        &[p("phi_in", Real), p("phi_ex", Real)],
+        ALL_BACKENDS,
+    ),
+    // Symmetric Mach-Zehnder; not in SF's `__all__`, so not in Blackbird's op list, and not
+    // in the bosonic compiler's decompositions. cvc does not simulate it.
+    row(
+        "sMZgate",
+        OpKind::Gate,
+        Exactly(2),
+        &[p("phi_in", Real), p("phi_ex", Real)],
+        be(true, true, false, true),
+    ),
+    // S2(z), z = r e^{i phi}: two-mode squeezing.
+    gate(
+        "S2gate",
+        Exactly(2),
+        &[p("r", Real), pd("phi", Real, D::Real(0.0))],
+        ALL_BACKENDS,
+    ),
+    // CX(s) = exp(-i s x1 p2 / hbar); SF default s = 1.
+    gate(
+        "CXgate",
+        Exactly(2),
+        &[pd("s", Real, D::Real(1.0))],
+        ALL_BACKENDS,
+    ),
+    // CZ(s) = exp(i s x1 x2 / hbar); SF default s = 1.
+    gate(
+        "CZgate",
+        Exactly(2),
+        &[pd("s", Real, D::Real(1.0))],
+        ALL_BACKENDS,
+    ),
+    // CK(kappa) = exp(i kappa n1 n2): cross-Kerr, non-Gaussian.
+    gate("CKgate", Exactly(2), &[p("kappa", Real)], FOCK_TF),
+    // F = R(pi/2); no parameters (see `serialized_extra`), hence nothing to differentiate.
+    GateSpec {
+        aliases: &["Fourier"],
+        differentiable: false,
+        serialized_extra: 1,
+        ..gate("Fouriergate", Exactly(1), &[], ALL_BACKENDS)
     },
-    // The gates helper fills in every other Strawberry Fields operation.
+    // General Gaussian gate from a symplectic S and displacement d; not in SF's `__all__`.
+    // Only the tf backend implements `gaussian_gate`.
+    row(
+        "Ggate",
+        OpKind::Gate,
+        AtLeast(1),
+        &[p("S", Array), p("d", Array)],
+        be(false, false, false, true),
+    ),
+    // ---- state preparations
+    GateSpec {
+        aliases: &["Vac"],
+        ..prep("Vacuum", Exactly(1), &[], ALL_BACKENDS)
+    },
+    prep(
+        "Coherent",
+        Exactly(1),
+        &[pd("r", Real, D::Real(0.0)), pd("phi", Real, D::Real(0.0))],
+        ALL_BACKENDS,
+    ),
+    // SF names the squeezing phase `p` here (not `phi`).
+    prep(
+        "Squeezed",
+        Exactly(1),
+        &[pd("r", Real, D::Real(0.0)), pd("p", Real, D::Real(0.0))],
+        ALL_BACKENDS,
+    ),
+    prep(
+        "DisplacedSqueezed",
+        Exactly(1),
+        &[
+            pd("r_d", Real, D::Real(0.0)),
+            pd("phi_d", Real, D::Real(0.0)),
+            pd("r_s", Real, D::Real(0.0)),
+            pd("phi_s", Real, D::Real(0.0)),
+        ],
+        ALL_BACKENDS,
+    ),
+    // Thermal state of mean photon number n (a mixed state).
+    prep(
+        "Thermal",
+        Exactly(1),
+        &[pd("n", Real, D::Real(0.0))],
+        ALL_BACKENDS,
+    ),
+    prep(
+        "Fock",
+        Exactly(1),
+        &[pd("n", Int, D::Int(0))],
+        be(true, false, true, true),
+    ),
+    // Cat state with alpha = a e^{i phi} and parity angle theta = p pi; `representation`,
+    // `ampl_cutoff` and `D` only matter to the bosonic backend.
+    prep(
+        "Catstate",
+        Exactly(1),
+        &[
+            pd("a", Real, D::Real(0.0)),
+            pd("phi", Real, D::Real(0.0)),
+            pd("p", Real, D::Int(0)),
+            pd("representation", Str, D::Str("complex")),
+            pd("ampl_cutoff", Real, D::Real(1e-12)),
+            pd("D", Real, D::Int(2)),
+        ],
+        be(true, false, true, true),
+    ),
+    // Finite-energy GKP state; `state` = [theta, phi] of the GKP qubit ([0, 0] when None).
+    row(
+        "GKP",
+        OpKind::Preparation,
+        Exactly(1),
+        &[
+            pd("state", Array, D::None),
+            pd("epsilon", Real, D::Real(0.2)),
+            pd("ampl_cutoff", Real, D::Real(1e-12)),
+            pd("representation", Str, D::Str("real")),
+            pd("shape", Str, D::Str("square")),
+        ],
+        be(true, false, true, false),
+    ),
+    // A ket (or an SF state object) over as many modes as its shape says.
+    prep("Ket", AtLeast(1), &[p("state", Array)], FOCK_TF),
+    prep("DensityMatrix", AtLeast(1), &[p("state", Array)], FOCK_TF),
+    // Linear combination of Gaussians in phase space: bosonic backend only.
+    row(
+        "Bosonic",
+        OpKind::Preparation,
+        AtLeast(1),
+        &[
+            pd("weights", Array, D::None),
+            pd("means", Array, D::None),
+            pd("covs", Array, D::None),
+        ],
+        be(false, false, true, false),
+    ),
+    // Gaussian state of covariance V (and means r). SF's class is both a Preparation and a
+    // Decomposition (the Fock backends decompose it into thermal states and a
+    // GaussianTransform); it is listed as a preparation because that is what it does to
+    // the state. `decomp` and `tol` are constructor options not serialized by Blackbird.
+    prep(
+        "Gaussian",
+        AtLeast(1),
+        &[
+            p("V", Array),
+            pd("r", Array, D::None),
+            pd("decomp", Bool, D::Bool(true)),
+            pd("tol", Real, D::Real(1e-6)),
+        ],
+        ALL_BACKENDS,
+    ),
+    // ---- channels
+    // Pure loss of transmissivity T (cvc: on the mixed state).
+    GateSpec {
+        simulated: true,
+        ..row(
+            "LossChannel",
+            OpKind::Channel,
+            Exactly(1),
+            &[p("T", Real)],
+            ALL_BACKENDS,
+        )
+    },
+    // Loss into a thermal bath of mean photon number nbar; SF 0.23 runs it only on gaussian
+    // and bosonic (fock/tf `thermal_loss` raise NotImplementedError); cvc simulates it.
+    GateSpec {
+        simulated: true,
+        ..row(
+            "ThermalLossChannel",
+            OpKind::Channel,
+            Exactly(1),
+            &[p("T", Real), p("nbar", Real)],
+            be(false, true, true, false),
+        )
+    },
+    // Measurement-based squeezing (ancilla-assisted): bosonic only.
+    row(
+        "MSgate",
+        OpKind::Channel,
+        Exactly(1),
+        &[
+            p("r", Real),
+            pd("phi", Real, D::Real(0.0)),
+            pd("r_anc", Real, D::Real(10.0)),
+            pd("eta_anc", Real, D::Real(1.0)),
+            pd("avg", Bool, D::Bool(true)),
+        ],
+        be(false, false, true, false),
+    ),
+    // Passive linear-optical channel given by a real or complex matrix T: gaussian only.
+    row(
+        "PassiveChannel",
+        OpKind::Channel,
+        AtLeast(1),
+        &[p("T", Array)],
+        be(false, true, false, false),
+    ),
+    // ---- measurements (cvc reads observables instead of sampling: not simulated)
+    // `dark_counts`: expected dark counts per mode (a number or a list).
+    row(
+        "MeasureFock",
+        OpKind::Measurement,
+        AtLeast(1),
+        &[SELECT_LIST, pd("dark_counts", Array, D::None)],
+        be(true, true, false, true),
+    ),
+    row(
+        "MeasureThreshold",
+        OpKind::Measurement,
+        AtLeast(1),
+        &[SELECT_LIST],
+        be(false, true, true, false),
+    ),
+    // x_phi = cos(phi) x + sin(phi) p; `select` a real post-selection value.
+    row(
+        "MeasureHomodyne",
+        OpKind::Measurement,
+        Exactly(1),
+        &[p("phi", Real), pd("select", Real, D::None)],
+        ALL_BACKENDS,
+    ),
+    GateSpec {
+        shorthand_for: Some(Shorthand {
+            op: "MeasureHomodyne",
+            fixed: &[("phi", 0.0)],
+        }),
+        ..row(
+            "MeasureX",
+            OpKind::Measurement,
+            Exactly(1),
+            &[],
+            ALL_BACKENDS,
+        )
+    },
+    GateSpec {
+        shorthand_for: Some(Shorthand {
+            op: "MeasureHomodyne",
+            fixed: &[("phi", std::f64::consts::FRAC_PI_2)],
+        }),
+        ..row(
+            "MeasureP",
+            OpKind::Measurement,
+            Exactly(1),
+            &[],
+            ALL_BACKENDS,
+        )
+    },
+    // Heterodyne (Husimi Q sampling); `select` a complex value. `MeasureHD` is
+    // `MeasureHeterodyne()`, a plain alias.
+    GateSpec {
+        aliases: &["MeasureHD"],
+        ..row(
+            "MeasureHeterodyne",
+            OpKind::Measurement,
+            Exactly(1),
+            &[pd("select", Complex, D::None)],
+            be(false, true, true, false),
+        )
+    },
+    // ---- decompositions (matrix arguments; Blackbird serializes only the matrix)
+    // Unitary U on U.shape[0] modes, decomposed into a beamsplitter mesh.
+    GateSpec {
+        simulated: true,
+        ..row(
+            "Interferometer",
+            OpKind::Decomposition,
+            AtLeast(1),
+            &[
+                p("U", Array),
+                pd("mesh", Str, D::Str("rectangular")),
+                pd("drop_identity", Bool, D::Bool(true)),
+                pd("tol", Real, D::Real(1e-6)),
+            ],
+            be(true, true, false, true),
+        )
+    },
+    // Embeds a symmetric adjacency matrix A into a GBS device (squeezers + interferometer).
+    row(
+        "GraphEmbed",
+        OpKind::Decomposition,
+        AtLeast(1),
+        &[
+            p("A", Array),
+            pd("mean_photon_per_mode", Real, D::Real(1.0)),
+            pd("make_traceless", Bool, D::Bool(false)),
+            pd("tol", Real, D::Real(1e-6)),
+        ],
+        be(true, true, false, true),
+    ),
+    // Bipartite graph: B on 2 * B.shape[0] modes (or A.shape[0] when `edges` is false and A
+    // is the full adjacency matrix).
+    row(
+        "BipartiteGraphEmbed",
+        OpKind::Decomposition,
+        AtLeast(2),
+        &[
+            p("A", Array),
+            pd("mean_photon_per_mode", Real, D::Real(1.0)),
+            pd("edges", Bool, D::Bool(false)),
+            pd("drop_identity", Bool, D::Bool(true)),
+            pd("tol", Real, D::Real(1e-6)),
+        ],
+        be(true, true, false, true),
+    ),
+    // Symplectic S on S.shape[0] / 2 modes (Bloch-Messiah into interferometers and squeezers).
+    GateSpec {
+        simulated: true,
+        ..row(
+            "GaussianTransform",
+            OpKind::Decomposition,
+            AtLeast(1),
+            &[
+                p("S", Array),
+                pd("vacuum", Bool, D::Bool(false)),
+                pd("tol", Real, D::Real(1e-10)),
+            ],
+            be(true, true, false, true),
+        )
+    },
 ];
 
 /// All operations.
@@ -149,8 +614,88 @@ pub fn lookup(name: &str) -> Option<&'static GateSpec> {
         .find(|g| g.name == name || g.aliases.contains(&name))
 }
 
+/// The operation a row stands for, with the parameters it fixes: a shorthand row
+/// (`MeasureX`) resolves to its target (`MeasureHomodyne`, `phi = 0`); any other row to itself.
+pub fn canonical(spec: &'static GateSpec) -> (&'static GateSpec, &'static [(&'static str, f64)]) {
+    match spec.shorthand_for {
+        Some(sh) => match lookup(sh.op) {
+            Some(target) => (target, sh.fixed),
+            None => (spec, &[]),
+        },
+        None => (spec, &[]),
+    }
+}
+
+/// Every accepted spelling: each canonical name followed by its aliases, in table order.
+pub fn all_names() -> impl Iterator<Item = &'static str> {
+    TABLE
+        .iter()
+        .flat_map(|g| std::iter::once(g.name).chain(g.aliases.iter().copied()))
+}
+
 /// The nearest known name to a misspelt one (for "did you mean `Sgate`?"), if any is close.
+///
+/// Distance is the optimal-string-alignment edit distance (insert, delete, substitute,
+/// swap of two neighbours), on ASCII-lowercased names, so `sgate` and `Sagte` both find
+/// `Sgate`. A name is close when the distance is at most 1 for names of up to 4 characters,
+/// 2 up to 8 and 3 beyond; ties go to the earlier row of the table (gates first). An exact
+/// match (ignoring case) returns that spelling.
 pub fn suggest(name: &str) -> Option<&'static str> {
-    let _ = name;
-    None // filled in by the gates helper: edit distance over names and aliases
+    let query: Vec<u8> = name.bytes().map(|b| b.to_ascii_lowercase()).collect();
+    let limit = match query.len() {
+        0 => return None,
+        1..=4 => 1,
+        5..=8 => 2,
+        _ => 3,
+    };
+    let mut best: Option<(usize, &'static str)> = None;
+    for candidate in all_names() {
+        let cand: Vec<u8> = candidate.bytes().map(|b| b.to_ascii_lowercase()).collect();
+        // Lengths differing by more than the limit cannot be within it.
+        if cand.len().abs_diff(query.len()) > limit {
+            continue;
+        }
+        let d = osa_distance(&query, &cand);
+        if d <= limit && best.is_none_or(|(bd, _)| d < bd) {
+            best = Some((d, candidate));
+        }
+    }
+    best.map(|(_, n)| n)
+}
+
+/// Optimal string alignment distance (Damerau-Levenshtein without repeated edits of a
+/// substring), by the usual dynamic programme over three rolling rows.
+fn osa_distance(a: &[u8], b: &[u8]) -> usize {
+    let n = b.len();
+    let mut prev2 = vec![0usize; n + 1];
+    let mut prev: Vec<usize> = (0..=n).collect();
+    let mut cur = vec![0usize; n + 1];
+    for i in 1..=a.len() {
+        cur[0] = i;
+        for j in 1..=n {
+            let cost = usize::from(a[i - 1] != b[j - 1]);
+            let mut v = (prev[j] + 1).min(cur[j - 1] + 1).min(prev[j - 1] + cost);
+            if i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1] {
+                v = v.min(prev2[j - 2] + 1);
+            }
+            cur[j] = v;
+        }
+        std::mem::swap(&mut prev2, &mut prev);
+        std::mem::swap(&mut prev, &mut cur);
+    }
+    prev[n]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::osa_distance;
+
+    #[test]
+    fn osa_distance_basics() {
+        assert_eq!(osa_distance(b"", b"abc"), 3);
+        assert_eq!(osa_distance(b"sgate", b"sgate"), 0);
+        assert_eq!(osa_distance(b"sgat", b"sgate"), 1);
+        assert_eq!(osa_distance(b"sagte", b"sgate"), 1);
+        assert_eq!(osa_distance(b"kitten", b"sitting"), 3);
+    }
 }

@@ -1,0 +1,301 @@
+//! Tests of the gate table (`cvc::sema::gates`) against the Blackbird/Strawberry Fields corpus.
+//!
+//! The reference is `tests/fixtures/gates/manifest_ops.json`, a trimmed copy of the operations
+//! in `shared/reference/blackbird/manifest.jsonl` (see the fixture README): every name SF 0.23
+//! exports and every argument form the SF serializer and Blackbird produced.
+
+use std::collections::HashSet;
+
+use cvc::sema::gates::{self, DefaultValue, ModeCount, OpKind, ParamKind};
+use serde_json::Value;
+
+fn fixture() -> Value {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/gates/manifest_ops.json"
+    );
+    let text = std::fs::read_to_string(path).expect("fixture readable");
+    serde_json::from_str(&text).expect("fixture is JSON")
+}
+
+fn forms(fx: &Value) -> &Vec<Value> {
+    fx["forms"].as_array().expect("forms array")
+}
+
+/// Whether an argument of the corpus' form (see `make_fixture.py`) fits a parameter kind.
+/// Real parameters take numbers and expressions (symbolic `{free}`/`q0` or the serializer's
+/// string form such as `-0.25*pi`).
+fn fits(kind: ParamKind, form: &str) -> bool {
+    match kind {
+        ParamKind::Real => matches!(form, "int" | "float" | "str" | "symbolic"),
+        ParamKind::Complex => matches!(form, "int" | "float" | "complex" | "str" | "symbolic"),
+        ParamKind::Int => matches!(form, "int" | "symbolic"),
+        ParamKind::Array => matches!(form, "array" | "list" | "int"),
+        ParamKind::Bool => form == "bool",
+        ParamKind::Str => form == "str",
+    }
+}
+
+#[test]
+fn every_sf_export_is_in_the_table() {
+    let fx = fixture();
+    let names = fx["sf_all"].as_array().expect("sf_all");
+    assert!(names.len() >= 40, "fixture lists SF's exports");
+    for n in names {
+        let n = n.as_str().expect("name");
+        assert!(
+            gates::lookup(n).is_some(),
+            "{n} missing from the gate table"
+        );
+    }
+}
+
+#[test]
+fn every_corpus_op_is_in_the_table_and_its_arguments_fit() {
+    let fx = fixture();
+    let forms = forms(&fx);
+    assert!(forms.len() > 50);
+    for f in forms {
+        let name = f["op"].as_str().expect("op");
+        let file = f["file"].as_str().unwrap_or("?");
+        let spec = gates::lookup(name).unwrap_or_else(|| panic!("{name} ({file}) not in table"));
+        let args: Vec<&str> = f["args"]
+            .as_array()
+            .expect("args")
+            .iter()
+            .map(|a| a.as_str().expect("arg form"))
+            .collect();
+        let kwargs = f["kwargs"].as_object().expect("kwargs");
+        let sf_loads = f["sf_loads"].as_bool().expect("sf_loads");
+
+        if f["no_parens"].as_bool() == Some(true) {
+            assert!(spec.allows_no_parens(), "{name} written bare in {file}");
+        }
+        // SF's serializer writes what SF's loader accepts, except the `serialized_extra`
+        // arguments (Fouriergate's fixed angle), where SF itself then fails to load.
+        assert!(
+            args.len() <= spec.max_positional(),
+            "{name}: {} positional > {} ({file})",
+            args.len(),
+            spec.max_positional()
+        );
+        if sf_loads {
+            assert!(
+                spec.accepts_positional(args.len()),
+                "{name}: SF loaded {} positional args, table takes {} ({file})",
+                args.len(),
+                spec.params.len()
+            );
+        } else if args.len() > spec.params.len() {
+            assert!(spec.serialized_extra > 0, "{name} ({file})");
+        }
+        // Positional args fill params in order; keyword args name the rest; together they
+        // cover every required parameter.
+        let mut given: HashSet<&str> = HashSet::new();
+        for (i, form) in args.iter().enumerate() {
+            if let Some(ps) = spec.params.get(i) {
+                assert!(
+                    fits(ps.kind, form),
+                    "{name} arg {i} ({}) is {form}, table says {:?} ({file})",
+                    ps.name,
+                    ps.kind
+                );
+                given.insert(ps.name);
+            }
+        }
+        for (k, form) in kwargs {
+            let ps = spec
+                .param(k)
+                .unwrap_or_else(|| panic!("{name} has no parameter {k} ({file})"));
+            assert!(given.insert(ps.name), "{name}: {k} given twice ({file})");
+            assert!(fits(ps.kind, form.as_str().expect("kw form")), "{name} {k}");
+        }
+        for ps in spec.params.iter().filter(|p| p.default.is_none()) {
+            assert!(
+                given.contains(ps.name),
+                "{name}: required {} not given ({file})",
+                ps.name
+            );
+        }
+        // Mode counts.
+        let modes = f["modes"].as_u64().expect("modes") as usize;
+        match spec.modes {
+            ModeCount::Exactly(m) => assert_eq!(modes, m, "{name} modes ({file})"),
+            ModeCount::AtLeast(m) => assert!(modes >= m, "{name} modes ({file})"),
+        }
+    }
+}
+
+#[test]
+fn corpus_covers_known_signatures() {
+    // Spot checks of SF 0.23 signatures (ops.py), independent of the corpus forms.
+    let bs = gates::lookup("BSgate").expect("BSgate");
+    assert_eq!(bs.params[0].name, "theta");
+    assert_eq!(
+        bs.params[0].default,
+        Some(DefaultValue::Real(std::f64::consts::FRAC_PI_4))
+    );
+    assert_eq!(bs.required_params(), 0);
+    let sq = gates::lookup("Squeezed").expect("Squeezed");
+    let names: Vec<_> = sq.params.iter().map(|p| p.name).collect();
+    assert_eq!(names, ["r", "p"]);
+    let cat = gates::lookup("Catstate").expect("Catstate");
+    let names: Vec<_> = cat.params.iter().map(|p| p.name).collect();
+    assert_eq!(
+        names,
+        ["a", "phi", "p", "representation", "ampl_cutoff", "D"]
+    );
+    let mz = gates::lookup("MZgate").expect("MZgate");
+    assert_eq!(mz.required_params(), 2);
+    assert_eq!(mz.modes, ModeCount::Exactly(2));
+    let hom = gates::lookup("MeasureHomodyne").expect("MeasureHomodyne");
+    assert!(!hom.allows_no_parens());
+    assert_eq!(hom.kind, OpKind::Measurement);
+    // Backend facts: Kerr is non-Gaussian; ThermalLossChannel is not in SF's Fock backends.
+    let k = gates::lookup("Kgate").expect("Kgate");
+    assert!(k.backends.fock && k.backends.tf && !k.backends.gaussian && !k.backends.bosonic);
+    let tl = gates::lookup("ThermalLossChannel").expect("TLC");
+    assert!(!tl.runs_on("fock") && tl.runs_on("gaussian") && tl.simulated);
+}
+
+#[test]
+fn aliases_and_shorthands_resolve() {
+    assert_eq!(gates::lookup("Vac").map(|g| g.name), Some("Vacuum"));
+    assert_eq!(
+        gates::lookup("Fourier").map(|g| g.name),
+        Some("Fouriergate")
+    );
+    assert_eq!(
+        gates::lookup("MeasureHD").map(|g| g.name),
+        Some("MeasureHeterodyne")
+    );
+    for (short, phi) in [("MeasureX", 0.0), ("MeasureP", std::f64::consts::FRAC_PI_2)] {
+        let spec = gates::lookup(short).expect("shorthand row");
+        assert!(spec.allows_no_parens());
+        let (target, fixed) = gates::canonical(spec);
+        assert_eq!(target.name, "MeasureHomodyne");
+        assert_eq!(fixed, &[("phi", phi)]);
+    }
+    let d = gates::lookup("Dgate").expect("Dgate");
+    assert_eq!(gates::canonical(d).0.name, "Dgate");
+    assert!(gates::lookup("dgate").is_none(), "lookup is case-sensitive");
+    assert!(gates::lookup("Kerr").is_none());
+}
+
+#[test]
+fn names_are_unique_and_shorthands_point_at_rows() {
+    let mut seen = HashSet::new();
+    for n in gates::all_names() {
+        assert!(seen.insert(n), "duplicate name {n}");
+    }
+    for g in gates::all() {
+        for (i, a) in g.params.iter().enumerate() {
+            assert!(
+                g.params[i + 1..].iter().all(|b| b.name != a.name),
+                "{} repeats parameter {}",
+                g.name,
+                a.name
+            );
+        }
+        // SF requires no required parameter after a defaulted one.
+        let first_default = g.params.iter().position(|p| p.default.is_some());
+        if let Some(i) = first_default {
+            assert!(
+                g.params[i..].iter().all(|p| p.default.is_some()),
+                "{}",
+                g.name
+            );
+        }
+        if let Some(sh) = g.shorthand_for {
+            let t = gates::lookup(sh.op).expect("shorthand target");
+            for (k, _) in sh.fixed {
+                assert!(t.param(k).is_some(), "{} fixes unknown {k}", g.name);
+            }
+        }
+        if g.differentiable {
+            assert!(g.simulated, "{} differentiable but not simulated", g.name);
+        }
+    }
+}
+
+#[test]
+fn simulated_set_is_issue_3s_list() {
+    let expected = [
+        "Dgate",
+        "Sgate",
+        "Rgate",
+        "Kgate",
+        "BSgate",
+        "S2gate",
+        "MZgate",
+        "Vgate",
+        "Xgate",
+        "Zgate",
+        "Pgate",
+        "CXgate",
+        "CZgate",
+        "CKgate",
+        "Fouriergate",
+        "Interferometer",
+        "GaussianTransform",
+        "Gaussian",
+        "Vacuum",
+        "Coherent",
+        "Squeezed",
+        "DisplacedSqueezed",
+        "Fock",
+        "Thermal",
+        "Catstate",
+        "Ket",
+        "DensityMatrix",
+        "LossChannel",
+        "ThermalLossChannel",
+    ];
+    let got: HashSet<&str> = gates::all()
+        .iter()
+        .filter(|g| g.simulated)
+        .map(|g| g.name)
+        .collect();
+    let want: HashSet<&str> = expected.into_iter().collect();
+    assert_eq!(got, want);
+}
+
+#[test]
+fn suggest_finds_near_misses() {
+    assert_eq!(gates::suggest("Sgat"), Some("Sgate"));
+    assert_eq!(gates::suggest("Dgat"), Some("Dgate"));
+    assert_eq!(gates::suggest("sgate"), Some("Sgate"));
+    assert_eq!(gates::suggest("Sagte"), Some("Sgate"));
+    assert_eq!(gates::suggest("BSGate"), Some("BSgate"));
+    assert_eq!(gates::suggest("Interferomter"), Some("Interferometer"));
+    assert_eq!(gates::suggest("MeasureHomodine"), Some("MeasureHomodyne"));
+    assert_eq!(gates::suggest("vac"), Some("Vac"));
+    assert_eq!(gates::suggest("LossChanel"), Some("LossChannel"));
+    assert_eq!(gates::suggest("Coherant"), Some("Coherent"));
+    // Too far from anything.
+    assert_eq!(gates::suggest("Kerr"), None);
+    assert_eq!(gates::suggest("Hadamard"), None);
+    assert_eq!(gates::suggest(""), None);
+    assert_eq!(gates::suggest("x"), None);
+}
+
+#[test]
+fn suggest_returns_a_known_name_for_every_one_edit() {
+    // Property: one deletion from any name of 5+ characters is suggested back as some
+    // table name at distance <= 1 (ties may pick another row, which must also be close).
+    for n in gates::all_names().filter(|n| n.len() >= 5) {
+        for i in 0..n.len() {
+            let mut typo = n.to_string();
+            typo.remove(i);
+            let s = gates::suggest(&typo).unwrap_or_else(|| panic!("no suggestion for {typo}"));
+            assert!(gates::lookup(s).is_some());
+            if s != n {
+                // Another name equally close: it must differ from the typo by one edit too.
+                assert!(
+                    s.len().abs_diff(typo.len()) <= 1,
+                    "{typo}: {s} instead of {n}"
+                );
+            }
+        }
+    }
+}
