@@ -117,12 +117,47 @@ fn every_corpus_op_is_in_the_table_and_its_arguments_fit() {
                 ps.name
             );
         }
+        // A program SF compiled for a backend target uses only ops that backend runs.
+        if let Some(t) = f["target"].as_str() {
+            if ["fock", "gaussian", "bosonic", "tf"].contains(&t) {
+                assert!(spec.runs_on(t), "{name} on target {t} ({file})");
+            }
+        }
         // Mode counts.
         let modes = f["modes"].as_u64().expect("modes") as usize;
         match spec.modes {
             ModeCount::Exactly(m) => assert_eq!(modes, m, "{name} modes ({file})"),
             ModeCount::AtLeast(m) => assert!(modes >= m, "{name} modes ({file})"),
         }
+    }
+}
+
+#[test]
+fn backend_columns_match_what_sf_runs() {
+    // Measured by running each op on each SF backend (fixture README).
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/gates/sf_backend_support.json"
+    );
+    let text = std::fs::read_to_string(path).expect("fixture readable");
+    let fx: Value = serde_json::from_str(&text).expect("JSON");
+    let ops = fx["ops"].as_object().expect("ops");
+    assert!(ops.len() >= 44);
+    for (name, row) in ops {
+        let spec = gates::lookup(name).unwrap_or_else(|| panic!("{name} not in table"));
+        for b in ["fock", "gaussian", "bosonic", "tf"] {
+            let measured = row[b].as_bool().expect("bool");
+            assert_eq!(
+                spec.runs_on(b),
+                measured,
+                "{name} on {b}: SF says {measured} ({})",
+                fx["errors"][name][b]
+            );
+        }
+    }
+    // Every table row was probed.
+    for g in gates::all() {
+        assert!(ops.contains_key(g.name), "{} not probed", g.name);
     }
 }
 

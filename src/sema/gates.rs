@@ -570,8 +570,9 @@ static TABLE: &[GateSpec] = &[
         ],
         be(true, true, false, true),
     ),
-    // Bipartite graph: B on 2 * B.shape[0] modes (or A.shape[0] when `edges` is false and A
-    // is the full adjacency matrix).
+    // Bipartite graph. `edges=False` (default): A is the full 2n x 2n adjacency matrix, on
+    // A.shape[0] modes; `edges=True`: A is the n x n biadjacency block, on 2n modes. SF stores
+    // (and Blackbird serializes) only the biadjacency block B.
     row(
         "BipartiteGraphEmbed",
         OpKind::Decomposition,
