@@ -4,11 +4,7 @@
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(
-    name = "cvc",
-    version,
-    about = "Compile, simulate and train photonic quantum circuits"
-)]
+#[command(name = "cvc", version, about = "Compile, simulate and train photonic quantum circuits")]
 struct Cli {
     #[command(subcommand)]
     command: Command,
