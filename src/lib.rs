@@ -9,3 +9,4 @@ pub mod diag;
 pub mod ir;
 pub mod sema;
 pub mod source;
+pub mod syntax;
