@@ -6,7 +6,11 @@
 //! adjoint gradients) -> `rl` (environments, policies, PPO) -> `report` (plots, drawings).
 
 pub mod diag;
+pub mod driver;
 pub mod ir;
 pub mod sema;
 pub mod source;
 pub mod syntax;
+
+pub use driver::{check, check_source, compile, dialect_of, Checked, Options};
+pub use syntax::Dialect;

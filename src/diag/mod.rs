@@ -1,6 +1,8 @@
 //! Diagnostics as data: severity, stable code, message, labelled spans, notes and help.
 //! Wording lives with the code that finds the problem; rendering lives in `render.rs` only.
 
+pub mod render;
+
 use crate::source::Span;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]

@@ -1,6 +1,7 @@
 //! Intermediate representation: the flat `Program` (program.rs), lowering from the AST
 //! (lower.rs) and the scalar expression tape (tape.rs).
 
+pub mod lower;
 pub mod program;
 
 pub use program::*;
