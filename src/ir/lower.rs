@@ -77,6 +77,8 @@ impl Val {
 enum Bind {
     Val { val: Val, decl: Span },
     Def(Rc<DefInfo>),
+    /// A name whose declaration had an error: uses stay silent (no cascade of E0201).
+    Poison,
 }
 
 struct DefInfo {
@@ -604,7 +606,10 @@ impl<'a> L<'a> {
             StmtKind::For { ty, var, iter, body } => self.for_loop(s, *ty, var, iter, body),
             StmtKind::Input { name, shape } => {
                 self.not_in_block(top, s.span, "input");
-                let Some(shape) = self.shape(shape) else { return };
+                let Some(shape) = self.shape(shape) else {
+                    self.bind(&name.name, Bind::Poison);
+                    return;
+                };
                 let idx = self.prog.inputs.len();
                 let n: usize = shape.iter().product();
                 let data: Vec<Val> = (0..n).map(|i| Val::Sym(Expr::Input { input: idx, index: i })).collect();
@@ -622,8 +627,10 @@ impl<'a> L<'a> {
             }
             StmtKind::Param { name, shape, init } => {
                 self.not_in_block(top, s.span, "param");
-                let Some(shape) = self.shape(shape) else { return };
-                let Some(init) = self.init(init) else { return };
+                let (Some(shape), Some(init)) = (self.shape(shape), self.init(init)) else {
+                    self.bind(&name.name, Bind::Poison);
+                    return;
+                };
                 let idx = self.prog.params.len();
                 let n: usize = shape.iter().product();
                 let data: Vec<Val> = (0..n).map(|i| Val::Sym(Expr::Param { param: idx, index: i })).collect();
@@ -641,8 +648,9 @@ impl<'a> L<'a> {
                 self.declare(name, val, "param");
             }
             StmtKind::Let { name, value } => {
-                if let Some(v) = self.eval(value) {
-                    self.declare(name, v, "let");
+                match self.eval(value) {
+                    Some(v) => self.declare(name, v, "let"),
+                    None => self.bind(&name.name, Bind::Poison),
                 }
             }
             StmtKind::Output { name, value } => {
@@ -816,6 +824,13 @@ impl<'a> L<'a> {
     }
 
     fn decl(&mut self, ty: TypeName, array: bool, name: &ast::Ident, shape: Option<&[ast::Expr]>, value: &DeclValue) {
+        if !self.decl_inner(ty, array, name, shape, value) {
+            self.bind(&name.name, Bind::Poison);
+        }
+    }
+
+    /// False when the declaration had an error.
+    fn decl_inner(&mut self, ty: TypeName, array: bool, name: &ast::Ident, shape: Option<&[ast::Expr]>, value: &DeclValue) -> bool {
         let dtype = scalar_type(ty);
         let val = match value {
             DeclValue::Rows(rows) => {
@@ -825,14 +840,14 @@ impl<'a> L<'a> {
                     if let Some(c) = cols {
                         if c != row.len() {
                             self.err("E0206", *sp, format!("this row has {} values, the first row {c}", row.len()), "row of a different length");
-                            return;
+                            return false;
                         }
                     }
                     cols = Some(row.len());
                     for e in row {
                         let v = self.eval(e);
-                        let Some(v) = v else { return };
-                        let Some(v) = self.convert(v, ty, e.span) else { return };
+                        let Some(v) = v else { return false };
+                        let Some(v) = self.convert(v, ty, e.span) else { return false };
                         data.push(v);
                     }
                 }
@@ -840,23 +855,23 @@ impl<'a> L<'a> {
                 Val::Arr(Arr { dtype: Some(dtype), shape: shp, data })
             }
             DeclValue::Expr(e) => {
-                let Some(v) = self.eval(e) else { return };
+                let Some(v) = self.eval(e) else { return false };
                 match v {
                     Val::Arr(a) => {
                         let mut data = Vec::new();
                         for x in a.data {
-                            let Some(x) = self.convert(x, ty, e.span) else { return };
+                            let Some(x) = self.convert(x, ty, e.span) else { return false };
                             data.push(x);
                         }
                         Val::Arr(Arr { dtype: Some(dtype), shape: a.shape, data })
                     }
                     other if array => {
-                        let Some(x) = self.convert(other, ty, e.span) else { return };
+                        let Some(x) = self.convert(other, ty, e.span) else { return false };
                         Val::Arr(Arr { dtype: Some(dtype), shape: vec![1, 1], data: vec![x] })
                     }
                     other => match self.convert(other, ty, e.span) {
                         Some(x) => x,
-                        None => return,
+                        None => return false,
                     },
                 }
             }
@@ -869,10 +884,10 @@ impl<'a> L<'a> {
                 "write `array` after the type",
             );
             let _ = a;
-            return;
+            return false;
         }
         if let Some(sh) = shape {
-            let Some(declared) = self.shape(sh) else { return };
+            let Some(declared) = self.shape(sh) else { return false };
             if let Val::Arr(a) = &val {
                 let n: usize = a.shape.iter().product();
                 let m: usize = declared.iter().product();
@@ -883,11 +898,12 @@ impl<'a> L<'a> {
                         format!("`{}` is declared with shape {:?} but its value has shape {:?}", name.name, declared, a.shape),
                         "shape mismatch",
                     );
-                    return;
+                    return false;
                 }
             }
         }
         self.declare(name, val, "variable");
+        true
     }
 
     /// Converts a value to a declared scalar type (§3: `int n = 5/2` truncates in `.xbb`,
@@ -1060,9 +1076,13 @@ impl<'a> L<'a> {
         if !self.spend(s.span) {
             return;
         }
-        if let Some(Bind::Def(def)) = self.lookup(&name.name).cloned() {
-            self.expand_def(s, &def, args, modes);
-            return;
+        match self.lookup(&name.name).cloned() {
+            Some(Bind::Def(def)) => {
+                self.expand_def(s, &def, args, modes);
+                return;
+            }
+            Some(Bind::Poison) => return,
+            _ => {}
         }
         let spec = gates::lookup(&name.name);
         let mode_list = self.mode_list(modes);
@@ -1219,21 +1239,30 @@ impl<'a> L<'a> {
             match a {
                 OpArg::Positional(e) => {
                     if seen_kw {
-                        self.err("E0223", e.span, "a positional argument after a keyword argument", "move it before the keywords");
+                        if ok {
+                            self.err("E0223", e.span, "a positional argument after a keyword argument", "move it before the keywords");
+                        }
                         ok = false;
                         continue;
                     }
                     let kind = spec.params.get(i).map(|p| p.kind);
                     if i >= spec.params.len() {
+                        let extra = match (args.get(spec.params.len()), args.last()) {
+                            (Some(OpArg::Positional(a) | OpArg::Keyword(_, a)), Some(OpArg::Positional(b) | OpArg::Keyword(_, b))) => a.span.join(b.span),
+                            _ => e.span,
+                        };
+                        ok = false;
+                        if i > spec.params.len() {
+                            continue;
+                        }
                         self.push(
                             Diagnostic::error(
                                 "E0220",
                                 format!("`{}` takes at most {} argument{}, found {}", name.name, spec.params.len(), if spec.params.len() == 1 { "" } else { "s" }, args.len()),
                             )
-                            .with_primary(e.span, "extra argument")
+                            .with_primary(extra, "extra arguments")
                             .with_note(signature(spec)),
                         );
-                        ok = false;
                         continue;
                     }
                     given[i] = Some(e.span);
@@ -1581,6 +1610,7 @@ impl<'a> L<'a> {
                     self.err("E0203", span, format!("`{n}` is a def, not a value"), "used as a value");
                     None
                 }
+                Bind::Poison => None,
             };
         }
         match n {

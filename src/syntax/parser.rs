@@ -40,6 +40,9 @@ type In<'a, 's> = &'a [T<'s>];
 struct Line<'s> {
     indent: &'s str,
     toks: Vec<Token<'s>>,
+    /// A character the lexer rejected is on this line (already reported): not parsed, so
+    /// one bad character gives one error.
+    lex_error: bool,
 }
 
 /// Parses one file. Always returns a (possibly partial) tree plus every syntax error found.
@@ -49,6 +52,7 @@ pub fn parse(file: FileId, src: &str, dialect: Dialect) -> (File, Vec<Diagnostic
         src,
         dialect,
         diags: Vec::new(),
+        levels: Vec::new(),
     };
     let lines = p.split_lines(lex(src));
     let mut idx = 0;
@@ -79,6 +83,7 @@ pub fn parse_expr_text(file: FileId, text: &str, offset: usize, dialect: Dialect
         src: text,
         dialect,
         diags: Vec::new(),
+        levels: Vec::new(),
     };
     Some(p.fix_expr(out, &toks))
 }
@@ -88,6 +93,8 @@ struct P<'s> {
     src: &'s str,
     dialect: Dialect,
     diags: Vec<Diagnostic>,
+    /// Indentation of the enclosing blocks, outermost first.
+    levels: Vec<String>,
 }
 
 /// Expressions as chumsky builds them: spans are token-index ranges, converted to byte spans
@@ -159,9 +166,10 @@ fn expr_parser<'a, 's: 'a>(dialect: Dialect) -> impl Parser<'a, In<'a, 's>, RawE
             .try_map(|t: T, span| {
                 let bad = || Rich::custom(span, format!("`{}` is not a valid number", t.text));
                 let kind = match t.tok {
+                    // an integer beyond i64 reads as a float (Python would keep it exact)
                     Tok::Int => match t.text.parse::<i64>() {
                         Ok(v) => ExprKind::Int(v),
-                        Err(_) => return Err(Rich::custom(span, format!("integer `{}` is too large", t.text))),
+                        Err(_) => ExprKind::Float(t.text.parse().map_err(|_| bad())?),
                     },
                     Tok::Float => ExprKind::Float(t.text.parse().map_err(|_| bad())?),
                     Tok::Complex => {
@@ -285,13 +293,15 @@ impl<'s> P<'s> {
         let mut lines = Vec::new();
         let mut cur: Vec<Token<'s>> = Vec::new();
         let mut depth: i32 = 0;
+        let mut bad = false;
         for t in toks {
             match t.tok {
                 Tok::Newline if depth > 0 => continue,
                 Tok::Newline => {
                     if !cur.is_empty() {
-                        lines.push(self.make_line(std::mem::take(&mut cur)));
+                        lines.push(self.make_line(std::mem::take(&mut cur), bad));
                     }
+                    bad = false;
                     continue;
                 }
                 Tok::LParen | Tok::LBracket | Tok::LBrace => depth += 1,
@@ -301,6 +311,7 @@ impl<'s> P<'s> {
                         Diagnostic::error("E0102", format!("unexpected character `{}`", t.text))
                             .with_primary(self.span(t.start, t.end), "not part of the language"),
                     );
+                    bad = true;
                     continue;
                 }
                 Tok::BadStr => {
@@ -309,6 +320,7 @@ impl<'s> P<'s> {
                             .with_primary(self.span(t.start, t.end), "this string has no closing `\"`")
                             .with_help("strings end on the same line with `\"`"),
                     );
+                    bad = true;
                     continue;
                 }
                 _ => {}
@@ -316,17 +328,17 @@ impl<'s> P<'s> {
             cur.push(t);
         }
         if !cur.is_empty() {
-            lines.push(self.make_line(cur));
+            lines.push(self.make_line(cur, bad));
         }
         lines
     }
 
-    fn make_line(&self, toks: Vec<Token<'s>>) -> Line<'s> {
+    fn make_line(&self, toks: Vec<Token<'s>>, lex_error: bool) -> Line<'s> {
         let first = toks[0].start;
         let line_start = self.src[..first].rfind('\n').map(|i| i + 1).unwrap_or(0);
         let indent = &self.src[line_start..first];
         // a line continuing a bracket from the line before keeps that line's indentation
-        Line { indent, toks }
+        Line { indent, toks, lex_error }
     }
 
     fn line_span(&self, l: &Line) -> Span {
@@ -337,13 +349,20 @@ impl<'s> P<'s> {
 
     /// Statements of one block whose lines have exactly `indent`.
     fn block(&mut self, lines: &[Line<'s>], idx: &mut usize, indent: &str) -> Vec<Stmt> {
+        self.levels.push(indent.to_string());
+        let out = self.block_inner(lines, idx, indent);
+        self.levels.pop();
+        out
+    }
+
+    fn block_inner(&mut self, lines: &[Line<'s>], idx: &mut usize, indent: &str) -> Vec<Stmt> {
         let mut out = Vec::new();
         while *idx < lines.len() {
             let line = &lines[*idx];
             if line.indent != indent {
                 if line.indent.len() < indent.len() || !line.indent.starts_with(indent) {
                     // end of this block (the caller checks that the dedent matches a level)
-                    if !indent.starts_with(line.indent) {
+                    if !indent.starts_with(line.indent) || !self.levels.iter().any(|l| l == line.indent) {
                         let sp = self.line_span(line);
                         self.diags.push(
                             Diagnostic::error("E0103", "indentation does not match any outer block")
@@ -408,6 +427,13 @@ impl<'s> P<'s> {
 
     fn statement(&mut self, lines: &[Line<'s>], idx: &mut usize, line: &Line<'s>, indent: &str) -> Option<Stmt> {
         let toks = &line.toks;
+        if line.lex_error || toks.is_empty() {
+            // skip an indented body too, so its lines do not count as unexpected indentation
+            while *idx < lines.len() && lines[*idx].indent.len() > indent.len() && lines[*idx].indent.starts_with(indent) {
+                *idx += 1;
+            }
+            return None;
+        }
         let form = self.classify(toks);
         let span = self.line_span(line);
         let ts: Vec<T<'s>> = toks.iter().map(|t| T { tok: t.tok, text: t.text }).collect();
