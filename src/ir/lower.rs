@@ -1246,13 +1246,28 @@ impl<'a> L<'a> {
                         continue;
                     }
                     let kind = spec.params.get(i).map(|p| p.kind);
+                    if i >= spec.params.len() && i < spec.max_positional() {
+                        // Strawberry Fields' writer adds this argument (e.g. Fouriergate's
+                        // fixed angle); Blackbird keeps it, SF's constructor would refuse it
+                        self.push(
+                            Diagnostic::warning("W0009", format!("`{}` takes no argument here; Strawberry Fields' writer adds it", name.name))
+                                .with_primary(e.span, "extra argument kept as written")
+                                .with_note(signature(spec))
+                                .with_help("remove it: Strawberry Fields' own loader rejects this argument"),
+                        );
+                        match self.arg(e, None) {
+                            Some(a) => pos.push(a),
+                            None => ok = false,
+                        }
+                        continue;
+                    }
                     if i >= spec.params.len() {
-                        let extra = match (args.get(spec.params.len()), args.last()) {
+                        let extra = match (args.get(spec.max_positional()), args.last()) {
                             (Some(OpArg::Positional(a) | OpArg::Keyword(_, a)), Some(OpArg::Positional(b) | OpArg::Keyword(_, b))) => a.span.join(b.span),
                             _ => e.span,
                         };
                         ok = false;
-                        if i > spec.params.len() {
+                        if i > spec.max_positional() {
                             continue;
                         }
                         self.push(
