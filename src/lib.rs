@@ -8,4 +8,5 @@
 pub mod diag;
 pub mod ir;
 pub mod sema;
+pub mod sim;
 pub mod source;

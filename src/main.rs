@@ -4,7 +4,11 @@
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "cvc", version, about = "Compile, simulate and train photonic quantum circuits")]
+#[command(
+    name = "cvc",
+    version,
+    about = "Compile, simulate and train photonic quantum circuits"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

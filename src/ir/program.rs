@@ -149,9 +149,15 @@ pub struct Array {
 pub enum Expr {
     Const(f64),
     /// Element `index` (flat, row-major) of `Program::inputs[input]`.
-    Input { input: usize, index: usize },
+    Input {
+        input: usize,
+        index: usize,
+    },
     /// Element `index` (flat, row-major) of `Program::params[param]`.
-    Param { param: usize, index: usize },
+    Param {
+        param: usize,
+        index: usize,
+    },
     /// A free `{name}` parameter, bound at run time.
     Free(String),
     /// `qN`: the outcome of a measurement on mode N (feed-forward).
@@ -229,7 +235,10 @@ pub enum ObservableKind {
 impl Program {
     /// Total number of trainable real parameters (length of the flat parameter vector).
     pub fn param_count(&self) -> usize {
-        self.params.iter().map(|p| p.shape.iter().product::<usize>()).sum()
+        self.params
+            .iter()
+            .map(|p| p.shape.iter().product::<usize>())
+            .sum()
     }
 
     /// Offset of `params[param]` in the flat parameter vector.
@@ -242,7 +251,10 @@ impl Program {
 
     /// Total number of real input values.
     pub fn input_count(&self) -> usize {
-        self.inputs.iter().map(|p| p.shape.iter().product::<usize>()).sum()
+        self.inputs
+            .iter()
+            .map(|p| p.shape.iter().product::<usize>())
+            .sum()
     }
 
     /// Offset of `inputs[input]` in the flat input vector.

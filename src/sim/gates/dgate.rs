@@ -1,0 +1,68 @@
+//! Dgate(r, phi): displacement.
+//!
+//! SF 0.23 convention: `D(alpha) = exp(alpha a^+ - alpha^* a)`, `alpha = r e^{i phi}` (r may be
+//! negative). Generating function `e^{-r^2/2} exp(alpha x - alpha^* y + x y)` gives
+//!   D[0,0] = e^{-r^2/2},  sqrt(m) D[m,0] = alpha D[m-1,0],
+//!   sqrt(n) D[m,n] = -alpha^* D[m,n-1] + sqrt(m) D[m-1,n-1].
+//! d/dr: forward mode of the recurrence (d alpha/dr = e^{i phi}). d/dphi:
+//! `D(r,phi) = R(phi) D(r,0) R(-phi)`, so `dD/dphi[m,n] = i (m - n) D[m,n]`.
+
+use super::{sq, I, ZERO};
+use num_complex::Complex64 as C;
+
+/// Row-major `cutoff x cutoff` matrix of Dgate(r, phi).
+pub fn matrix(r: f64, phi: f64, cutoff: usize, out: &mut [C]) {
+    build(r, phi, cutoff, out, None);
+}
+
+/// U into `u`, dU/dr into `d_r`, dU/dphi into `d_phi`.
+pub fn d_matrix(r: f64, phi: f64, cutoff: usize, u: &mut [C], d_r: &mut [C], d_phi: &mut [C]) {
+    build(r, phi, cutoff, u, Some(d_r));
+    assert_eq!(d_phi.len(), cutoff * cutoff);
+    for m in 0..cutoff {
+        for n in 0..cutoff {
+            d_phi[m * cutoff + n] = I * (m as f64 - n as f64) * u[m * cutoff + n];
+        }
+    }
+}
+
+fn build(r: f64, phi: f64, c: usize, out: &mut [C], mut dr: Option<&mut [C]>) {
+    assert_eq!(out.len(), c * c);
+    if c == 0 {
+        return;
+    }
+    let e = C::from_polar(1.0, phi);
+    let a = e * r;
+    let ac = a.conj();
+    let g = (-0.5 * r * r).exp();
+    out[0] = C::new(g, 0.0);
+    if let Some(d) = dr.as_deref_mut() {
+        assert_eq!(d.len(), c * c);
+        d[0] = C::new(-r * g, 0.0);
+    }
+    for m in 1..c {
+        let f = 1.0 / sq(m);
+        let prev = out[(m - 1) * c];
+        out[m * c] = a * prev * f;
+        if let Some(d) = dr.as_deref_mut() {
+            d[m * c] = (e * prev + a * d[(m - 1) * c]) * f;
+        }
+    }
+    for m in 0..c {
+        for n in 1..c {
+            let f = 1.0 / sq(n);
+            let left = out[m * c + n - 1];
+            let diag = if m > 0 {
+                out[(m - 1) * c + n - 1]
+            } else {
+                ZERO
+            };
+            out[m * c + n] = (sq(m) * diag - ac * left) * f;
+            if let Some(d) = dr.as_deref_mut() {
+                let dl = d[m * c + n - 1];
+                let dd = if m > 0 { d[(m - 1) * c + n - 1] } else { ZERO };
+                d[m * c + n] = (sq(m) * dd - e.conj() * left - ac * dl) * f;
+            }
+        }
+    }
+}

@@ -1,0 +1,174 @@
+//! Gate matrices: one file per gate (convention, `matrix`, `d_matrix`), plus the shared
+//! photon-number-sector layout of two-mode gates.
+//!
+//! One-mode dense gates write a row-major `cutoff x cutoff` matrix, `out[m * c + n] = <m|U|n>`.
+//! Diagonal gates write `out[n] = <n|U|n>`. Two-mode gates write a [`SectorKind`]-structured
+//! flat vector (see [`SectorTable`]): BSgate/MZgate/passive gates conserve n0 + n1
+//! ([`SectorKind::Sum`]), S2gate conserves n0 - n1 ([`SectorKind::Diff`]).
+//!
+//! All matrix elements are the exact elements of the infinite-dimensional operator restricted
+//! to n < cutoff, computed by the Gaussian-generating-function recurrences (as The Walrus does):
+//! if `sum_k Z[k] x^k / sqrt(k!) = C exp(b.x + x^T R x / 2)` then
+//! `sqrt(k_i + 1) Z[k + e_i] = b_i Z[k] + sum_j R_ij sqrt(k_j) Z[k - e_j]`, every term lowering
+//! an index, so truncation never needs elements outside the cutoff. Derivatives are the
+//! forward-mode derivatives of the same recurrences (exact), or phase identities
+//! (`G(phi) = R(phi) G(0) R(-phi)` gives `dG/dphi = i (n_out - n_in) G`).
+//!
+//! Buffer lengths are the caller's contract: a wrong length is a programming error and panics.
+
+pub mod bsgate;
+pub mod dgate;
+pub mod kgate;
+pub mod mzgate;
+pub mod passive;
+pub mod rgate;
+pub mod s2gate;
+pub mod sgate;
+pub mod vgate;
+
+use num_complex::Complex64 as C;
+
+pub(crate) const ZERO: C = C::new(0.0, 0.0);
+pub(crate) const I: C = C::new(0.0, 1.0);
+
+/// sqrt(n) as f64 (the ladder-operator factor).
+#[inline]
+pub(crate) fn sq(n: usize) -> f64 {
+    (n as f64).sqrt()
+}
+
+/// Which photon-number combination a two-mode gate conserves.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum SectorKind {
+    /// n0 + n1 = N, sectors N = 0 ..= 2(c-1); states ordered by n0 increasing.
+    Sum,
+    /// n0 - n1 = delta, sectors delta = -(c-1) ..= c-1 (index delta + c - 1); states ordered
+    /// by n1 increasing.
+    Diff,
+}
+
+/// One sector: `len` states `(n0_lo + i, n1_lo + step1 * i)` for i in 0..len, and the dense
+/// `len x len` block `data[start + i * len + j] = <state i| U |state j>`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Sector {
+    pub start: usize,
+    pub len: usize,
+    pub n0_lo: usize,
+    pub n1_lo: usize,
+    /// +1 (Diff) or -1 (Sum).
+    pub step1: isize,
+}
+
+impl Sector {
+    /// The i-th state's (n0, n1).
+    #[inline]
+    pub fn state(&self, i: usize) -> (usize, usize) {
+        (
+            self.n0_lo + i,
+            (self.n1_lo as isize + self.step1 * i as isize) as usize,
+        )
+    }
+}
+
+/// The sector layout of a two-mode gate at one cutoff. Build once per (kind, cutoff) and reuse.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SectorTable {
+    pub kind: SectorKind,
+    pub cutoff: usize,
+    pub sectors: Vec<Sector>,
+    /// Total number of stored elements (sum of len^2).
+    pub total: usize,
+    /// Largest sector length (= cutoff).
+    pub max_len: usize,
+}
+
+impl SectorTable {
+    pub fn new(kind: SectorKind, cutoff: usize) -> Self {
+        let c = cutoff;
+        let mut sectors = Vec::with_capacity(2 * c);
+        let mut start = 0;
+        if c > 0 {
+            for s in 0..(2 * c - 1) {
+                let sec = match kind {
+                    SectorKind::Sum => {
+                        let lo = s.saturating_sub(c - 1);
+                        let hi = s.min(c - 1);
+                        Sector {
+                            start,
+                            len: hi - lo + 1,
+                            n0_lo: lo,
+                            n1_lo: s - lo,
+                            step1: -1,
+                        }
+                    }
+                    SectorKind::Diff => {
+                        let delta = s as isize - (c as isize - 1);
+                        let n1_lo = if delta < 0 { (-delta) as usize } else { 0 };
+                        let n0_lo = (n1_lo as isize + delta) as usize;
+                        let len = c - n1_lo.max(n0_lo);
+                        Sector {
+                            start,
+                            len,
+                            n0_lo,
+                            n1_lo,
+                            step1: 1,
+                        }
+                    }
+                };
+                start += sec.len * sec.len;
+                sectors.push(sec);
+            }
+        }
+        SectorTable {
+            kind,
+            cutoff,
+            sectors,
+            total: start,
+            max_len: c,
+        }
+    }
+
+    /// (sector number, position in sector) of the two-mode state (n0, n1).
+    #[inline]
+    pub fn locate(&self, n0: usize, n1: usize) -> (usize, usize) {
+        match self.kind {
+            SectorKind::Sum => {
+                let s = n0 + n1;
+                (s, n0 - self.sectors[s].n0_lo)
+            }
+            SectorKind::Diff => {
+                let s = (n0 + self.cutoff - 1) - n1;
+                (s, n1 - self.sectors[s].n1_lo)
+            }
+        }
+    }
+
+    /// Flat index of <m, n| U |p, q> in sector data; `None` when it is structurally zero.
+    #[inline]
+    pub fn index(&self, m: usize, n: usize, p: usize, q: usize) -> Option<usize> {
+        let (s, i) = self.locate(m, n);
+        let (s2, j) = self.locate(p, q);
+        if s != s2 {
+            return None;
+        }
+        let sec = &self.sectors[s];
+        Some(sec.start + i * sec.len + j)
+    }
+
+    /// Expand sector data into the dense tensor `T[((m * c + n) * c + p) * c + q]` =
+    /// <m|_0 <n|_1 U |p>_0 |q>_1 (The Walrus layout; for tests and debugging).
+    pub fn to_dense(&self, data: &[C]) -> Vec<C> {
+        let c = self.cutoff;
+        let mut t = vec![ZERO; c * c * c * c];
+        for sec in &self.sectors {
+            for i in 0..sec.len {
+                let (m, n) = sec.state(i);
+                for j in 0..sec.len {
+                    let (p, q) = sec.state(j);
+                    t[((m * c + n) * c + p) * c + q] = data[sec.start + i * sec.len + j];
+                }
+            }
+        }
+        t
+    }
+}

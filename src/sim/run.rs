@@ -1,0 +1,492 @@
+//! Running a resolved op list (gate name + numeric params + modes) on a Ket: the [`Gate`]
+//! enum, the [`Simulator`] that owns every cache and buffer, and [`run_ops`].
+
+use super::apply::{apply_1mode, apply_2mode, apply_diag, Which, Workspace};
+use super::gates::{
+    bsgate, dgate, kgate, mzgate, rgate, s2gate, sgate, vgate, SectorKind, SectorTable, ZERO,
+};
+use super::state::Ket;
+use super::SimError;
+use num_complex::Complex64 as C;
+
+/// A gate with numeric parameters in SF 0.23 argument order.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Gate {
+    Dgate { r: f64, phi: f64 },
+    Sgate { r: f64, phi: f64 },
+    Rgate { phi: f64 },
+    Kgate { kappa: f64 },
+    Vgate { gamma: f64 },
+    BSgate { theta: f64, phi: f64 },
+    S2gate { r: f64, phi: f64 },
+    MZgate { phi_in: f64, phi_ex: f64 },
+}
+
+/// How a gate's matrix is stored (and so which `apply_*` runs it).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Structure {
+    /// `cutoff` diagonal entries.
+    Diagonal,
+    /// `cutoff x cutoff` row-major.
+    Dense1,
+    /// Sector data over a [`SectorTable`] of this kind.
+    Sectors(SectorKind),
+}
+
+impl Gate {
+    /// Build from an op name (SF spelling) and its numeric parameters; SF defaults fill
+    /// omitted trailing parameters (`phi = 0`, MZgate's `phi_ex = 0`, BSgate's
+    /// `theta = pi/4`).
+    pub fn from_name(name: &str, p: &[f64]) -> Result<Gate, SimError> {
+        let get = |i: usize, default: Option<f64>| -> Result<f64, SimError> {
+            p.get(i)
+                .copied()
+                .or(default)
+                .ok_or_else(|| SimError::BadOp(format!("{name}: missing parameter {}", i + 1)))
+        };
+        let max = match name {
+            "Rgate" | "Kgate" | "Vgate" => 1,
+            _ => 2,
+        };
+        if p.len() > max {
+            return Err(SimError::BadOp(format!(
+                "{name}: takes at most {max} parameters, got {}",
+                p.len()
+            )));
+        }
+        Ok(match name {
+            "Dgate" => Gate::Dgate {
+                r: get(0, None)?,
+                phi: get(1, Some(0.0))?,
+            },
+            "Sgate" => Gate::Sgate {
+                r: get(0, None)?,
+                phi: get(1, Some(0.0))?,
+            },
+            "Rgate" => Gate::Rgate { phi: get(0, None)? },
+            "Kgate" => Gate::Kgate {
+                kappa: get(0, None)?,
+            },
+            "Vgate" => Gate::Vgate {
+                gamma: get(0, None)?,
+            },
+            "BSgate" => Gate::BSgate {
+                theta: get(0, Some(std::f64::consts::FRAC_PI_4))?,
+                phi: get(1, Some(0.0))?,
+            },
+            "S2gate" => Gate::S2gate {
+                r: get(0, None)?,
+                phi: get(1, Some(0.0))?,
+            },
+            "MZgate" => Gate::MZgate {
+                phi_in: get(0, None)?,
+                phi_ex: get(1, Some(0.0))?,
+            },
+            _ => return Err(SimError::Unsupported(name.to_string())),
+        })
+    }
+
+    /// Number of modes the gate acts on.
+    pub fn num_modes(&self) -> usize {
+        match self {
+            Gate::BSgate { .. } | Gate::S2gate { .. } | Gate::MZgate { .. } => 2,
+            _ => 1,
+        }
+    }
+
+    /// The real parameters in SF order.
+    pub fn params(&self) -> Vec<f64> {
+        match *self {
+            Gate::Dgate { r, phi } | Gate::Sgate { r, phi } | Gate::S2gate { r, phi } => {
+                vec![r, phi]
+            }
+            Gate::Rgate { phi } => vec![phi],
+            Gate::Kgate { kappa } => vec![kappa],
+            Gate::Vgate { gamma } => vec![gamma],
+            Gate::BSgate { theta, phi } => vec![theta, phi],
+            Gate::MZgate { phi_in, phi_ex } => vec![phi_in, phi_ex],
+        }
+    }
+
+    pub fn structure(&self) -> Structure {
+        match self {
+            Gate::Rgate { .. } | Gate::Kgate { .. } => Structure::Diagonal,
+            Gate::BSgate { .. } | Gate::MZgate { .. } => Structure::Sectors(SectorKind::Sum),
+            Gate::S2gate { .. } => Structure::Sectors(SectorKind::Diff),
+            _ => Structure::Dense1,
+        }
+    }
+}
+
+/// Owns the per-cutoff caches (sector tables, Vgate eigenbasis) and every buffer, so that
+/// building and applying gates allocates nothing after warm-up.
+#[derive(Clone, Debug)]
+pub struct Simulator {
+    pub cutoff: usize,
+    sum: SectorTable,
+    diff: SectorTable,
+    vbasis: Option<vgate::VgateBasis>,
+    /// Matrix buffer (large enough for any structure).
+    mat: Vec<C>,
+    /// Derivative buffers, one per real parameter (at most 2).
+    dmat: [Vec<C>; 2],
+    pub ws: Workspace,
+}
+
+impl Simulator {
+    pub fn new(cutoff: usize) -> Self {
+        let sum = SectorTable::new(SectorKind::Sum, cutoff);
+        let diff = SectorTable::new(SectorKind::Diff, cutoff);
+        let n = sum.total.max(diff.total).max(cutoff * cutoff);
+        Simulator {
+            cutoff,
+            sum,
+            diff,
+            vbasis: None,
+            mat: vec![ZERO; n],
+            dmat: [vec![ZERO; n], vec![ZERO; n]],
+            ws: Workspace::new(),
+        }
+    }
+
+    /// The sector table of a kind at this cutoff.
+    pub fn table(&self, kind: SectorKind) -> &SectorTable {
+        match kind {
+            SectorKind::Sum => &self.sum,
+            SectorKind::Diff => &self.diff,
+        }
+    }
+
+    fn len_of(&self, s: Structure) -> usize {
+        match s {
+            Structure::Diagonal => self.cutoff,
+            Structure::Dense1 => self.cutoff * self.cutoff,
+            Structure::Sectors(k) => self.table(k).total,
+        }
+    }
+
+    fn vbasis(&mut self) -> &vgate::VgateBasis {
+        if self.vbasis.is_none() {
+            self.vbasis = Some(vgate::VgateBasis::new(self.cutoff));
+        }
+        self.vbasis.get_or_insert_with(|| vgate::VgateBasis::new(0))
+    }
+
+    /// Build the gate's matrix into the internal buffer; returns it (length by structure).
+    pub fn matrix(&mut self, g: &Gate) -> &[C] {
+        let c = self.cutoff;
+        let n = self.len_of(g.structure());
+        let mut mat = std::mem::take(&mut self.mat);
+        {
+            let out = &mut mat[..n];
+            match *g {
+                Gate::Dgate { r, phi } => dgate::matrix(r, phi, c, out),
+                Gate::Sgate { r, phi } => sgate::matrix(r, phi, c, out),
+                Gate::Rgate { phi } => rgate::matrix(phi, c, out),
+                Gate::Kgate { kappa } => kgate::matrix(kappa, c, out),
+                Gate::Vgate { gamma } => vgate::matrix(gamma, self.vbasis(), out),
+                Gate::BSgate { theta, phi } => bsgate::matrix(theta, phi, &self.sum, out),
+                Gate::S2gate { r, phi } => s2gate::matrix(r, phi, &self.diff, out),
+                Gate::MZgate { phi_in, phi_ex } => mzgate::matrix(phi_in, phi_ex, &self.sum, out),
+            }
+        }
+        self.mat = mat;
+        &self.mat[..n]
+    }
+
+    /// Build U and dU/dparam_k for every real parameter into internal buffers; returns
+    /// (U, [dU/dp0, dU/dp1]) — unused derivative slots are empty.
+    pub fn d_matrix(&mut self, g: &Gate) -> (&[C], [&[C]; 2]) {
+        let c = self.cutoff;
+        let n = self.len_of(g.structure());
+        let mut mat = std::mem::take(&mut self.mat);
+        let [mut d0, mut d1] = std::mem::take(&mut self.dmat);
+        let np = {
+            let (u, a, b) = (&mut mat[..n], &mut d0[..n], &mut d1[..n]);
+            match *g {
+                Gate::Dgate { r, phi } => {
+                    dgate::d_matrix(r, phi, c, u, a, b);
+                    2
+                }
+                Gate::Sgate { r, phi } => {
+                    sgate::d_matrix(r, phi, c, u, a, b);
+                    2
+                }
+                Gate::Rgate { phi } => {
+                    rgate::matrix(phi, c, u);
+                    rgate::d_matrix(phi, c, a);
+                    1
+                }
+                Gate::Kgate { kappa } => {
+                    kgate::matrix(kappa, c, u);
+                    kgate::d_matrix(kappa, c, a);
+                    1
+                }
+                Gate::Vgate { gamma } => {
+                    let vb = self.vbasis().clone();
+                    vgate::matrix(gamma, &vb, u);
+                    vgate::d_matrix(gamma, &vb, a);
+                    1
+                }
+                Gate::BSgate { theta, phi } => {
+                    bsgate::d_matrix(theta, phi, &self.sum, u, a, b);
+                    2
+                }
+                Gate::S2gate { r, phi } => {
+                    s2gate::d_matrix(r, phi, &self.diff, u, a, b);
+                    2
+                }
+                Gate::MZgate { phi_in, phi_ex } => {
+                    mzgate::d_matrix(phi_in, phi_ex, &self.sum, u, a, b);
+                    2
+                }
+            }
+        };
+        self.mat = mat;
+        self.dmat = [d0, d1];
+        let d1n = if np == 2 { n } else { 0 };
+        (&self.mat[..n], [&self.dmat[0][..n], &self.dmat[1][..d1n]])
+    }
+
+    /// Apply an already built matrix `m` of structure `s` to a tensor of `axes` axes.
+    #[allow(clippy::too_many_arguments)]
+    pub fn apply_matrix(
+        &mut self,
+        data: &mut [C],
+        axes: usize,
+        s: Structure,
+        m: &[C],
+        modes: &[usize],
+        which: Which,
+    ) -> Result<(), SimError> {
+        let c = self.cutoff;
+        check_modes(
+            modes,
+            axes,
+            if matches!(s, Structure::Sectors(_)) {
+                2
+            } else {
+                1
+            },
+        )?;
+        match s {
+            Structure::Diagonal => apply_diag(data, axes, c, modes[0], m, which),
+            Structure::Dense1 => apply_1mode(data, axes, c, modes[0], m, which, &mut self.ws),
+            Structure::Sectors(k) => {
+                let t = match k {
+                    SectorKind::Sum => &self.sum,
+                    SectorKind::Diff => &self.diff,
+                };
+                apply_2mode(data, axes, c, modes[0], modes[1], t, m, which, &mut self.ws)
+            }
+        }
+        Ok(())
+    }
+
+    /// Build and apply a gate to a ket (U or, with `Which::Adjoint`, U^H).
+    pub fn apply(
+        &mut self,
+        ket: &mut Ket,
+        g: &Gate,
+        modes: &[usize],
+        which: Which,
+    ) -> Result<(), SimError> {
+        if ket.cutoff != self.cutoff {
+            return Err(SimError::Shape(format!(
+                "simulator cutoff {} but ket cutoff {}",
+                self.cutoff, ket.cutoff
+            )));
+        }
+        check_modes(modes, ket.modes, g.num_modes())?;
+        let s = g.structure();
+        self.matrix(g);
+        let n = self.len_of(s);
+        let m = std::mem::take(&mut self.mat);
+        let r = self.apply_matrix(&mut ket.amps, ket.modes, s, &m[..n], modes, which);
+        self.mat = m;
+        r
+    }
+}
+
+/// Check a gate's mode list against the state.
+pub fn check_modes(modes: &[usize], axes: usize, want: usize) -> Result<(), SimError> {
+    if modes.len() != want {
+        return Err(SimError::BadOp(format!(
+            "gate acts on {want} mode(s) but {} given",
+            modes.len()
+        )));
+    }
+    if let Some(&m) = modes.iter().find(|&&m| m >= axes) {
+        return Err(SimError::BadMode {
+            mode: m,
+            modes: axes,
+        });
+    }
+    if want == 2 && modes[0] == modes[1] {
+        return Err(SimError::BadOp(format!(
+            "two-mode gate on the same mode {} twice",
+            modes[0]
+        )));
+    }
+    Ok(())
+}
+
+/// One resolved operation: name as in the gate table, numeric parameters, modes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OpSpec {
+    pub name: String,
+    pub params: Vec<f64>,
+    pub modes: Vec<usize>,
+}
+
+/// Run `ops` from the vacuum of `modes` modes at `cutoff` and return the final ket.
+pub fn run_ops(ops: &[OpSpec], modes: usize, cutoff: usize) -> Result<Ket, SimError> {
+    let mut ket = Ket::vacuum(modes, cutoff)?;
+    let mut sim = Simulator::new(cutoff);
+    for op in ops {
+        if let Some(prep) = Prep::from_name(&op.name, &op.params)? {
+            check_modes(&op.modes, modes, 1)?;
+            prepare_mode(&mut ket, op.modes[0], &prep)?;
+            continue;
+        }
+        let g = Gate::from_name(&op.name, &op.params)?;
+        sim.apply(&mut ket, &g, &op.modes, Which::U)?;
+    }
+    Ok(ket)
+}
+
+/// A pure one-mode state preparation (SF 0.23 argument order).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Prep {
+    Vacuum,
+    /// `D(r e^{i phi})|0>`.
+    Coherent {
+        r: f64,
+        phi: f64,
+    },
+    /// `S(r e^{i phi})|0>`.
+    Squeezed {
+        r: f64,
+        phi: f64,
+    },
+    /// `D(r_d e^{i phi_d}) S(r_s e^{i phi_s})|0>`.
+    DisplacedSqueezed {
+        r_d: f64,
+        phi_d: f64,
+        r_s: f64,
+        phi_s: f64,
+    },
+    /// `|n>` (n < cutoff).
+    Fock {
+        n: usize,
+    },
+}
+
+impl Prep {
+    /// From an op name and numeric parameters (SF defaults for omitted trailing ones).
+    pub fn from_name(name: &str, p: &[f64]) -> Result<Option<Prep>, SimError> {
+        let get = |i: usize| p.get(i).copied().unwrap_or(0.0);
+        Ok(Some(match name {
+            "Vacuum" | "Vac" => Prep::Vacuum,
+            "Coherent" => Prep::Coherent {
+                r: get(0),
+                phi: get(1),
+            },
+            "Squeezed" => Prep::Squeezed {
+                r: get(0),
+                phi: get(1),
+            },
+            "DisplacedSqueezed" => Prep::DisplacedSqueezed {
+                r_d: get(0),
+                phi_d: get(1),
+                r_s: get(2),
+                phi_s: get(3),
+            },
+            "Fock" => {
+                let n = get(0);
+                if n < 0.0 || n.fract() != 0.0 {
+                    return Err(SimError::BadOp(format!(
+                        "Fock: photon number must be a non-negative integer, got {n}"
+                    )));
+                }
+                Prep::Fock { n: n as usize }
+            }
+            _ => return Ok(None),
+        }))
+    }
+
+    /// The one-mode ket `out[n] = <n|prep>` at `cutoff` (exact amplitudes, unnormalised by
+    /// truncation). Errors for a Fock state beyond the cutoff.
+    pub fn ket(&self, cutoff: usize, out: &mut [C]) -> Result<(), SimError> {
+        let c = cutoff;
+        assert_eq!(out.len(), c);
+        let mut m = vec![ZERO; c * c];
+        let col0 = |m: &[C], out: &mut [C]| {
+            for n in 0..c {
+                out[n] = m[n * c];
+            }
+        };
+        match *self {
+            Prep::Vacuum => {
+                out.fill(ZERO);
+                out[0] = C::new(1.0, 0.0);
+            }
+            Prep::Coherent { r, phi } => {
+                dgate::matrix(r, phi, c, &mut m);
+                col0(&m, out);
+            }
+            Prep::Squeezed { r, phi } => {
+                sgate::matrix(r, phi, c, &mut m);
+                col0(&m, out);
+            }
+            Prep::DisplacedSqueezed {
+                r_d,
+                phi_d,
+                r_s,
+                phi_s,
+            } => {
+                let mut s = vec![ZERO; c];
+                sgate::matrix(r_s, phi_s, c, &mut m);
+                col0(&m, &mut s);
+                dgate::matrix(r_d, phi_d, c, &mut m);
+                for (i, o) in out.iter_mut().enumerate() {
+                    *o = (0..c).map(|k| m[i * c + k] * s[k]).sum();
+                }
+            }
+            Prep::Fock { n } => {
+                if n >= c {
+                    return Err(SimError::BadOp(format!(
+                        "Fock({n}) needs cutoff > {n}, cutoff is {c}"
+                    )));
+                }
+                out.fill(ZERO);
+                out[n] = C::new(1.0, 0.0);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Replace `mode` of a pure state by `prep`. A ket can only do this when that mode is in the
+/// vacuum and unentangled (all amplitude at n_mode = 0, as at the start of a circuit);
+/// otherwise SF traces the mode out, which needs the mixed-state simulator.
+pub fn prepare_mode(ket: &mut Ket, mode: usize, prep: &Prep) -> Result<(), SimError> {
+    check_modes(&[mode], ket.modes, 1)?;
+    let c = ket.cutoff;
+    let s = ket.stride(mode);
+    let mut phi = vec![ZERO; c];
+    prep.ket(c, &mut phi)?;
+    for chunk in ket.amps.chunks_exact_mut(c * s) {
+        if chunk[s..].iter().any(|z| *z != ZERO) {
+            return Err(SimError::BadOp(format!(
+                "preparation on mode {mode}, which is not in the vacuum: needs the mixed-state simulator"
+            )));
+        }
+        for n in (0..c).rev() {
+            for j in 0..s {
+                chunk[n * s + j] = chunk[j] * phi[n];
+            }
+        }
+    }
+    Ok(())
+}
