@@ -9,6 +9,7 @@ pub mod diag;
 pub mod driver;
 pub mod ir;
 pub mod sema;
+pub mod sim;
 pub mod source;
 pub mod syntax;
 

@@ -7,7 +7,11 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 
 #[derive(Parser)]
-#[command(name = "cvc", version, about = "Compile, simulate and train photonic quantum circuits")]
+#[command(
+    name = "cvc",
+    version,
+    about = "Compile, simulate and train photonic quantum circuits"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
