@@ -2,5 +2,6 @@
 //! (lower.rs) and the scalar expression tape (tape.rs).
 
 pub mod program;
+pub mod tape;
 
 pub use program::*;

@@ -1,0 +1,961 @@
+//! The scalar expression tape: IR [`Expr`]s flattened into a plain indexed `Vec<Node>` with
+//! equal subexpressions shared, evaluated forward and differentiated in reverse mode.
+//!
+//! Nodes are appended in topological order (children before parents), so a forward sweep in
+//! index order and a reverse sweep in the opposite order are all that evaluation and
+//! differentiation need. Leaves are constants, inputs, params (flat indices), free
+//! `{parameters}`, measured values `qN` and observable slots (expectation values of the final
+//! state, filled in by the executor before the output nodes are evaluated).
+//!
+//! Derivative conventions at non-smooth points (documented because tests pin them):
+//! `abs'(0) = 0`, `sign' = 0`, `min`/`max` send the gradient to the first argument on a tie,
+//! `clip(x, lo, hi)` sends it to `x` for `lo <= x <= hi` and to the active bound otherwise,
+//! `pow(a, b)` gives `d/db = a^b ln a` only for `a > 0` (0 elsewhere, where it is undefined or
+//! the real power is not differentiable in `b`).
+
+use crate::ir::program::{BinaryOp, Expr, Func, Observable, ObservableKind, Program, Stat};
+use std::collections::HashMap;
+
+/// Index of a node in a [`Tape`].
+pub type NodeId = u32;
+
+/// Errors building a tape from IR expressions.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TapeError {
+    #[error("function {func:?} takes {expected} argument(s), got {got}")]
+    Arity {
+        func: Func,
+        expected: &'static str,
+        got: usize,
+    },
+    #[error("input {input} element {index} is out of range")]
+    InputIndex { input: usize, index: usize },
+    #[error("param {param} element {index} is out of range")]
+    ParamIndex { param: usize, index: usize },
+    #[error("an observable ({0:?}) may only appear in an output expression")]
+    ObservableOutsideOutput(Observable),
+    #[error("var() of the norm is not defined")]
+    VarOfNorm,
+}
+
+/// One-argument elementary functions.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Unary {
+    Neg,
+    Sqrt,
+    Exp,
+    Log,
+    Sin,
+    Cos,
+    Tan,
+    Arcsin,
+    Arccos,
+    Arctan,
+    Sinh,
+    Cosh,
+    Tanh,
+    Arcsinh,
+    Arccosh,
+    Arctanh,
+    Abs,
+    Sign,
+}
+
+/// Two-argument operations.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Binary {
+    Add,
+    Sub,
+    Mul,
+    Div,
+    Pow,
+    Atan2,
+    Min,
+    Max,
+}
+
+/// An observable as a hashable key (the quadrature angle by its bits).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum ObsKey {
+    X(usize),
+    P(usize),
+    Quad(usize, u64),
+    N(usize),
+    Norm,
+}
+
+/// A tape node. Leaves hold flat indices; interior nodes hold the ids of their children,
+/// which are always smaller than their own id.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Node {
+    /// A constant, by its bit pattern (so nodes can be hashed for sharing).
+    Const(u64),
+    /// Flat index into the input vector.
+    Input(usize),
+    /// Flat index into the parameter vector.
+    Param(usize),
+    /// Index into [`Tape::free_names`].
+    Free(usize),
+    /// Outcome of a measurement on this mode.
+    Measured(usize),
+    /// Index into [`Tape::observables`].
+    Obs(usize),
+    Unary(Unary, NodeId),
+    Binary(Binary, NodeId, NodeId),
+    /// `clip(x, lo, hi)`.
+    Clip(NodeId, NodeId, NodeId),
+}
+
+/// What a node's value depends on (the executor uses this to split the work between
+/// parameter binding, per-input evaluation and the outputs).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Deps {
+    pub input: bool,
+    pub param: bool,
+    pub free: bool,
+    pub measured: bool,
+    pub obs: bool,
+}
+
+impl Deps {
+    fn or(self, o: Deps) -> Deps {
+        Deps {
+            input: self.input | o.input,
+            param: self.param | o.param,
+            free: self.free | o.free,
+            measured: self.measured | o.measured,
+            obs: self.obs | o.obs,
+        }
+    }
+}
+
+/// An observable requested by the outputs: a statistic of one kind.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ObsSlot {
+    pub stat: Stat,
+    pub kind: ObservableKind,
+}
+
+/// Leaf values for one forward evaluation.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Leaves<'a> {
+    pub inputs: &'a [f64],
+    pub params: &'a [f64],
+    pub free: &'a [f64],
+    pub measured: &'a [f64],
+    pub obs: &'a [f64],
+}
+
+/// Gradients of the leaves, accumulated (`+=`) by [`Tape::reverse`]. Empty slices are skipped.
+#[derive(Debug, Default)]
+pub struct LeafGrads<'a> {
+    pub inputs: &'a mut [f64],
+    pub params: &'a mut [f64],
+    pub free: &'a mut [f64],
+    pub obs: &'a mut [f64],
+}
+
+/// The scalar tape.
+#[derive(Clone, Debug, Default)]
+pub struct Tape {
+    nodes: Vec<Node>,
+    deps: Vec<Deps>,
+    share: HashMap<Node, NodeId>,
+    obs: Vec<ObsSlot>,
+    /// Keyed by (is variance, observable).
+    obs_index: HashMap<(bool, ObsKey), usize>,
+    /// Names of free parameters, indexed by `Node::Free`.
+    pub free_names: Vec<String>,
+    input_len: Vec<usize>,
+    input_off: Vec<usize>,
+    param_len: Vec<usize>,
+    param_off: Vec<usize>,
+}
+
+fn obs_key(kind: ObservableKind) -> ObsKey {
+    match kind {
+        ObservableKind::X(m) => ObsKey::X(m),
+        ObservableKind::P(m) => ObsKey::P(m),
+        ObservableKind::Quad(m, phi) => ObsKey::Quad(m, phi.to_bits()),
+        ObservableKind::N(m) => ObsKey::N(m),
+        ObservableKind::Norm => ObsKey::Norm,
+    }
+}
+
+impl Tape {
+    /// An empty tape for the inputs, params and free parameters of `program`.
+    pub fn for_program(program: &Program) -> Tape {
+        let sizes = |shape: &Vec<usize>| shape.iter().product::<usize>();
+        let input_len: Vec<usize> = program.inputs.iter().map(|d| sizes(&d.shape)).collect();
+        let param_len: Vec<usize> = program.params.iter().map(|d| sizes(&d.shape)).collect();
+        let offsets = |lens: &[usize]| {
+            let mut acc = 0;
+            lens.iter()
+                .map(|l| {
+                    let o = acc;
+                    acc += l;
+                    o
+                })
+                .collect::<Vec<_>>()
+        };
+        Tape {
+            input_off: offsets(&input_len),
+            param_off: offsets(&param_len),
+            input_len,
+            param_len,
+            free_names: program.free_params.clone(),
+            ..Tape::default()
+        }
+    }
+
+    /// A tape over flat leaf vectors: one input array of `inputs` elements and one param array
+    /// of `params` elements (for tests and hand-built expressions).
+    pub fn flat(inputs: usize, params: usize) -> Tape {
+        Tape {
+            input_off: vec![0],
+            input_len: vec![inputs],
+            param_off: vec![0],
+            param_len: vec![params],
+            ..Tape::default()
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.nodes.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.nodes.is_empty()
+    }
+
+    pub fn nodes(&self) -> &[Node] {
+        &self.nodes
+    }
+
+    pub fn node(&self, id: NodeId) -> Node {
+        self.nodes[id as usize]
+    }
+
+    pub fn deps(&self, id: NodeId) -> Deps {
+        self.deps[id as usize]
+    }
+
+    /// Observables the outputs use, indexed by `Node::Obs`.
+    pub fn observables(&self) -> &[ObsSlot] {
+        &self.obs
+    }
+
+    /// Appends `node` unless an equal node exists (shared subexpressions).
+    pub fn push(&mut self, node: Node) -> NodeId {
+        if let Some(&id) = self.share.get(&node) {
+            return id;
+        }
+        let d = match node {
+            Node::Const(_) => Deps::default(),
+            Node::Input(_) => Deps {
+                input: true,
+                ..Deps::default()
+            },
+            Node::Param(_) => Deps {
+                param: true,
+                ..Deps::default()
+            },
+            Node::Free(_) => Deps {
+                free: true,
+                ..Deps::default()
+            },
+            Node::Measured(_) => Deps {
+                measured: true,
+                ..Deps::default()
+            },
+            Node::Obs(_) => Deps {
+                obs: true,
+                ..Deps::default()
+            },
+            Node::Unary(_, a) => self.deps[a as usize],
+            Node::Binary(_, a, b) => self.deps[a as usize].or(self.deps[b as usize]),
+            Node::Clip(a, b, c) => self.deps[a as usize]
+                .or(self.deps[b as usize])
+                .or(self.deps[c as usize]),
+        };
+        let id = self.nodes.len() as NodeId;
+        self.nodes.push(node);
+        self.deps.push(d);
+        self.share.insert(node, id);
+        id
+    }
+
+    pub fn constant(&mut self, v: f64) -> NodeId {
+        // -0.0 and 0.0 are the same constant for every purpose here.
+        let v = if v == 0.0 { 0.0 } else { v };
+        self.push(Node::Const(v.to_bits()))
+    }
+
+    fn free_index(&mut self, name: &str) -> usize {
+        match self.free_names.iter().position(|n| n == name) {
+            Some(i) => i,
+            None => {
+                self.free_names.push(name.to_string());
+                self.free_names.len() - 1
+            }
+        }
+    }
+
+    /// Index of an observable slot (shared between outputs).
+    pub fn observable(&mut self, o: Observable) -> Result<usize, TapeError> {
+        if o.stat == Stat::Var && o.kind == ObservableKind::Norm {
+            return Err(TapeError::VarOfNorm);
+        }
+        let key = (o.stat == Stat::Var, obs_key(o.kind));
+        if let Some(&i) = self.obs_index.get(&key) {
+            return Ok(i);
+        }
+        self.obs.push(ObsSlot {
+            stat: o.stat,
+            kind: o.kind,
+        });
+        self.obs_index.insert(key, self.obs.len() - 1);
+        Ok(self.obs.len() - 1)
+    }
+
+    /// Adds a gate-argument expression (observables are rejected).
+    pub fn add_expr(&mut self, e: &Expr) -> Result<NodeId, TapeError> {
+        self.add(e, false)
+    }
+
+    /// Adds an output expression (observables allowed).
+    pub fn add_output(&mut self, e: &Expr) -> Result<NodeId, TapeError> {
+        self.add(e, true)
+    }
+
+    fn add(&mut self, e: &Expr, allow_obs: bool) -> Result<NodeId, TapeError> {
+        Ok(match e {
+            Expr::Const(v) => self.constant(*v),
+            Expr::Input { input, index } => {
+                match (self.input_off.get(*input), self.input_len.get(*input)) {
+                    (Some(&o), Some(&l)) if *index < l => self.push(Node::Input(o + index)),
+                    _ => {
+                        return Err(TapeError::InputIndex {
+                            input: *input,
+                            index: *index,
+                        })
+                    }
+                }
+            }
+            Expr::Param { param, index } => {
+                match (self.param_off.get(*param), self.param_len.get(*param)) {
+                    (Some(&o), Some(&l)) if *index < l => self.push(Node::Param(o + index)),
+                    _ => {
+                        return Err(TapeError::ParamIndex {
+                            param: *param,
+                            index: *index,
+                        })
+                    }
+                }
+            }
+            Expr::Free(name) => {
+                let i = self.free_index(name);
+                self.push(Node::Free(i))
+            }
+            Expr::Measured(m) => self.push(Node::Measured(*m)),
+            Expr::Observable(o) => {
+                if !allow_obs {
+                    return Err(TapeError::ObservableOutsideOutput(*o));
+                }
+                let i = self.observable(*o)?;
+                self.push(Node::Obs(i))
+            }
+            Expr::Neg(a) => {
+                let a = self.add(a, allow_obs)?;
+                self.fold_unary(Unary::Neg, a)
+            }
+            Expr::Binary(op, a, b) => {
+                let a = self.add(a, allow_obs)?;
+                let b = self.add(b, allow_obs)?;
+                let op = match op {
+                    BinaryOp::Add => Binary::Add,
+                    BinaryOp::Sub => Binary::Sub,
+                    BinaryOp::Mul => Binary::Mul,
+                    BinaryOp::Div => Binary::Div,
+                    BinaryOp::Pow => Binary::Pow,
+                };
+                self.fold_binary(op, a, b)
+            }
+            Expr::Call(f, args) => {
+                let ids = args
+                    .iter()
+                    .map(|a| self.add(a, allow_obs))
+                    .collect::<Result<Vec<_>, _>>()?;
+                self.call(*f, &ids)?
+            }
+        })
+    }
+
+    fn const_value(&self, id: NodeId) -> Option<f64> {
+        match self.nodes[id as usize] {
+            Node::Const(b) => Some(f64::from_bits(b)),
+            _ => None,
+        }
+    }
+
+    fn fold_unary(&mut self, op: Unary, a: NodeId) -> NodeId {
+        if let Some(x) = self.const_value(a) {
+            return self.constant(unary_value(op, x));
+        }
+        self.push(Node::Unary(op, a))
+    }
+
+    fn fold_binary(&mut self, op: Binary, a: NodeId, b: NodeId) -> NodeId {
+        if let (Some(x), Some(y)) = (self.const_value(a), self.const_value(b)) {
+            return self.constant(binary_value(op, x, y));
+        }
+        self.push(Node::Binary(op, a, b))
+    }
+
+    fn call(&mut self, f: Func, ids: &[NodeId]) -> Result<NodeId, TapeError> {
+        let arity = |expected: &'static str, ok: bool| {
+            if ok {
+                Ok(())
+            } else {
+                Err(TapeError::Arity {
+                    func: f,
+                    expected,
+                    got: ids.len(),
+                })
+            }
+        };
+        let unary = match f {
+            Func::Sqrt => Some(Unary::Sqrt),
+            Func::Exp => Some(Unary::Exp),
+            Func::Log => Some(Unary::Log),
+            Func::Sin => Some(Unary::Sin),
+            Func::Cos => Some(Unary::Cos),
+            Func::Tan => Some(Unary::Tan),
+            Func::Arcsin => Some(Unary::Arcsin),
+            Func::Arccos => Some(Unary::Arccos),
+            Func::Arctan => Some(Unary::Arctan),
+            Func::Sinh => Some(Unary::Sinh),
+            Func::Cosh => Some(Unary::Cosh),
+            Func::Tanh => Some(Unary::Tanh),
+            Func::Arcsinh => Some(Unary::Arcsinh),
+            Func::Arccosh => Some(Unary::Arccosh),
+            Func::Arctanh => Some(Unary::Arctanh),
+            Func::Abs => Some(Unary::Abs),
+            Func::Sign => Some(Unary::Sign),
+            _ => None,
+        };
+        if let Some(u) = unary {
+            arity("1", ids.len() == 1)?;
+            return Ok(self.fold_unary(u, ids[0]));
+        }
+        match f {
+            Func::Atan2 | Func::Pow => {
+                arity("2", ids.len() == 2)?;
+                let op = if f == Func::Atan2 {
+                    Binary::Atan2
+                } else {
+                    Binary::Pow
+                };
+                Ok(self.fold_binary(op, ids[0], ids[1]))
+            }
+            Func::Min | Func::Max => {
+                // n-ary min/max as a left fold of binary ones (ties go to the earlier argument).
+                arity("at least 1", !ids.is_empty())?;
+                let op = if f == Func::Min {
+                    Binary::Min
+                } else {
+                    Binary::Max
+                };
+                let mut acc = ids[0];
+                for &b in &ids[1..] {
+                    acc = self.fold_binary(op, acc, b);
+                }
+                Ok(acc)
+            }
+            Func::Clip => {
+                arity("3", ids.len() == 3)?;
+                let (x, lo, hi) = (ids[0], ids[1], ids[2]);
+                match (
+                    self.const_value(x),
+                    self.const_value(lo),
+                    self.const_value(hi),
+                ) {
+                    (Some(a), Some(l), Some(h)) => Ok(self.constant(clip_value(a, l, h))),
+                    _ => Ok(self.push(Node::Clip(x, lo, hi))),
+                }
+            }
+            _ => unreachable!("unary functions handled above"),
+        }
+    }
+
+    /// Forward sweep over every node: `values[i]` = value of node `i`.
+    pub fn forward(&self, leaves: &Leaves, values: &mut [f64]) {
+        self.forward_range(leaves, values, 0..self.nodes.len());
+    }
+
+    /// Forward sweep over the listed nodes only (in the given order, which must be
+    /// increasing); their children must already hold values.
+    pub fn forward_subset(&self, leaves: &Leaves, values: &mut [f64], ids: &[NodeId]) {
+        for &i in ids {
+            values[i as usize] = self.eval_node(leaves, values, i as usize);
+        }
+    }
+
+    pub fn forward_range(
+        &self,
+        leaves: &Leaves,
+        values: &mut [f64],
+        range: std::ops::Range<usize>,
+    ) {
+        for i in range {
+            values[i] = self.eval_node(leaves, values, i);
+        }
+    }
+
+    #[inline]
+    fn eval_node(&self, l: &Leaves, v: &[f64], i: usize) -> f64 {
+        let get = |s: &[f64], k: usize| s.get(k).copied().unwrap_or(0.0);
+        match self.nodes[i] {
+            Node::Const(b) => f64::from_bits(b),
+            Node::Input(k) => get(l.inputs, k),
+            Node::Param(k) => get(l.params, k),
+            Node::Free(k) => get(l.free, k),
+            Node::Measured(k) => get(l.measured, k),
+            Node::Obs(k) => get(l.obs, k),
+            Node::Unary(op, a) => unary_value(op, v[a as usize]),
+            Node::Binary(op, a, b) => binary_value(op, v[a as usize], v[b as usize]),
+            Node::Clip(a, b, c) => clip_value(v[a as usize], v[b as usize], v[c as usize]),
+        }
+    }
+
+    /// Reverse sweep. `adj` holds the seeds (d loss / d node) on entry and the adjoint of every
+    /// node on exit; leaf adjoints are added into `grads`. `values` from a forward sweep.
+    pub fn reverse(&self, values: &[f64], adj: &mut [f64], grads: &mut LeafGrads) {
+        self.reverse_upto(values, adj, grads, self.nodes.len());
+    }
+
+    /// Reverse sweep over nodes `0..end` only (nodes at or above `end` must carry no seed).
+    pub fn reverse_upto(&self, values: &[f64], adj: &mut [f64], grads: &mut LeafGrads, end: usize) {
+        fn add(s: &mut [f64], k: usize, g: f64) {
+            if let Some(x) = s.get_mut(k) {
+                *x += g;
+            }
+        }
+        for i in (0..end).rev() {
+            let g = adj[i];
+            if g == 0.0 {
+                continue;
+            }
+            match self.nodes[i] {
+                Node::Const(_) | Node::Measured(_) => {}
+                Node::Input(k) => add(grads.inputs, k, g),
+                Node::Param(k) => add(grads.params, k, g),
+                Node::Free(k) => add(grads.free, k, g),
+                Node::Obs(k) => add(grads.obs, k, g),
+                Node::Unary(op, a) => {
+                    let x = values[a as usize];
+                    adj[a as usize] += g * unary_deriv(op, x, values[i]);
+                }
+                Node::Binary(op, a, b) => {
+                    let (x, y) = (values[a as usize], values[b as usize]);
+                    let (da, db) = binary_deriv(op, x, y, values[i]);
+                    adj[a as usize] += g * da;
+                    adj[b as usize] += g * db;
+                }
+                Node::Clip(a, lo, hi) => {
+                    let (x, l, h) = (values[a as usize], values[lo as usize], values[hi as usize]);
+                    // Same branch order as `clip_value`.
+                    let target = if x < l {
+                        lo
+                    } else if x > h {
+                        hi
+                    } else {
+                        a
+                    };
+                    adj[target as usize] += g;
+                }
+            }
+        }
+    }
+
+    /// Convenience: value of one node with a fresh buffer (allocates; not for hot loops).
+    pub fn eval(&self, id: NodeId, leaves: &Leaves) -> f64 {
+        let mut v = vec![0.0; self.nodes.len()];
+        self.forward_range(leaves, &mut v, 0..id as usize + 1);
+        v[id as usize]
+    }
+}
+
+/// `clip(x, lo, hi)`: `lo` below, `hi` above, `x` inside (NumPy's order for `lo > hi`
+/// differs; the bounds are taken as given).
+pub fn clip_value(x: f64, lo: f64, hi: f64) -> f64 {
+    if x < lo {
+        lo
+    } else if x > hi {
+        hi
+    } else {
+        x
+    }
+}
+
+pub fn unary_value(op: Unary, x: f64) -> f64 {
+    match op {
+        Unary::Neg => -x,
+        Unary::Sqrt => x.sqrt(),
+        Unary::Exp => x.exp(),
+        Unary::Log => x.ln(),
+        Unary::Sin => x.sin(),
+        Unary::Cos => x.cos(),
+        Unary::Tan => x.tan(),
+        Unary::Arcsin => x.asin(),
+        Unary::Arccos => x.acos(),
+        Unary::Arctan => x.atan(),
+        Unary::Sinh => x.sinh(),
+        Unary::Cosh => x.cosh(),
+        Unary::Tanh => x.tanh(),
+        Unary::Arcsinh => x.asinh(),
+        Unary::Arccosh => x.acosh(),
+        Unary::Arctanh => x.atanh(),
+        Unary::Abs => x.abs(),
+        Unary::Sign => {
+            // NumPy's sign: 0 at 0 (f64::signum would give +1).
+            if x > 0.0 {
+                1.0
+            } else if x < 0.0 {
+                -1.0
+            } else {
+                x
+            }
+        }
+    }
+}
+
+/// d op(x) / dx, given `y = op(x)` (reused where it saves work).
+fn unary_deriv(op: Unary, x: f64, y: f64) -> f64 {
+    match op {
+        Unary::Neg => -1.0,
+        Unary::Sqrt => 0.5 / y,
+        Unary::Exp => y,
+        Unary::Log => 1.0 / x,
+        Unary::Sin => x.cos(),
+        Unary::Cos => -x.sin(),
+        Unary::Tan => 1.0 + y * y,
+        Unary::Arcsin => 1.0 / (1.0 - x * x).sqrt(),
+        Unary::Arccos => -1.0 / (1.0 - x * x).sqrt(),
+        Unary::Arctan => 1.0 / (1.0 + x * x),
+        Unary::Sinh => x.cosh(),
+        Unary::Cosh => x.sinh(),
+        Unary::Tanh => 1.0 - y * y,
+        Unary::Arcsinh => 1.0 / (x * x + 1.0).sqrt(),
+        Unary::Arccosh => 1.0 / (x * x - 1.0).sqrt(),
+        Unary::Arctanh => 1.0 / (1.0 - x * x),
+        Unary::Abs => unary_value(Unary::Sign, x),
+        Unary::Sign => 0.0,
+    }
+}
+
+pub fn binary_value(op: Binary, x: f64, y: f64) -> f64 {
+    match op {
+        Binary::Add => x + y,
+        Binary::Sub => x - y,
+        Binary::Mul => x * y,
+        Binary::Div => x / y,
+        Binary::Pow => pow_value(x, y),
+        Binary::Atan2 => x.atan2(y),
+        Binary::Min => {
+            if y < x {
+                y
+            } else {
+                x
+            }
+        }
+        Binary::Max => {
+            if y > x {
+                y
+            } else {
+                x
+            }
+        }
+    }
+}
+
+/// Real power; integer exponents via `powi` so negative bases work as in Python.
+fn pow_value(x: f64, y: f64) -> f64 {
+    if y.fract() == 0.0 && y.abs() < 1024.0 {
+        x.powi(y as i32)
+    } else {
+        x.powf(y)
+    }
+}
+
+/// (d op / dx, d op / dy) given `z = op(x, y)`.
+fn binary_deriv(op: Binary, x: f64, y: f64, z: f64) -> (f64, f64) {
+    match op {
+        Binary::Add => (1.0, 1.0),
+        Binary::Sub => (1.0, -1.0),
+        Binary::Mul => (y, x),
+        Binary::Div => (1.0 / y, -x / (y * y)),
+        Binary::Pow => {
+            // d/dx x^y = y x^(y-1); written without dividing by x so x = 0 works for y >= 1.
+            let dx = if y == 0.0 {
+                0.0
+            } else {
+                y * pow_value(x, y - 1.0)
+            };
+            let dy = if x > 0.0 { z * x.ln() } else { 0.0 };
+            (dx, dy)
+        }
+        Binary::Atan2 => {
+            // atan2(y=x_arg, x=y_arg): d/dy = x/(x^2+y^2), d/dx = -y/(x^2+y^2).
+            let r2 = x * x + y * y;
+            if r2 == 0.0 {
+                (0.0, 0.0)
+            } else {
+                (y / r2, -x / r2)
+            }
+        }
+        Binary::Min => {
+            if y < x {
+                (0.0, 1.0)
+            } else {
+                (1.0, 0.0)
+            }
+        }
+        Binary::Max => {
+            if y > x {
+                (0.0, 1.0)
+            } else {
+                (1.0, 0.0)
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ir::program::{BinaryOp as B, Expr as E, Func as F};
+
+    fn p(i: usize) -> E {
+        E::Param { param: 0, index: i }
+    }
+    fn x(i: usize) -> E {
+        E::Input { input: 0, index: i }
+    }
+    fn c(v: f64) -> E {
+        E::Const(v)
+    }
+    fn bin(op: B, a: E, b: E) -> E {
+        E::Binary(op, Box::new(a), Box::new(b))
+    }
+    fn call(f: F, a: Vec<E>) -> E {
+        E::Call(f, a)
+    }
+
+    /// Reverse-mode gradient of one expression vs central differences in every param/input.
+    fn check_fd(e: &E, params: &[f64], inputs: &[f64]) {
+        let mut t = Tape::flat(inputs.len(), params.len());
+        let id = t.add_expr(e).expect("tape");
+        let mut vals = vec![0.0; t.len()];
+        t.forward(
+            &Leaves {
+                inputs,
+                params,
+                ..Leaves::default()
+            },
+            &mut vals,
+        );
+        let mut adj = vec![0.0; t.len()];
+        adj[id as usize] = 1.0;
+        let mut gp = vec![0.0; params.len()];
+        let mut gi = vec![0.0; inputs.len()];
+        t.reverse(
+            &vals,
+            &mut adj,
+            &mut LeafGrads {
+                params: &mut gp,
+                inputs: &mut gi,
+                ..LeafGrads::default()
+            },
+        );
+        let f = |pp: &[f64], ii: &[f64]| {
+            t.eval(
+                id,
+                &Leaves {
+                    inputs: ii,
+                    params: pp,
+                    ..Leaves::default()
+                },
+            )
+        };
+        let h = 1e-6;
+        for k in 0..params.len() {
+            let (mut a, mut b) = (params.to_vec(), params.to_vec());
+            a[k] += h;
+            b[k] -= h;
+            let fd = (f(&a, inputs) - f(&b, inputs)) / (2.0 * h);
+            assert!(
+                (fd - gp[k]).abs() < 1e-6 * (1.0 + fd.abs()),
+                "{e:?} param {k}: fd {fd} vs {}",
+                gp[k]
+            );
+        }
+        for k in 0..inputs.len() {
+            let (mut a, mut b) = (inputs.to_vec(), inputs.to_vec());
+            a[k] += h;
+            b[k] -= h;
+            let fd = (f(params, &a) - f(params, &b)) / (2.0 * h);
+            assert!(
+                (fd - gi[k]).abs() < 1e-6 * (1.0 + fd.abs()),
+                "{e:?} input {k}: fd {fd} vs {}",
+                gi[k]
+            );
+        }
+    }
+
+    #[test]
+    fn every_function_matches_finite_differences() {
+        let params = [0.3, -0.7, 1.9];
+        let inputs = [0.45];
+        let unit = [
+            F::Sin,
+            F::Cos,
+            F::Tan,
+            F::Arcsin,
+            F::Arccos,
+            F::Arctan,
+            F::Sinh,
+            F::Cosh,
+            F::Tanh,
+            F::Arcsinh,
+            F::Arctanh,
+            F::Abs,
+        ];
+        for f in unit {
+            check_fd(&call(f, vec![bin(B::Mul, p(0), x(0))]), &params, &inputs);
+            check_fd(&call(f, vec![p(1)]), &params, &inputs);
+        }
+        for f in [F::Sqrt, F::Log, F::Arccosh, F::Exp] {
+            check_fd(&call(f, vec![bin(B::Add, p(2), x(0))]), &params, &inputs);
+        }
+        check_fd(&call(F::Sign, vec![p(1)]), &params, &inputs);
+        check_fd(&call(F::Atan2, vec![p(1), p(0)]), &params, &inputs);
+        check_fd(&call(F::Atan2, vec![p(0), p(1)]), &params, &inputs);
+        check_fd(&call(F::Pow, vec![p(2), p(0)]), &params, &inputs);
+        check_fd(&bin(B::Pow, p(1), c(3.0)), &params, &inputs);
+        check_fd(&bin(B::Pow, p(2), bin(B::Sub, x(0), p(1))), &params, &inputs);
+        check_fd(&call(F::Min, vec![p(0), p(1), x(0)]), &params, &inputs);
+        check_fd(&call(F::Max, vec![p(0), p(1), x(0)]), &params, &inputs);
+        for (lo, hi) in [(-1.0, 1.0), (0.5, 1.0), (-1.0, -0.8)] {
+            check_fd(&call(F::Clip, vec![p(1), c(lo), c(hi)]), &params, &inputs);
+        }
+        check_fd(&call(F::Clip, vec![p(2), p(1), p(0)]), &params, &inputs);
+        check_fd(
+            &bin(
+                B::Div,
+                bin(B::Sub, p(0), E::Neg(Box::new(p(1)))),
+                bin(B::Mul, p(2), x(0)),
+            ),
+            &params,
+            &inputs,
+        );
+    }
+
+    #[test]
+    fn values_match_direct_evaluation() {
+        let params = [0.3, -0.7];
+        let e = bin(
+            B::Add,
+            call(F::Atan2, vec![p(0), p(1)]),
+            bin(B::Pow, c(-2.0), c(3.0)),
+        );
+        let mut t = Tape::flat(0, 2);
+        let id = t.add_expr(&e).unwrap();
+        let v = t.eval(
+            id,
+            &Leaves {
+                params: &params,
+                ..Leaves::default()
+            },
+        );
+        assert!((v - (0.3f64.atan2(-0.7) - 8.0)).abs() < 1e-15);
+        // numpy conventions at the edges
+        assert_eq!(unary_value(Unary::Sign, 0.0), 0.0);
+        assert_eq!(clip_value(3.0, -1.0, 1.0), 1.0);
+        assert_eq!(binary_value(Binary::Min, 2.0, -1.0), -1.0);
+    }
+
+    #[test]
+    fn shares_equal_subexpressions_and_folds_constants() {
+        let mut t = Tape::flat(1, 2);
+        let a = t
+            .add_expr(&call(F::Sin, vec![bin(B::Mul, p(0), x(0))]))
+            .unwrap();
+        let before = t.len();
+        let b = t
+            .add_expr(&call(F::Sin, vec![bin(B::Mul, p(0), x(0))]))
+            .unwrap();
+        assert_eq!(a, b);
+        assert_eq!(t.len(), before);
+        let k = t
+            .add_expr(&bin(B::Mul, c(2.0), call(F::Cos, vec![c(0.0)])))
+            .unwrap();
+        assert_eq!(t.node(k), Node::Const(2.0f64.to_bits()));
+        // A shared node receives gradient from both uses: d/dp (p*p + p) = 2p + 1.
+        let e = bin(B::Add, bin(B::Mul, p(1), p(1)), p(1));
+        let id = t.add_expr(&e).unwrap();
+        let params = [0.0, 1.5];
+        let inputs = [0.0];
+        let mut vals = vec![0.0; t.len()];
+        t.forward(
+            &Leaves {
+                params: &params,
+                inputs: &inputs,
+                ..Leaves::default()
+            },
+            &mut vals,
+        );
+        let mut adj = vec![0.0; t.len()];
+        adj[id as usize] = 1.0;
+        let mut g = [0.0; 2];
+        t.reverse(
+            &vals,
+            &mut adj,
+            &mut LeafGrads {
+                params: &mut g,
+                ..LeafGrads::default()
+            },
+        );
+        assert!((g[1] - 4.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn deps_and_errors() {
+        let mut t = Tape::flat(1, 1);
+        let a = t.add_expr(&bin(B::Mul, p(0), c(2.0))).unwrap();
+        assert!(t.deps(a).param && !t.deps(a).input);
+        let b = t.add_expr(&bin(B::Mul, p(0), x(0))).unwrap();
+        assert!(t.deps(b).param && t.deps(b).input);
+        let obs = E::Observable(Observable {
+            stat: Stat::Mean,
+            kind: ObservableKind::X(0),
+        });
+        assert!(matches!(
+            t.add_expr(&obs),
+            Err(TapeError::ObservableOutsideOutput(_))
+        ));
+        let o = t.add_output(&bin(B::Mul, obs.clone(), p(0))).unwrap();
+        assert!(t.deps(o).obs);
+        let o2 = t.add_output(&obs).unwrap();
+        assert_eq!(t.observables().len(), 1);
+        assert!(o2 < o);
+        assert!(matches!(
+            t.add_expr(&call(F::Atan2, vec![p(0)])),
+            Err(TapeError::Arity { .. })
+        ));
+        assert!(matches!(
+            t.add_expr(&E::Param { param: 0, index: 5 }),
+            Err(TapeError::ParamIndex { .. })
+        ));
+    }
+}
