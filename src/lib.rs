@@ -6,6 +6,7 @@
 //! adjoint gradients) -> `rl` (environments, policies, PPO) -> `report` (plots, drawings).
 
 pub mod diag;
+pub mod exec;
 pub mod ir;
 pub mod sema;
 pub mod source;

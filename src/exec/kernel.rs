@@ -1,0 +1,448 @@
+//! Linear maps on a state vector viewed as a tensor of "virtual axes" (one per mode for a ket,
+//! ket axes then bra axes for a density matrix), their adjoints and the weights that turn a
+//! cotangent into parameter derivatives.
+//!
+//! Layout: row-major, axis 0 slowest, every axis of length `c` (the cutoff); a density matrix
+//! `rho[i][j]` is the vector of `2M` axes `(i_0..i_{M-1}, j_0..j_{M-1})`. A gate `U` on mode `k`
+//! of a density matrix is `U` on axis `k` followed by `conj(U)` on axis `M + k`
+//! (`rho -> U rho U^H`), so pure and mixed states share these kernels.
+//!
+//! Cotangents follow `dL = Re <g, d psi>` with `<a, b> = sum conj(a_i) b_i`. For
+//! `psi_out = A psi_in`: `g_in = A^H g_out` and `dL/dtheta = Re <g_out, dA/dtheta psi_in>
+//! = Re sum_{mn} dA[m][n] W[m][n]` with `W[m][n] = sum conj(g_out[..m..]) psi_in[..n..]`
+//! (one weight pass serves every real parameter of the gate).
+
+use num_complex::Complex64 as C;
+
+/// Which entries of a map's matrix are stored and how they act.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Shape {
+    /// `c x c` matrix on one axis, row-major `M[out][in]`.
+    Dense { axis: usize },
+    /// `c` diagonal entries on one axis.
+    Diag { axis: usize },
+    /// A two-axis map that conserves `n_a + n_b` (`diff = false`: beamsplitters) or
+    /// `n_a - n_b` (`diff = true`: two-mode squeezing, loss superoperators), stored as the
+    /// blocks of [`SectorTable`].
+    Sector { a: usize, b: usize, diff: bool },
+}
+
+/// Block structure of a two-axis sector map at cutoff `c`: block `k` holds the pairs
+/// `(n_a, n_b)` with equal `n_a + n_b` (or `n_a - n_b`), listed by increasing `n_a`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SectorTable {
+    pub c: usize,
+    pub diff: bool,
+    /// Per block: (first index into `pairs`, size, offset of the block's data).
+    pub blocks: Vec<(usize, usize, usize)>,
+    /// All `(n_a, n_b)` pairs, block after block (`c * c` of them).
+    pub pairs: Vec<(usize, usize)>,
+    /// Total stored entries (sum of squared block sizes).
+    pub data_len: usize,
+}
+
+impl SectorTable {
+    pub fn new(c: usize, diff: bool) -> SectorTable {
+        let mut blocks = Vec::new();
+        let mut pairs = Vec::with_capacity(c * c);
+        let mut off = 0;
+        // Sum sectors N = 0..=2c-2; difference sectors D = -(c-1)..=c-1.
+        for k in 0..(2 * c).saturating_sub(1) {
+            let start = pairs.len();
+            for na in 0..c {
+                let nb = if diff {
+                    // n_a - n_b = k - (c - 1)
+                    let nb = na as isize - (k as isize - (c as isize - 1));
+                    if nb < 0 || nb >= c as isize {
+                        continue;
+                    }
+                    nb as usize
+                } else {
+                    if k < na || k - na >= c {
+                        continue;
+                    }
+                    k - na
+                };
+                pairs.push((na, nb));
+            }
+            let size = pairs.len() - start;
+            blocks.push((start, size, off));
+            off += size * size;
+        }
+        SectorTable {
+            c,
+            diff,
+            blocks,
+            pairs,
+            data_len: off,
+        }
+    }
+
+    /// Offset into the block data of the entry `<out_a, out_b| T |in_a, in_b>`, if it lies
+    /// in a block (entries outside are structurally zero).
+    pub fn index(&self, out: (usize, usize), inp: (usize, usize)) -> Option<usize> {
+        let key = |p: (usize, usize)| {
+            if self.diff {
+                p.0 as isize - p.1 as isize + self.c as isize - 1
+            } else {
+                (p.0 + p.1) as isize
+            }
+        };
+        if key(out) != key(inp) {
+            return None;
+        }
+        let &(start, size, data) = self.blocks.get(key(out) as usize)?;
+        let row = self.pairs[start..start + size]
+            .iter()
+            .position(|&p| p == out)?;
+        let col = self.pairs[start..start + size]
+            .iter()
+            .position(|&p| p == inp)?;
+        Some(data + row * size + col)
+    }
+}
+
+/// Geometry of the vector a kernel acts on.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Geometry {
+    pub c: usize,
+    /// Number of virtual axes (`M` pure, `2M` mixed).
+    pub axes: usize,
+    pub len: usize,
+}
+
+impl Geometry {
+    pub fn new(c: usize, axes: usize) -> Geometry {
+        Geometry {
+            c,
+            axes,
+            len: c.pow(axes as u32),
+        }
+    }
+
+    pub fn stride(&self, axis: usize) -> usize {
+        self.c.pow((self.axes - 1 - axis) as u32)
+    }
+}
+
+/// Precomputed offsets for a sector kernel on axes (a, b): `bases` are the flat offsets of
+/// all elements with `n_a = n_b = 0`, `elem[i]` the offset of `pairs[i]` from a base.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SectorOffsets {
+    pub bases: Vec<usize>,
+    pub elem: Vec<usize>,
+}
+
+impl SectorOffsets {
+    pub fn new(g: &Geometry, a: usize, b: usize, table: &SectorTable) -> SectorOffsets {
+        let (sa, sb) = (g.stride(a), g.stride(b));
+        let bases = (0..g.len)
+            .filter(|&i| (i / sa) % g.c == 0 && (i / sb) % g.c == 0)
+            .collect();
+        let elem = table.pairs.iter().map(|&(na, nb)| na * sa + nb * sb).collect();
+        SectorOffsets { bases, elem }
+    }
+}
+
+#[inline]
+fn cj(z: C, conj: bool) -> C {
+    if conj {
+        z.conj()
+    } else {
+        z
+    }
+}
+
+/// `out = A inp` for a dense `c x c` matrix on the axis of stride `s` (`conj`: use conj(A)).
+pub fn dense_apply(g: &Geometry, s: usize, m: &[C], conj: bool, inp: &[C], out: &mut [C]) {
+    let c = g.c;
+    let block = c * s;
+    for (ib, ob) in inp.chunks_exact(block).zip(out.chunks_exact_mut(block)) {
+        if s == 1 {
+            for (row, o) in m.chunks_exact(c).zip(ob.iter_mut()) {
+                let mut acc = C::new(0.0, 0.0);
+                for (u, x) in row.iter().zip(ib) {
+                    acc += cj(*u, conj) * x;
+                }
+                *o = acc;
+            }
+        } else {
+            for (row, orow) in m.chunks_exact(c).zip(ob.chunks_exact_mut(s)) {
+                orow.fill(C::new(0.0, 0.0));
+                for (u, irow) in row.iter().zip(ib.chunks_exact(s)) {
+                    let u = cj(*u, conj);
+                    if u == C::new(0.0, 0.0) {
+                        continue;
+                    }
+                    for (o, x) in orow.iter_mut().zip(irow) {
+                        *o += u * x;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// `out = A^H inp` (the adjoint application of [`dense_apply`]).
+pub fn dense_adjoint(g: &Geometry, s: usize, m: &[C], conj: bool, inp: &[C], out: &mut [C]) {
+    let c = g.c;
+    let block = c * s;
+    for (ib, ob) in inp.chunks_exact(block).zip(out.chunks_exact_mut(block)) {
+        ob.fill(C::new(0.0, 0.0));
+        // out[n] = sum_m conj(A[m][n]) in[m]
+        for (row, irow) in m.chunks_exact(c).zip(ib.chunks_exact(s)) {
+            for (u, orow) in row.iter().zip(ob.chunks_exact_mut(s)) {
+                let u = cj(*u, !conj);
+                if u == C::new(0.0, 0.0) {
+                    continue;
+                }
+                for (o, x) in orow.iter_mut().zip(irow) {
+                    *o += u * x;
+                }
+            }
+        }
+    }
+}
+
+/// `W[m][n] = sum conj(gout[..m..]) psi[..n..]` on the axis of stride `s` (written, not added).
+pub fn dense_weights(g: &Geometry, s: usize, gout: &[C], psi: &[C], w: &mut [C]) {
+    let c = g.c;
+    let block = c * s;
+    w.fill(C::new(0.0, 0.0));
+    for (gb, pb) in gout.chunks_exact(block).zip(psi.chunks_exact(block)) {
+        for (grow, wrow) in gb.chunks_exact(s).zip(w.chunks_exact_mut(c)) {
+            for (prow, wv) in pb.chunks_exact(s).zip(wrow.iter_mut()) {
+                let mut acc = C::new(0.0, 0.0);
+                for (x, y) in grow.iter().zip(prow) {
+                    acc += x.conj() * y;
+                }
+                *wv += acc;
+            }
+        }
+    }
+}
+
+/// `out = diag(d) inp` on the axis of stride `s`.
+pub fn diag_apply(g: &Geometry, s: usize, d: &[C], conj: bool, inp: &[C], out: &mut [C]) {
+    let block = g.c * s;
+    for (ib, ob) in inp.chunks_exact(block).zip(out.chunks_exact_mut(block)) {
+        for ((irow, orow), dv) in ib.chunks_exact(s).zip(ob.chunks_exact_mut(s)).zip(d) {
+            let dv = cj(*dv, conj);
+            for (o, x) in orow.iter_mut().zip(irow) {
+                *o = dv * x;
+            }
+        }
+    }
+}
+
+/// `W[n] = sum conj(gout[..n..]) psi[..n..]`.
+pub fn diag_weights(g: &Geometry, s: usize, gout: &[C], psi: &[C], w: &mut [C]) {
+    let block = g.c * s;
+    w.fill(C::new(0.0, 0.0));
+    for (gb, pb) in gout.chunks_exact(block).zip(psi.chunks_exact(block)) {
+        for ((grow, prow), wv) in gb.chunks_exact(s).zip(pb.chunks_exact(s)).zip(w.iter_mut()) {
+            let mut acc = C::new(0.0, 0.0);
+            for (x, y) in grow.iter().zip(prow) {
+                acc += x.conj() * y;
+            }
+            *wv += acc;
+        }
+    }
+}
+
+/// `out = T inp` for a sector map (block data laid out as in `table`).
+pub fn sector_apply(
+    table: &SectorTable,
+    offs: &SectorOffsets,
+    data: &[C],
+    conj: bool,
+    inp: &[C],
+    out: &mut [C],
+) {
+    for &base in &offs.bases {
+        for &(start, size, doff) in &table.blocks {
+            let el = &offs.elem[start..start + size];
+            let blk = &data[doff..doff + size * size];
+            for (row, &eo) in blk.chunks_exact(size).zip(el) {
+                let mut acc = C::new(0.0, 0.0);
+                for (u, &ei) in row.iter().zip(el) {
+                    acc += cj(*u, conj) * inp[base + ei];
+                }
+                out[base + eo] = acc;
+            }
+        }
+    }
+}
+
+/// `out = T^H inp` for a sector map.
+pub fn sector_adjoint(
+    table: &SectorTable,
+    offs: &SectorOffsets,
+    data: &[C],
+    conj: bool,
+    inp: &[C],
+    out: &mut [C],
+) {
+    for &base in &offs.bases {
+        for &(start, size, doff) in &table.blocks {
+            let el = &offs.elem[start..start + size];
+            let blk = &data[doff..doff + size * size];
+            for (col, &ei) in el.iter().enumerate() {
+                let mut acc = C::new(0.0, 0.0);
+                for (row, &eo) in el.iter().enumerate() {
+                    acc += cj(blk[row * size + col], !conj) * inp[base + eo];
+                }
+                out[base + ei] = acc;
+            }
+        }
+    }
+}
+
+/// Block weights `W[row][col] = sum conj(gout[row]) psi[col]` in the layout of the data.
+pub fn sector_weights(
+    table: &SectorTable,
+    offs: &SectorOffsets,
+    gout: &[C],
+    psi: &[C],
+    w: &mut [C],
+) {
+    w.fill(C::new(0.0, 0.0));
+    for &base in &offs.bases {
+        for &(start, size, doff) in &table.blocks {
+            let el = &offs.elem[start..start + size];
+            let wb = &mut w[doff..doff + size * size];
+            for (wrow, &eo) in wb.chunks_exact_mut(size).zip(el) {
+                let go = gout[base + eo].conj();
+                for (wv, &ei) in wrow.iter_mut().zip(el) {
+                    *wv += go * psi[base + ei];
+                }
+            }
+        }
+    }
+}
+
+/// `Re sum dA ∘ W` (with `conj`: `Re sum conj(dA) ∘ W`): a parameter derivative from weights.
+pub fn contract(da: &[C], w: &[C], conj: bool) -> f64 {
+    da.iter()
+        .zip(w)
+        .map(|(a, b)| {
+            let a = cj(*a, conj);
+            a.re * b.re - a.im * b.im
+        })
+        .sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn rnd(r: &mut ChaCha8Rng, n: usize) -> Vec<C> {
+        (0..n)
+            .map(|_| C::new(r.random::<f64>() - 0.5, r.random::<f64>() - 0.5))
+            .collect()
+    }
+
+    /// Index digits of flat index `i`.
+    fn digits(g: &Geometry, i: usize) -> Vec<usize> {
+        (0..g.axes).map(|a| (i / g.stride(a)) % g.c).collect()
+    }
+
+    /// Naive reference: full matrix element of a map given by `f(out_digits, in_digits)`.
+    fn naive(g: &Geometry, f: &dyn Fn(&[usize], &[usize]) -> C, inp: &[C]) -> Vec<C> {
+        (0..g.len)
+            .map(|i| {
+                let di = digits(g, i);
+                (0..g.len).map(|j| f(&di, &digits(g, j)) * inp[j]).sum()
+            })
+            .collect()
+    }
+
+    fn close(a: &[C], b: &[C]) {
+        for (x, y) in a.iter().zip(b) {
+            assert!((x - y).norm() < 1e-12, "{x} vs {y}");
+        }
+    }
+
+    #[test]
+    fn kernels_match_naive_full_matrices() {
+        let mut r = ChaCha8Rng::seed_from_u64(7);
+        let g = Geometry::new(3, 3);
+        let inp = rnd(&mut r, g.len);
+        let gout = rnd(&mut r, g.len);
+        let m = rnd(&mut r, 9);
+        for axis in 0..3 {
+            for conj in [false, true] {
+                let s = g.stride(axis);
+                let others_eq = |o: &[usize], i: &[usize], skip: &[usize]| {
+                    (0..3).all(|a| skip.contains(&a) || o[a] == i[a])
+                };
+                let f = |o: &[usize], i: &[usize]| {
+                    if others_eq(o, i, &[axis]) {
+                        cj(m[o[axis] * 3 + i[axis]], conj)
+                    } else {
+                        C::new(0.0, 0.0)
+                    }
+                };
+                let mut out = vec![C::new(0.0, 0.0); g.len];
+                dense_apply(&g, s, &m, conj, &inp, &mut out);
+                close(&out, &naive(&g, &f, &inp));
+                // adjoint: <gout, A inp> = <A^H gout, inp>
+                let mut adj = vec![C::new(0.0, 0.0); g.len];
+                dense_adjoint(&g, s, &m, conj, &gout, &mut adj);
+                let lhs: C = gout.iter().zip(&out).map(|(a, b)| a.conj() * b).sum();
+                let rhs: C = adj.iter().zip(&inp).map(|(a, b)| a.conj() * b).sum();
+                assert!((lhs - rhs).norm() < 1e-12);
+                // weights: Re<gout, A inp> = contract(A, W)
+                let mut w = vec![C::new(0.0, 0.0); 9];
+                dense_weights(&g, s, &gout, &inp, &mut w);
+                assert!((contract(&m, &w, conj) - lhs.re).abs() < 1e-12);
+                // diagonal
+                let d = &m[..3];
+                let fd = |o: &[usize], i: &[usize]| {
+                    if others_eq(o, i, &[]) {
+                        cj(d[o[axis]], conj)
+                    } else {
+                        C::new(0.0, 0.0)
+                    }
+                };
+                diag_apply(&g, s, d, conj, &inp, &mut out);
+                close(&out, &naive(&g, &fd, &inp));
+                let mut wd = vec![C::new(0.0, 0.0); 3];
+                diag_weights(&g, s, &gout, &inp, &mut wd);
+                let lhs: C = gout.iter().zip(&out).map(|(a, b)| a.conj() * b).sum();
+                assert!((contract(d, &wd, conj) - lhs.re).abs() < 1e-12);
+            }
+        }
+        // sectors on axes (2, 0) and (0, 1), both structures
+        for diff in [false, true] {
+            let t = SectorTable::new(3, diff);
+            assert_eq!(t.pairs.len(), 9);
+            let data = rnd(&mut r, t.data_len);
+            for (a, b) in [(2usize, 0usize), (0, 1)] {
+                let offs = SectorOffsets::new(&g, a, b, &t);
+                for conj in [false, true] {
+                    let f = |o: &[usize], i: &[usize]| {
+                        let rest = (0..3).all(|x| x == a || x == b || o[x] == i[x]);
+                        match t.index((o[a], o[b]), (i[a], i[b])) {
+                            Some(k) if rest => cj(data[k], conj),
+                            _ => C::new(0.0, 0.0),
+                        }
+                    };
+                    let mut out = vec![C::new(0.0, 0.0); g.len];
+                    sector_apply(&t, &offs, &data, conj, &inp, &mut out);
+                    close(&out, &naive(&g, &f, &inp));
+                    let mut adj = vec![C::new(0.0, 0.0); g.len];
+                    sector_adjoint(&t, &offs, &data, conj, &gout, &mut adj);
+                    let lhs: C = gout.iter().zip(&out).map(|(x, y)| x.conj() * y).sum();
+                    let rhs: C = adj.iter().zip(&inp).map(|(x, y)| x.conj() * y).sum();
+                    assert!((lhs - rhs).norm() < 1e-12);
+                    let mut w = vec![C::new(0.0, 0.0); t.data_len];
+                    sector_weights(&t, &offs, &gout, &inp, &mut w);
+                    assert!((contract(&data, &w, conj) - lhs.re).abs() < 1e-12);
+                }
+            }
+        }
+    }
+}
