@@ -9,4 +9,5 @@ pub mod diag;
 pub mod exec;
 pub mod ir;
 pub mod sema;
+pub mod sim;
 pub mod source;
