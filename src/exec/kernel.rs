@@ -139,7 +139,11 @@ impl SectorOffsets {
         let bases = (0..g.len)
             .filter(|&i| (i / sa) % g.c == 0 && (i / sb) % g.c == 0)
             .collect();
-        let elem = table.pairs.iter().map(|&(na, nb)| na * sa + nb * sb).collect();
+        let elem = table
+            .pairs
+            .iter()
+            .map(|&(na, nb)| na * sa + nb * sb)
+            .collect();
         SectorOffsets { bases, elem }
     }
 }

@@ -1,4 +1,65 @@
 //! The differentiable executor: a `Program` compiled into a `Circuit` with a forward pass over
 //! kept intermediate states and an adjoint reverse pass for exact parameter gradients.
+//!
+//! ```text
+//! let mut c = Circuit::compile(&program, &CompileOptions::default())?;
+//! c.bind_params(&theta)?;                  // builds every input-independent gate matrix once
+//! c.eval(&x, &mut out)?;                   // builds only the input-dependent ones
+//! c.eval_vjp(&x, &cot, &mut out, &mut d_theta, None)?; // out and d(cot . out)/d theta (+=)
+//! c.jacobian(&x, &mut out, &mut jac, None)?;           // full d out / d theta
+//! c.eval_batch(&xs, &mut outs)?;           // B inputs sharing the bound work
+//! ```
+//!
+//! How it works. Gate arguments and outputs are nodes of one scalar [`Tape`]; nodes that depend
+//! only on params and free parameters are evaluated at [`Circuit::bind_params`], those that
+//! depend on inputs at each evaluation, output nodes (over expectation values) after the
+//! circuit. The circuit is a list of linear kernels (see [`kernel`]); the forward pass keeps
+//! every intermediate state, because truncated gates are not unitary and states cannot be
+//! un-computed with `U^dagger`. The reverse pass seeds the state cotangent from the
+//! observables ([`observe`]), walks the kernels backwards (`g_in = A^H g_out`), turns
+//! `Re <g_out, dA psi_in>` into derivatives of each gate's real arguments and pushes those
+//! through the tape into params and inputs. Density matrices (used when the program has a
+//! loss channel, or on request) run through the same kernels (`U` on the ket axes, `conj(U)`
+//! on the bra axes). All buffers are allocated at compile time.
 
+pub mod adjoint;
+pub mod batch;
+pub mod build;
+pub mod cli;
+pub mod compile;
+pub mod gates;
 pub mod kernel;
+pub mod observe;
+
+pub use compile::{Circuit, CompileOptions, ModeStats, OutputInfo};
+
+use crate::ir::tape::TapeError;
+
+/// Errors compiling or evaluating a circuit.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ExecError {
+    #[error("operation {op} is not supported by the executor: {why}")]
+    Unsupported { op: String, why: String },
+    #[error("{op}: {why}")]
+    BadArgument { op: String, why: String },
+    #[error(transparent)]
+    Tape(#[from] TapeError),
+    #[error("no cutoff: the program has no `target fock (cutoff_dim=N)` and none was given")]
+    NoCutoff,
+    #[error("cutoff must be at least 1")]
+    BadCutoff,
+    #[error("{what}: needs {bytes} bytes, more than the limit of {limit} bytes")]
+    TooLarge {
+        what: &'static str,
+        bytes: u128,
+        limit: u128,
+    },
+    #[error("expected {expected} {what}, got {got}")]
+    Length {
+        what: &'static str,
+        expected: usize,
+        got: usize,
+    },
+    #[error("parameters are not bound: call bind_params first")]
+    Unbound,
+}

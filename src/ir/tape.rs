@@ -536,46 +536,87 @@ impl Tape {
 
     /// Reverse sweep over nodes `0..end` only (nodes at or above `end` must carry no seed).
     pub fn reverse_upto(&self, values: &[f64], adj: &mut [f64], grads: &mut LeafGrads, end: usize) {
+        for i in (0..end).rev() {
+            self.reverse_node(values, adj, grads, i);
+        }
+    }
+
+    /// Reverse sweep over the listed nodes, last first (`ids` increasing). Each node pushes its
+    /// adjoint into its children once; a caller splitting the sweep into phases must list
+    /// every node in exactly one phase, later phases holding only smaller ids.
+    pub fn reverse_nodes(
+        &self,
+        values: &[f64],
+        adj: &mut [f64],
+        grads: &mut LeafGrads,
+        ids: &[NodeId],
+    ) {
+        for &i in ids.iter().rev() {
+            self.reverse_node(values, adj, grads, i as usize);
+        }
+    }
+
+    #[inline]
+    fn reverse_node(&self, values: &[f64], adj: &mut [f64], grads: &mut LeafGrads, i: usize) {
         fn add(s: &mut [f64], k: usize, g: f64) {
             if let Some(x) = s.get_mut(k) {
                 *x += g;
             }
         }
-        for i in (0..end).rev() {
-            let g = adj[i];
-            if g == 0.0 {
-                continue;
+        let g = adj[i];
+        if g == 0.0 {
+            return;
+        }
+        match self.nodes[i] {
+            Node::Const(_) | Node::Measured(_) => {}
+            Node::Input(k) => add(grads.inputs, k, g),
+            Node::Param(k) => add(grads.params, k, g),
+            Node::Free(k) => add(grads.free, k, g),
+            Node::Obs(k) => add(grads.obs, k, g),
+            Node::Unary(op, a) => {
+                let x = values[a as usize];
+                adj[a as usize] += g * unary_deriv(op, x, values[i]);
             }
-            match self.nodes[i] {
-                Node::Const(_) | Node::Measured(_) => {}
-                Node::Input(k) => add(grads.inputs, k, g),
-                Node::Param(k) => add(grads.params, k, g),
-                Node::Free(k) => add(grads.free, k, g),
-                Node::Obs(k) => add(grads.obs, k, g),
-                Node::Unary(op, a) => {
-                    let x = values[a as usize];
-                    adj[a as usize] += g * unary_deriv(op, x, values[i]);
-                }
-                Node::Binary(op, a, b) => {
-                    let (x, y) = (values[a as usize], values[b as usize]);
-                    let (da, db) = binary_deriv(op, x, y, values[i]);
-                    adj[a as usize] += g * da;
-                    adj[b as usize] += g * db;
-                }
-                Node::Clip(a, lo, hi) => {
-                    let (x, l, h) = (values[a as usize], values[lo as usize], values[hi as usize]);
-                    // Same branch order as `clip_value`.
-                    let target = if x < l {
-                        lo
-                    } else if x > h {
-                        hi
-                    } else {
-                        a
-                    };
-                    adj[target as usize] += g;
-                }
+            Node::Binary(op, a, b) => {
+                let (x, y) = (values[a as usize], values[b as usize]);
+                let (da, db) = binary_deriv(op, x, y, values[i]);
+                adj[a as usize] += g * da;
+                adj[b as usize] += g * db;
+            }
+            Node::Clip(a, lo, hi) => {
+                let (x, l, h) = (values[a as usize], values[lo as usize], values[hi as usize]);
+                // Same branch order as `clip_value`.
+                let target = if x < l {
+                    lo
+                } else if x > h {
+                    hi
+                } else {
+                    a
+                };
+                adj[target as usize] += g;
             }
         }
+    }
+
+    /// Params (flat indices) that node `id` depends on.
+    pub fn params_of(&self, id: NodeId) -> Vec<usize> {
+        let mut seen = vec![false; self.nodes.len()];
+        let mut stack = vec![id];
+        let mut out = Vec::new();
+        while let Some(i) = stack.pop() {
+            if std::mem::replace(&mut seen[i as usize], true) {
+                continue;
+            }
+            match self.nodes[i as usize] {
+                Node::Param(k) => out.push(k),
+                Node::Unary(_, a) => stack.push(a),
+                Node::Binary(_, a, b) => stack.extend([a, b]),
+                Node::Clip(a, b, c) => stack.extend([a, b, c]),
+                _ => {}
+            }
+        }
+        out.sort_unstable();
+        out
     }
 
     /// Convenience: value of one node with a fresh buffer (allocates; not for hot loops).
@@ -843,7 +884,11 @@ mod tests {
         check_fd(&call(F::Atan2, vec![p(0), p(1)]), &params, &inputs);
         check_fd(&call(F::Pow, vec![p(2), p(0)]), &params, &inputs);
         check_fd(&bin(B::Pow, p(1), c(3.0)), &params, &inputs);
-        check_fd(&bin(B::Pow, p(2), bin(B::Sub, x(0), p(1))), &params, &inputs);
+        check_fd(
+            &bin(B::Pow, p(2), bin(B::Sub, x(0), p(1))),
+            &params,
+            &inputs,
+        );
         check_fd(&call(F::Min, vec![p(0), p(1), x(0)]), &params, &inputs);
         check_fd(&call(F::Max, vec![p(0), p(1), x(0)]), &params, &inputs);
         for (lo, hi) in [(-1.0, 1.0), (0.5, 1.0), (-1.0, -0.8)] {

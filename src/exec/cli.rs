@@ -1,0 +1,1 @@
+//! Formatting for `cvc run` / `cvc grad`: JSON and human-readable tables.

@@ -1,0 +1,835 @@
+//! `Program -> Circuit`: resolves every op to a gate of the executor's catalogue, puts gate
+//! arguments and outputs on one tape, lays out kernels and preallocates every buffer; also the
+//! forward pass (`bind_params`, `eval`).
+
+use crate::exec::gates::{self, Ctx, Form, GateDef};
+use crate::exec::kernel::{
+    dense_apply, diag_apply, sector_apply, Geometry, SectorOffsets, SectorTable,
+};
+use crate::exec::observe::Observables;
+use crate::exec::ExecError;
+use crate::ir::program::{Arg, ObservableKind, Program, Stat, Value};
+use crate::ir::tape::{Leaves, NodeId, ObsSlot, Tape};
+use crate::sim::gates as simg;
+use num_complex::Complex64 as C;
+
+/// Options of [`Circuit::compile`].
+#[derive(Clone, Debug)]
+pub struct CompileOptions {
+    /// Overrides the program's `cutoff_dim`.
+    pub cutoff: Option<usize>,
+    /// Refuse circuits whose buffers (all kept states and workspaces) exceed this many bytes.
+    pub max_bytes: usize,
+    /// Simulate a density matrix even without channels.
+    pub mixed: bool,
+}
+
+impl Default for CompileOptions {
+    fn default() -> Self {
+        CompileOptions {
+            cutoff: None,
+            max_bytes: 1 << 30,
+            mixed: false,
+        }
+    }
+}
+
+/// One output of the program, as a slice of the flat output vector.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OutputInfo {
+    pub name: String,
+    pub shape: Vec<usize>,
+    pub offset: usize,
+    pub len: usize,
+}
+
+/// Per-mode summary of the final state (unnormalised, hbar = 2).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ModeStats {
+    pub x: f64,
+    pub p: f64,
+    pub n: f64,
+    pub var_x: f64,
+    pub var_p: f64,
+}
+
+/// One gate instance: its catalogue entry, modes, argument nodes and matrix storage.
+#[derive(Clone, Debug)]
+pub(crate) struct GateInst {
+    pub def: &'static GateDef,
+    pub modes: [usize; 2],
+    pub args: Vec<NodeId>,
+    /// Some argument depends on an input: rebuilt on every evaluation.
+    pub input_dep: bool,
+    /// Some argument depends on a param or input: derivatives are needed.
+    pub need_grad: bool,
+    /// Offset and length of the matrix in `mats`; derivatives follow at `d`, one per arg.
+    pub u: usize,
+    pub len: usize,
+    pub d: usize,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum KShape {
+    Dense { s: usize },
+    Diag { s: usize },
+    Sector { offs: usize, diff: bool },
+}
+
+/// One linear map of the forward pass: gate `gate`'s matrix (or its conjugate) on some axes.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct KernelInst {
+    pub gate: usize,
+    pub shape: KShape,
+    pub conj: bool,
+}
+
+pub(crate) struct Tables {
+    pub sum: SectorTable,
+    pub diff: SectorTable,
+    pub sim_sum: simg::SectorTable,
+    pub sim_diff: simg::SectorTable,
+    pub vgate: Option<simg::vgate::VgateBasis>,
+    pub offsets: Vec<SectorOffsets>,
+}
+
+impl Tables {
+    pub fn ctx(&self, c: usize) -> Ctx<'_> {
+        Ctx {
+            c,
+            sum: &self.sum,
+            diff: &self.diff,
+            sim_sum: &self.sim_sum,
+            sim_diff: &self.sim_diff,
+            vgate: self.vgate.as_ref(),
+        }
+    }
+}
+
+/// A compiled, differentiable circuit. See the module docs of [`crate::exec`].
+pub struct Circuit {
+    pub(crate) modes: usize,
+    pub(crate) cutoff: usize,
+    pub(crate) mixed: bool,
+    pub(crate) geom: Geometry,
+    pub(crate) tape: Tape,
+    pub(crate) n_params: usize,
+    pub(crate) n_inputs: usize,
+    pub(crate) outputs: Vec<OutputInfo>,
+    pub(crate) out_nodes: Vec<NodeId>,
+    pub(crate) gates: Vec<GateInst>,
+    pub(crate) kernels: Vec<KernelInst>,
+    pub(crate) tables: Tables,
+    pub(crate) init: Vec<C>,
+    pub(crate) bind_sched: Vec<NodeId>,
+    pub(crate) input_sched: Vec<NodeId>,
+    pub(crate) out_sched: Vec<NodeId>,
+    pub(crate) nonobs_sched: Vec<NodeId>,
+    pub(crate) input_gates: Vec<usize>,
+    pub(crate) obs: Observables,
+    pub(crate) mats: Vec<C>,
+    pub(crate) values: Vec<f64>,
+    pub(crate) adj: Vec<f64>,
+    pub(crate) params: Vec<f64>,
+    pub(crate) free: Vec<f64>,
+    pub(crate) input: Vec<f64>,
+    pub(crate) states: Vec<C>,
+    pub(crate) g: Vec<C>,
+    pub(crate) g2: Vec<C>,
+    pub(crate) w: Vec<C>,
+    pub(crate) obs_vals: Vec<f64>,
+    pub(crate) obs_adj: Vec<f64>,
+    pub(crate) bound: bool,
+    /// Input-dependent gates currently hold derivative matrices for `input`.
+    pub(crate) input_derivs: bool,
+    pub(crate) active: Vec<bool>,
+    pub(crate) param_names: Vec<String>,
+    /// Reusable cotangent buffer for `jacobian`.
+    pub(crate) obs_adj_cot: Vec<f64>,
+}
+
+fn value_f64(op: &str, v: &Value) -> Result<f64, ExecError> {
+    match v {
+        Value::Int(i) => Ok(*i as f64),
+        Value::Float(f) => Ok(*f),
+        Value::Complex(z) if z.im == 0.0 => Ok(z.re),
+        other => Err(ExecError::BadArgument {
+            op: op.to_string(),
+            why: format!("expected a real number, got {other:?}"),
+        }),
+    }
+}
+
+/// Arguments of `op` for the real parameters of `def`, in `def.params` order.
+fn resolve_args(
+    def: &GateDef,
+    op_name: &str,
+    args: &[Arg],
+    kwargs: &[(String, Arg)],
+) -> Result<Vec<Option<Arg>>, ExecError> {
+    if args.len() > def.params.len() {
+        return Err(ExecError::BadArgument {
+            op: op_name.to_string(),
+            why: format!(
+                "takes at most {} argument(s), got {}",
+                def.params.len(),
+                args.len()
+            ),
+        });
+    }
+    let mut out: Vec<Option<Arg>> = args.iter().cloned().map(Some).collect();
+    out.resize(def.params.len(), None);
+    for (k, v) in kwargs {
+        match def.params.iter().position(|p| p == k) {
+            Some(i) => out[i] = Some(v.clone()),
+            None => {
+                return Err(ExecError::BadArgument {
+                    op: op_name.to_string(),
+                    why: format!("unknown keyword argument `{k}`"),
+                })
+            }
+        }
+    }
+    Ok(out)
+}
+
+impl Circuit {
+    /// Compiles `program`. Errors for operations the executor does not run (measurements,
+    /// preparations after gates on the same mode, unknown gates), bad arguments, and circuits
+    /// whose buffers exceed `opts.max_bytes`.
+    pub fn compile(program: &Program, opts: &CompileOptions) -> Result<Circuit, ExecError> {
+        let c = opts.cutoff.or(program.cutoff).ok_or(ExecError::NoCutoff)?;
+        if c == 0 {
+            return Err(ExecError::BadCutoff);
+        }
+        let modes = program.modes.max(1);
+        let mixed = opts.mixed
+            || program
+                .ops
+                .iter()
+                .any(|o| gates::lookup(&o.name).is_some_and(|d| d.form == Form::Channel));
+        let axes = if mixed { 2 * modes } else { modes };
+        let too_large = |what: &'static str, bytes: u128| ExecError::TooLarge {
+            what,
+            bytes,
+            limit: opts.max_bytes as u128,
+        };
+        let len128 = (c as u128)
+            .checked_pow(axes as u32)
+            .ok_or_else(|| too_large("state", u128::MAX))?;
+        if len128 * 16 > opts.max_bytes as u128 {
+            return Err(too_large("state", len128 * 16));
+        }
+        let geom = Geometry::new(c, axes);
+
+        let mut tape = Tape::for_program(program);
+        let mut gates_v: Vec<GateInst> = Vec::new();
+        let mut touched = vec![false; modes];
+        let mut fock = vec![0usize; modes];
+        let mut mats_len = 0usize;
+        let tables_sum = SectorTable::new(c, false);
+        let tables_diff = SectorTable::new(c, true);
+        let data_len = |f: Form| match f {
+            Form::Dense => c * c,
+            Form::Diag => c,
+            Form::SectorSum => tables_sum.data_len,
+            Form::SectorDiff | Form::Channel => tables_diff.data_len,
+        };
+        let mut has_vgate = false;
+
+        for op in &program.ops {
+            let name = op.name.as_str();
+            let unsupported = |why: &str| ExecError::Unsupported {
+                op: name.to_string(),
+                why: why.to_string(),
+            };
+            for &m in &op.modes {
+                if m >= modes {
+                    return Err(ExecError::BadArgument {
+                        op: name.to_string(),
+                        why: format!("mode {m} out of range"),
+                    });
+                }
+            }
+            match name {
+                "Vacuum" | "Vac" => {
+                    for &m in &op.modes {
+                        if touched[m] {
+                            return Err(unsupported(
+                                "a preparation on a mode already acted on (would need a reset)",
+                            ));
+                        }
+                    }
+                    continue;
+                }
+                "Fock" => {
+                    let n = match op.args.first() {
+                        Some(Arg::Value(Value::Int(n))) if *n >= 0 => *n as usize,
+                        _ => {
+                            return Err(ExecError::BadArgument {
+                                op: name.to_string(),
+                                why: "needs a non-negative integer photon number".to_string(),
+                            })
+                        }
+                    };
+                    for &m in &op.modes {
+                        if touched[m] {
+                            return Err(unsupported(
+                                "a preparation on a mode already acted on (would need a reset)",
+                            ));
+                        }
+                        if n >= c {
+                            return Err(ExecError::BadArgument {
+                                op: name.to_string(),
+                                why: format!("photon number {n} is not below the cutoff {c}"),
+                            });
+                        }
+                        fock[m] = n;
+                        touched[m] = true;
+                    }
+                    continue;
+                }
+                _ => {}
+            }
+            // DisplacedSqueezed(r_d, phi_d, r_s, phi_s) = D(r_d, phi_d) S(r_s, phi_s) |0>.
+            let parts: Vec<(&'static GateDef, Vec<Option<Arg>>)> = if name == "DisplacedSqueezed" {
+                let names = ["r_d", "phi_d", "r_s", "phi_s"];
+                let mut a: Vec<Option<Arg>> = op.args.iter().cloned().map(Some).collect();
+                a.resize(4, None);
+                for (k, v) in &op.kwargs {
+                    if let Some(i) = names.iter().position(|n| n == k) {
+                        a[i] = Some(v.clone());
+                    }
+                }
+                let sq = gates::lookup("Squeezed").ok_or_else(|| unsupported("internal"))?;
+                let co = gates::lookup("Coherent").ok_or_else(|| unsupported("internal"))?;
+                vec![
+                    (sq, vec![a[2].clone(), a[3].clone()]),
+                    (co, vec![a[0].clone(), a[1].clone()]),
+                ]
+            } else {
+                let def = gates::lookup(name).ok_or_else(|| {
+                    if name.starts_with("Measure") {
+                        unsupported("measurements are not supported by the differentiable executor")
+                    } else {
+                        unsupported("not in the executor's gate catalogue yet")
+                    }
+                })?;
+                vec![(def, resolve_args(def, name, &op.args, &op.kwargs)?)]
+            };
+            let prep = name == "DisplacedSqueezed" || parts[0].0.preparation;
+            for &m in &op.modes {
+                if prep && touched[m] {
+                    return Err(unsupported(
+                        "a preparation on a mode already acted on (would need a reset)",
+                    ));
+                }
+            }
+            for (def, args) in parts {
+                if op.modes.len() != def.form.modes() {
+                    return Err(ExecError::BadArgument {
+                        op: name.to_string(),
+                        why: format!(
+                            "acts on {} mode(s), got {}",
+                            def.form.modes(),
+                            op.modes.len()
+                        ),
+                    });
+                }
+                if def.form.modes() == 2 && op.modes[0] == op.modes[1] {
+                    return Err(ExecError::BadArgument {
+                        op: name.to_string(),
+                        why: "the two modes must differ".to_string(),
+                    });
+                }
+                let mut ids = Vec::with_capacity(args.len());
+                for (i, a) in args.iter().enumerate() {
+                    let id = match a {
+                        Some(Arg::Value(v)) => tape.constant(value_f64(name, v)?),
+                        Some(Arg::Expr(e)) => tape.add_expr(e)?,
+                        None => match def.defaults[i] {
+                            Some(d) => tape.constant(d),
+                            None => {
+                                return Err(ExecError::BadArgument {
+                                    op: name.to_string(),
+                                    why: format!("missing argument `{}`", def.params[i]),
+                                })
+                            }
+                        },
+                    };
+                    if tape.deps(id).measured {
+                        return Err(unsupported(
+                            "measured values (feed-forward) are not supported yet",
+                        ));
+                    }
+                    ids.push(id);
+                }
+                let input_dep = ids.iter().any(|&i| tape.deps(i).input);
+                let need_grad = ids
+                    .iter()
+                    .any(|&i| tape.deps(i).input || tape.deps(i).param);
+                let len = data_len(def.form);
+                let u = mats_len;
+                let d = u + len;
+                mats_len = d + len * ids.len();
+                has_vgate |= def.name == "Vgate";
+                let m1 = if def.form.modes() == 2 {
+                    op.modes[1]
+                } else {
+                    0
+                };
+                gates_v.push(GateInst {
+                    def,
+                    modes: [op.modes[0], m1],
+                    args: ids,
+                    input_dep,
+                    need_grad,
+                    u,
+                    len,
+                    d,
+                });
+            }
+            for &m in &op.modes {
+                touched[m] = true;
+            }
+        }
+
+        // Outputs.
+        let mut outputs = Vec::new();
+        let mut out_nodes = Vec::new();
+        for o in &program.outputs {
+            let offset = out_nodes.len();
+            for e in &o.elements {
+                out_nodes.push(tape.add_output(e)?);
+            }
+            outputs.push(OutputInfo {
+                name: o.name.clone(),
+                shape: o.shape.clone(),
+                offset,
+                len: o.elements.len(),
+            });
+        }
+        // Observables of each mode are always available for `mode_stats`; outputs add theirs.
+        for slot in tape.observables() {
+            let m = crate::exec::observe::mode_of(slot.kind);
+            if slot.kind != ObservableKind::Norm && m >= modes {
+                return Err(ExecError::BadArgument {
+                    op: "output".to_string(),
+                    why: format!("observable on mode {m}, but the circuit has {modes} mode(s)"),
+                });
+            }
+        }
+
+        // Kernels.
+        let mut offsets: Vec<(usize, usize, bool, SectorOffsets)> = Vec::new();
+        let mut offset_of = |a: usize, b: usize, diff: bool| -> usize {
+            if let Some(i) = offsets
+                .iter()
+                .position(|(x, y, d, _)| *x == a && *y == b && *d == diff)
+            {
+                return i;
+            }
+            let t = if diff { &tables_diff } else { &tables_sum };
+            offsets.push((a, b, diff, SectorOffsets::new(&geom, a, b, t)));
+            offsets.len() - 1
+        };
+        let mut kernels = Vec::new();
+        for (gi, gate) in gates_v.iter().enumerate() {
+            let [m0, m1] = gate.modes;
+            let mut push = |shape: KShape, conj: bool| {
+                kernels.push(KernelInst {
+                    gate: gi,
+                    shape,
+                    conj,
+                })
+            };
+            match gate.def.form {
+                Form::Dense | Form::Diag => {
+                    let mk = |ax: usize| {
+                        let s = geom.stride(ax);
+                        if gate.def.form == Form::Dense {
+                            KShape::Dense { s }
+                        } else {
+                            KShape::Diag { s }
+                        }
+                    };
+                    push(mk(m0), false);
+                    if mixed {
+                        push(mk(modes + m0), true);
+                    }
+                }
+                Form::SectorSum | Form::SectorDiff => {
+                    let diff = gate.def.form == Form::SectorDiff;
+                    push(
+                        KShape::Sector {
+                            offs: offset_of(m0, m1, diff),
+                            diff,
+                        },
+                        false,
+                    );
+                    if mixed {
+                        push(
+                            KShape::Sector {
+                                offs: offset_of(modes + m0, modes + m1, diff),
+                                diff,
+                            },
+                            true,
+                        );
+                    }
+                }
+                Form::Channel => push(
+                    KShape::Sector {
+                        offs: offset_of(m0, modes + m0, true),
+                        diff: true,
+                    },
+                    false,
+                ),
+            }
+        }
+
+        let states_len = (kernels.len() as u128 + 3) * len128;
+        let total = states_len * 16 + mats_len as u128 * 16;
+        if total > opts.max_bytes as u128 {
+            return Err(too_large("kept states and gate matrices", total));
+        }
+
+        // Schedules (node ids increase, so each list is in evaluation order).
+        let n_nodes = tape.len();
+        let mut bind_sched = Vec::new();
+        let mut input_sched = Vec::new();
+        let mut out_sched = Vec::new();
+        let mut nonobs_sched = Vec::new();
+        for i in 0..n_nodes as NodeId {
+            let d = tape.deps(i);
+            if d.obs {
+                out_sched.push(i);
+            } else {
+                nonobs_sched.push(i);
+                if d.input {
+                    input_sched.push(i);
+                } else {
+                    bind_sched.push(i);
+                }
+            }
+        }
+
+        let n_params = program.param_count();
+        let mut active = vec![false; n_params];
+        for g in &gates_v {
+            for &a in g.def.active {
+                for p in tape.params_of(g.args[a]) {
+                    if p < n_params {
+                        active[p] = true;
+                    }
+                }
+            }
+        }
+        let mut param_names = Vec::with_capacity(n_params);
+        for p in &program.params {
+            let n: usize = p.shape.iter().product();
+            if p.shape.is_empty() {
+                param_names.push(p.name.clone());
+            } else {
+                for i in 0..n {
+                    param_names.push(format!("{}[{i}]", p.name));
+                }
+            }
+        }
+
+        let mut init = vec![C::new(0.0, 0.0); geom.len];
+        let kg = Geometry::new(c, modes);
+        let idx: usize = (0..modes).map(|m| fock[m] * kg.stride(m)).sum();
+        if mixed {
+            init[idx * kg.len + idx] = C::new(1.0, 0.0);
+        } else {
+            init[idx] = C::new(1.0, 0.0);
+        }
+
+        let slots: Vec<ObsSlot> = tape.observables().to_vec();
+        let obs = Observables::new(&slots, modes, c, mixed);
+        let w_len = c * c.max(1) + tables_sum.data_len.max(tables_diff.data_len);
+        let input_gates = (0..gates_v.len())
+            .filter(|&i| gates_v[i].input_dep)
+            .collect();
+        let n_free = tape.free_names.len();
+        let n_states = kernels.len() + 1;
+        let len = geom.len;
+        Ok(Circuit {
+            modes,
+            cutoff: c,
+            mixed,
+            n_params,
+            n_inputs: program.input_count(),
+            outputs,
+            out_nodes,
+            kernels,
+            tables: Tables {
+                sum: tables_sum,
+                diff: tables_diff,
+                sim_sum: simg::SectorTable::new(simg::SectorKind::Sum, c),
+                sim_diff: simg::SectorTable::new(simg::SectorKind::Diff, c),
+                vgate: if has_vgate {
+                    Some(simg::vgate::VgateBasis::new(c))
+                } else {
+                    None
+                },
+                offsets: offsets.into_iter().map(|o| o.3).collect(),
+            },
+            init,
+            bind_sched,
+            input_sched,
+            out_sched,
+            nonobs_sched,
+            input_gates,
+            obs,
+            mats: vec![C::new(0.0, 0.0); mats_len],
+            values: vec![0.0; n_nodes],
+            adj: vec![0.0; n_nodes],
+            params: vec![0.0; n_params],
+            free: vec![0.0; n_free],
+            input: vec![0.0; program.input_count()],
+            states: vec![C::new(0.0, 0.0); n_states * len],
+            g: vec![C::new(0.0, 0.0); len],
+            g2: vec![C::new(0.0, 0.0); len],
+            w: vec![C::new(0.0, 0.0); w_len],
+            obs_vals: vec![0.0; slots.len()],
+            obs_adj: vec![0.0; slots.len()],
+            bound: false,
+            input_derivs: false,
+            active,
+            param_names,
+            obs_adj_cot: Vec::new(),
+            gates: gates_v,
+            geom,
+            tape,
+        })
+    }
+}
+
+impl Circuit {
+    pub fn modes(&self) -> usize {
+        self.modes
+    }
+    pub fn cutoff(&self) -> usize {
+        self.cutoff
+    }
+    /// True when the state is a density matrix.
+    pub fn is_mixed(&self) -> bool {
+        self.mixed
+    }
+    pub fn param_count(&self) -> usize {
+        self.n_params
+    }
+    pub fn input_count(&self) -> usize {
+        self.n_inputs
+    }
+    /// Length of the flat output vector.
+    pub fn output_len(&self) -> usize {
+        self.out_nodes.len()
+    }
+    pub fn outputs(&self) -> &[OutputInfo] {
+        &self.outputs
+    }
+    /// Names of free `{parameters}`, in the order [`Circuit::set_free`] takes them.
+    pub fn free_names(&self) -> &[String] {
+        &self.tape.free_names
+    }
+    /// Flat parameter names (`name[i]` for arrays).
+    pub fn param_names(&self) -> &[String] {
+        &self.param_names
+    }
+    /// The scalar tape (for inspection).
+    pub fn tape(&self) -> &Tape {
+        &self.tape
+    }
+
+    /// `mask[i]` is true when flat param `i` feeds the magnitude of an active gate (Dgate r,
+    /// Sgate r, S2gate r and their preparations): the parameters of the paper's L2 penalty.
+    pub fn active_param_mask(&self) -> &[bool] {
+        &self.active
+    }
+
+    /// Sets free `{parameters}` (unbinds: call [`Circuit::bind_params`] again).
+    pub fn set_free(&mut self, values: &[f64]) -> Result<(), ExecError> {
+        check_len("free parameter values", self.free.len(), values.len())?;
+        self.free.copy_from_slice(values);
+        self.bound = false;
+        Ok(())
+    }
+
+    /// Binds the flat parameter vector: evaluates every input-independent tape node and builds
+    /// every input-independent gate matrix (with derivatives where a param reaches it).
+    pub fn bind_params(&mut self, params: &[f64]) -> Result<(), ExecError> {
+        check_len("parameters", self.n_params, params.len())?;
+        self.params.copy_from_slice(params);
+        let leaves = Leaves {
+            inputs: &[],
+            params: &self.params,
+            free: &self.free,
+            measured: &[],
+            obs: &[],
+        };
+        self.tape
+            .forward_subset(&leaves, &mut self.values, &self.bind_sched);
+        let ctx = self.tables.ctx(self.cutoff);
+        for g in self.gates.iter().filter(|g| !g.input_dep) {
+            build_gate(g, &self.values, &ctx, &mut self.mats, g.need_grad);
+        }
+        self.bound = true;
+        Ok(())
+    }
+
+    /// Evaluates input-dependent nodes and gates for `input` (with derivatives if `derivs`).
+    pub(crate) fn prepare_input(&mut self, input: &[f64], derivs: bool) -> Result<(), ExecError> {
+        if !self.bound {
+            return Err(ExecError::Unbound);
+        }
+        check_len("input values", self.n_inputs, input.len())?;
+        self.input.copy_from_slice(input);
+        let leaves = Leaves {
+            inputs: &self.input,
+            params: &self.params,
+            free: &self.free,
+            measured: &[],
+            obs: &[],
+        };
+        self.tape
+            .forward_subset(&leaves, &mut self.values, &self.input_sched);
+        let ctx = self.tables.ctx(self.cutoff);
+        for &gi in &self.input_gates {
+            let g = &self.gates[gi];
+            build_gate(g, &self.values, &ctx, &mut self.mats, derivs && g.need_grad);
+        }
+        self.input_derivs = derivs;
+        Ok(())
+    }
+
+    /// Runs the kernels from the initial state, keeping every intermediate state.
+    pub(crate) fn run_states(&mut self) {
+        let len = self.geom.len;
+        self.states[..len].copy_from_slice(&self.init);
+        for (i, k) in self.kernels.iter().enumerate() {
+            let (done, rest) = self.states.split_at_mut((i + 1) * len);
+            let inp = &done[i * len..];
+            let out = &mut rest[..len];
+            let g = &self.gates[k.gate];
+            let m = &self.mats[g.u..g.u + g.len];
+            match k.shape {
+                KShape::Dense { s } => dense_apply(&self.geom, s, m, k.conj, inp, out),
+                KShape::Diag { s } => diag_apply(&self.geom, s, m, k.conj, inp, out),
+                KShape::Sector { offs, diff } => {
+                    let t = if diff {
+                        &self.tables.diff
+                    } else {
+                        &self.tables.sum
+                    };
+                    sector_apply(t, &self.tables.offsets[offs], m, k.conj, inp, out)
+                }
+            }
+        }
+    }
+
+    /// The final state of the last evaluation (ket amplitudes, or the density matrix row-major).
+    pub fn final_state(&self) -> &[C] {
+        let len = self.geom.len;
+        &self.states[self.kernels.len() * len..(self.kernels.len() + 1) * len]
+    }
+
+    /// Observables and output nodes from the final state; writes the outputs.
+    pub(crate) fn finish_outputs(&mut self, out: &mut [f64]) {
+        let len = self.geom.len;
+        let k = self.kernels.len();
+        let fin = &self.states[k * len..(k + 1) * len];
+        self.obs.values(fin, &mut self.obs_vals);
+        let leaves = Leaves {
+            inputs: &self.input,
+            params: &self.params,
+            free: &self.free,
+            measured: &[],
+            obs: &self.obs_vals,
+        };
+        self.tape
+            .forward_subset(&leaves, &mut self.values, &self.out_sched);
+        for (o, &n) in out.iter_mut().zip(&self.out_nodes) {
+            *o = self.values[n as usize];
+        }
+    }
+
+    /// Outputs for one input (params bound). Builds only the input-dependent gate matrices.
+    pub fn eval(&mut self, input: &[f64], out: &mut [f64]) -> Result<(), ExecError> {
+        check_len("output slots", self.out_nodes.len(), out.len())?;
+        self.prepare_input(input, false)?;
+        self.run_states();
+        self.finish_outputs(out);
+        Ok(())
+    }
+
+    /// Mean/variance of x and p, mean photon number per mode, and the squared norm of the
+    /// final state of the last evaluation (allocates: for reporting, not hot loops).
+    pub fn mode_stats(&self) -> (Vec<ModeStats>, f64) {
+        let mut slots = Vec::new();
+        for m in 0..self.modes {
+            for kind in [
+                ObservableKind::X(m),
+                ObservableKind::P(m),
+                ObservableKind::N(m),
+            ] {
+                slots.push(ObsSlot {
+                    stat: Stat::Mean,
+                    kind,
+                });
+            }
+            for kind in [ObservableKind::X(m), ObservableKind::P(m)] {
+                slots.push(ObsSlot {
+                    stat: Stat::Var,
+                    kind,
+                });
+            }
+        }
+        slots.push(ObsSlot {
+            stat: Stat::Mean,
+            kind: ObservableKind::Norm,
+        });
+        let mut o = Observables::new(&slots, self.modes, self.cutoff, self.mixed);
+        let mut v = vec![0.0; slots.len()];
+        o.values(self.final_state(), &mut v);
+        let stats = v
+            .chunks_exact(5)
+            .map(|s| ModeStats {
+                x: s[0],
+                p: s[1],
+                n: s[2],
+                var_x: s[3],
+                var_p: s[4],
+            })
+            .collect();
+        (stats, v[v.len() - 1])
+    }
+}
+
+pub(crate) fn check_len(what: &'static str, expected: usize, got: usize) -> Result<(), ExecError> {
+    if expected != got {
+        return Err(ExecError::Length {
+            what,
+            expected,
+            got,
+        });
+    }
+    Ok(())
+}
+
+/// Builds gate `g`'s matrix (and derivatives) from the current node values.
+pub(crate) fn build_gate(g: &GateInst, values: &[f64], ctx: &Ctx, mats: &mut [C], derivs: bool) {
+    let mut a = [0.0f64; 4];
+    for (x, &id) in a.iter_mut().zip(&g.args) {
+        *x = values[id as usize];
+    }
+    let (head, tail) = mats.split_at_mut(g.d);
+    let u = &mut head[g.u..g.u + g.len];
+    let d = if derivs {
+        Some(&mut tail[..g.len * g.args.len()])
+    } else {
+        None
+    };
+    (g.def.build)(&a[..g.args.len()], ctx, u, d);
+}

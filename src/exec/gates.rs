@@ -1,0 +1,307 @@
+//! The executor's gate catalogue: for each operation it runs, the form of its matrix (dense,
+//! diagonal, sector), its real parameters with defaults, which of them are "active" magnitudes,
+//! and how to build its matrix and derivative matrices (from `sim`, or here for what `sim`
+//! lacks: the loss-channel superoperator).
+
+use crate::exec::kernel::SectorTable;
+use crate::sim::gates as g;
+use num_complex::Complex64 as C;
+
+/// How a gate's matrix is stored and applied.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Form {
+    /// One-mode `c x c` matrix.
+    Dense,
+    /// One-mode diagonal.
+    Diag,
+    /// Two-mode, conserving `n0 + n1`.
+    SectorSum,
+    /// Two-mode, conserving `n0 - n1`.
+    SectorDiff,
+    /// One-mode channel on a density matrix: the superoperator on (ket axis, bra axis),
+    /// conserving `n_ket - n_bra` (so a `SectorDiff` table).
+    Channel,
+}
+
+/// Tables a builder may need.
+pub struct Ctx<'a> {
+    pub c: usize,
+    pub sum: &'a SectorTable,
+    pub diff: &'a SectorTable,
+    pub sim_sum: &'a g::SectorTable,
+    pub sim_diff: &'a g::SectorTable,
+    pub vgate: Option<&'a g::vgate::VgateBasis>,
+}
+
+/// `build(args, ctx, u, d)`: the matrix into `u`; with `d` (length `nargs * u.len()`), the
+/// derivative with respect to real argument `j` into `d[j * u.len()..]`.
+pub type Builder = fn(&[f64], &Ctx, &mut [C], Option<&mut [C]>);
+
+#[derive(Debug)]
+pub struct GateDef {
+    pub name: &'static str,
+    pub form: Form,
+    /// Real parameter names, in SF's order.
+    pub params: &'static [&'static str],
+    /// Defaults (None: required).
+    pub defaults: &'static [Option<f64>],
+    /// Indices of the params that are magnitudes of "active" (energy-adding) gates.
+    pub active: &'static [usize],
+    pub build: Builder,
+    /// A preparation acting on a mode still in the vacuum (`Coherent` = `Dgate` on |0>).
+    pub preparation: bool,
+}
+
+impl Form {
+    pub fn data_len(&self, ctx: &Ctx) -> usize {
+        match self {
+            Form::Dense => ctx.c * ctx.c,
+            Form::Diag => ctx.c,
+            Form::SectorSum => ctx.sum.data_len,
+            Form::SectorDiff | Form::Channel => ctx.diff.data_len,
+        }
+    }
+
+    pub fn modes(&self) -> usize {
+        match self {
+            Form::SectorSum | Form::SectorDiff => 2,
+            _ => 1,
+        }
+    }
+}
+
+fn split2(d: &mut [C], n: usize) -> (&mut [C], &mut [C]) {
+    let (a, b) = d.split_at_mut(n);
+    (a, &mut b[..n])
+}
+
+fn b_dgate(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
+    match d {
+        None => g::dgate::matrix(a[0], a[1], x.c, u),
+        Some(d) => {
+            let (dr, dp) = split2(d, u.len());
+            g::dgate::d_matrix(a[0], a[1], x.c, u, dr, dp)
+        }
+    }
+}
+
+fn b_sgate(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
+    match d {
+        None => g::sgate::matrix(a[0], a[1], x.c, u),
+        Some(d) => {
+            let (dr, dp) = split2(d, u.len());
+            g::sgate::d_matrix(a[0], a[1], x.c, u, dr, dp)
+        }
+    }
+}
+
+fn b_rgate(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
+    g::rgate::matrix(a[0], x.c, u);
+    if let Some(d) = d {
+        g::rgate::d_matrix(a[0], x.c, d);
+    }
+}
+
+fn b_kgate(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
+    g::kgate::matrix(a[0], x.c, u);
+    if let Some(d) = d {
+        g::kgate::d_matrix(a[0], x.c, d);
+    }
+}
+
+fn b_vgate(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
+    if let Some(v) = x.vgate {
+        g::vgate::matrix(a[0], v, u);
+        if let Some(d) = d {
+            g::vgate::d_matrix(a[0], v, d);
+        }
+    }
+}
+
+fn b_bsgate(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
+    match d {
+        None => g::bsgate::matrix(a[0], a[1], x.sim_sum, u),
+        Some(d) => {
+            let (dt, dp) = split2(d, u.len());
+            g::bsgate::d_matrix(a[0], a[1], x.sim_sum, u, dt, dp)
+        }
+    }
+}
+
+fn b_mzgate(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
+    match d {
+        None => g::mzgate::matrix(a[0], a[1], x.sim_sum, u),
+        Some(d) => {
+            let (di, de) = split2(d, u.len());
+            g::mzgate::d_matrix(a[0], a[1], x.sim_sum, u, di, de)
+        }
+    }
+}
+
+fn b_s2gate(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
+    match d {
+        None => g::s2gate::matrix(a[0], a[1], x.sim_diff, u),
+        Some(d) => {
+            let (dr, dp) = split2(d, u.len());
+            g::s2gate::d_matrix(a[0], a[1], x.sim_diff, u, dr, dp)
+        }
+    }
+}
+
+/// LossChannel(T): Kraus operators `K_l = sum_n sqrt(C(n, l)) sqrt(T)^(n-l) sqrt(1-T)^l
+/// |n-l><n|` (SF's `lossChannel`), as the superoperator
+/// `S[(m, m'), (n, n')] = sum_l K_l[m][n] conj(K_l[m'][n'])` on (ket, bra) of one mode, which
+/// conserves `m - m' = n - n'`. All entries are real. `dS/dT` from `dK_l/dT`.
+fn b_loss(a: &[f64], x: &Ctx, u: &mut [C], mut d: Option<&mut [C]>) {
+    let t = a[0];
+    let c = x.c;
+    let (st, sr) = (t.max(0.0).sqrt(), (1.0 - t).max(0.0).sqrt());
+    // k(n, l) = <n-l|K_l|n> and its T-derivative.
+    let binom = |n: usize, l: usize| -> f64 {
+        let mut b = 1.0;
+        for i in 0..l {
+            b = b * (n - i) as f64 / (i + 1) as f64;
+        }
+        b
+    };
+    let k = |n: usize, l: usize| binom(n, l).sqrt() * st.powi((n - l) as i32) * sr.powi(l as i32);
+    let dk = |n: usize, l: usize| {
+        let (p, q) = ((n - l) as i32, l as i32);
+        let mut v = 0.0;
+        // d/dT sqrt(T)^p = p/2 sqrt(T)^(p-2); d/dT sqrt(1-T)^q = -q/2 sqrt(1-T)^(q-2)
+        if p > 0 {
+            v += 0.5 * p as f64 * st.powi(p - 2) * sr.powi(q);
+        }
+        if q > 0 {
+            v -= 0.5 * q as f64 * st.powi(p) * sr.powi(q - 2);
+        }
+        binom(n, l).sqrt() * v
+    };
+    u.fill(C::new(0.0, 0.0));
+    if let Some(d) = d.as_deref_mut() {
+        d.fill(C::new(0.0, 0.0));
+    }
+    let table = x.diff;
+    for n in 0..c {
+        for np in 0..c {
+            for l in 0..=n.min(np) {
+                let (m, mp) = (n - l, np - l);
+                if let Some(i) = table.index((m, mp), (n, np)) {
+                    u[i] += C::new(k(n, l) * k(np, l), 0.0);
+                    if let Some(d) = d.as_deref_mut() {
+                        d[i] += C::new(dk(n, l) * k(np, l) + k(n, l) * dk(np, l), 0.0);
+                    }
+                }
+            }
+        }
+    }
+}
+
+const PI_4: f64 = std::f64::consts::FRAC_PI_4;
+
+/// Every operation the executor runs.
+pub static GATES: &[GateDef] = &[
+    GateDef {
+        name: "Dgate",
+        form: Form::Dense,
+        params: &["r", "phi"],
+        defaults: &[None, Some(0.0)],
+        active: &[0],
+        build: b_dgate,
+        preparation: false,
+    },
+    GateDef {
+        name: "Coherent",
+        form: Form::Dense,
+        params: &["r", "phi"],
+        defaults: &[Some(0.0), Some(0.0)],
+        active: &[0],
+        build: b_dgate,
+        preparation: true,
+    },
+    GateDef {
+        name: "Sgate",
+        form: Form::Dense,
+        params: &["r", "phi"],
+        defaults: &[None, Some(0.0)],
+        active: &[0],
+        build: b_sgate,
+        preparation: false,
+    },
+    GateDef {
+        name: "Squeezed",
+        form: Form::Dense,
+        params: &["r", "phi"],
+        defaults: &[Some(0.0), Some(0.0)],
+        active: &[0],
+        build: b_sgate,
+        preparation: true,
+    },
+    GateDef {
+        name: "Rgate",
+        form: Form::Diag,
+        params: &["theta"],
+        defaults: &[None],
+        active: &[],
+        build: b_rgate,
+        preparation: false,
+    },
+    GateDef {
+        name: "Kgate",
+        form: Form::Diag,
+        params: &["kappa"],
+        defaults: &[None],
+        active: &[],
+        build: b_kgate,
+        preparation: false,
+    },
+    GateDef {
+        name: "Vgate",
+        form: Form::Dense,
+        params: &["gamma"],
+        defaults: &[None],
+        active: &[],
+        build: b_vgate,
+        preparation: false,
+    },
+    GateDef {
+        name: "BSgate",
+        form: Form::SectorSum,
+        params: &["theta", "phi"],
+        defaults: &[Some(PI_4), Some(0.0)],
+        active: &[],
+        build: b_bsgate,
+        preparation: false,
+    },
+    GateDef {
+        name: "MZgate",
+        form: Form::SectorSum,
+        params: &["phi_in", "phi_ex"],
+        defaults: &[None, None],
+        active: &[],
+        build: b_mzgate,
+        preparation: false,
+    },
+    GateDef {
+        name: "S2gate",
+        form: Form::SectorDiff,
+        params: &["r", "phi"],
+        defaults: &[None, Some(0.0)],
+        active: &[0],
+        build: b_s2gate,
+        preparation: false,
+    },
+    GateDef {
+        name: "LossChannel",
+        form: Form::Channel,
+        params: &["T"],
+        defaults: &[None],
+        active: &[],
+        build: b_loss,
+        preparation: false,
+    },
+];
+
+pub fn lookup(name: &str) -> Option<&'static GateDef> {
+    GATES.iter().find(|d| d.name == name)
+}

@@ -1,0 +1,242 @@
+//! Expectation values of one-mode observables on the executor's state vector (pure or mixed)
+//! and their cotangents with respect to the state, for seeding the reverse pass.
+//!
+//! Conventions (SF 0.23, hbar = 2, unnormalised state): `x_phi = e^{-i phi} a + e^{i phi} a^+`
+//! (so `x = a + a^+`, `p = -i (a - a^+)`); `var(x_phi) = Tr(rho [x_phi^2]) - Tr(rho x_phi)^2`
+//! where `[x_phi^2]` is the cutoff block of the *true* square
+//! `e^{-2i phi} a^2 + e^{2i phi} a^+^2 + 2n + 1`, not the square of the truncated `x_phi`.
+//!
+//! Every expectation `E[A_k] = Re sum_{mn} A[n][m] R_k[n][m]` goes through the transposed
+//! reduced density matrix `R_k[n][m] = rho_k[m][n]` of mode `k`, computed once per mode. The
+//! cotangent of `L = Re sum B∘R_k` (B Hermitian) is `g = 2 B_k psi` for a ket and
+//! `G = B_k ⊗ 1` for a density matrix (with `dL = Re <G, d rho>`).
+
+use crate::exec::kernel::{dense_apply, dense_weights, Geometry};
+use crate::ir::program::{ObservableKind, Stat};
+use crate::ir::tape::ObsSlot;
+use num_complex::Complex64 as C;
+
+/// The one-mode matrix of an operator term, row-major `c x c`.
+pub fn operator(kind: ObservableKind, squared: bool, c: usize) -> Vec<C> {
+    let mut o = vec![C::new(0.0, 0.0); c * c];
+    let phi = match kind {
+        ObservableKind::X(_) => Some(0.0),
+        ObservableKind::P(_) => Some(std::f64::consts::FRAC_PI_2),
+        ObservableKind::Quad(_, phi) => Some(phi),
+        _ => None,
+    };
+    match (kind, phi) {
+        (_, Some(phi)) => {
+            let e = C::from_polar(1.0, phi);
+            if !squared {
+                for n in 1..c {
+                    let s = (n as f64).sqrt();
+                    o[(n - 1) * c + n] = e.conj() * s; // e^{-i phi} a
+                    o[n * c + n - 1] = e * s; // e^{i phi} a^+
+                }
+            } else {
+                for n in 0..c {
+                    o[n * c + n] = C::new(2.0 * n as f64 + 1.0, 0.0);
+                    if n >= 2 {
+                        let s = ((n * (n - 1)) as f64).sqrt();
+                        o[(n - 2) * c + n] = (e * e).conj() * s;
+                        o[n * c + n - 2] = e * e * s;
+                    }
+                }
+            }
+        }
+        (ObservableKind::N(_), _) => {
+            for n in 0..c {
+                let v = n as f64;
+                o[n * c + n] = C::new(if squared { v * v } else { v }, 0.0);
+            }
+        }
+        _ => {
+            for n in 0..c {
+                o[n * c + n] = C::new(1.0, 0.0);
+            }
+        }
+    }
+    o
+}
+
+pub fn mode_of(kind: ObservableKind) -> usize {
+    match kind {
+        ObservableKind::X(m) | ObservableKind::P(m) | ObservableKind::N(m) => m,
+        ObservableKind::Quad(m, _) => m,
+        ObservableKind::Norm => 0,
+    }
+}
+
+/// The observables of a circuit, compiled to operator terms.
+#[derive(Clone, Debug)]
+pub struct Observables {
+    geom: Geometry,
+    modes: usize,
+    mixed: bool,
+    /// Per term: mode and `c x c` operator.
+    terms: Vec<(usize, Vec<C>)>,
+    /// Per slot: (mean term, Some(square term) for a variance).
+    slots: Vec<(usize, Option<usize>)>,
+    /// Modes whose reduced matrix is needed.
+    used_modes: Vec<bool>,
+    /// Workspaces: per mode `R_k`, per term expectation and adjoint, per mode accumulated B.
+    r: Vec<Vec<C>>,
+    e: Vec<f64>,
+    e_adj: Vec<f64>,
+    b: Vec<Vec<C>>,
+    scratch: Vec<C>,
+}
+
+impl Observables {
+    pub fn new(slots: &[ObsSlot], modes: usize, c: usize, mixed: bool) -> Observables {
+        let axes = if mixed { 2 * modes } else { modes };
+        let geom = Geometry::new(c, axes);
+        let mut terms = Vec::new();
+        let mut compiled = Vec::new();
+        let mut used = vec![false; modes];
+        for s in slots {
+            let m = mode_of(s.kind).min(modes.saturating_sub(1));
+            used[m] = true;
+            terms.push((m, operator(s.kind, false, c)));
+            let mean = terms.len() - 1;
+            let var = if s.stat == Stat::Var {
+                terms.push((m, operator(s.kind, true, c)));
+                Some(terms.len() - 1)
+            } else {
+                None
+            };
+            compiled.push((mean, var));
+        }
+        let n_terms = terms.len();
+        Observables {
+            scratch: vec![C::new(0.0, 0.0); if mixed { 0 } else { geom.len }],
+            geom,
+            modes,
+            mixed,
+            terms,
+            slots: compiled,
+            used_modes: used,
+            r: vec![vec![C::new(0.0, 0.0); c * c]; modes],
+            e: vec![0.0; n_terms],
+            e_adj: vec![0.0; n_terms],
+            b: vec![vec![C::new(0.0, 0.0); c * c]; modes],
+        }
+    }
+
+    /// Fills `R_k` for the used modes from the final state.
+    fn reduce(&mut self, state: &[C]) {
+        let c = self.geom.c;
+        for k in 0..self.modes {
+            if !self.used_modes[k] {
+                continue;
+            }
+            let r = &mut self.r[k];
+            if !self.mixed {
+                // R_k[n][m] = sum conj(psi[..n..]) psi[..m..]
+                dense_weights(&self.geom, self.geom.stride(k), state, state, r);
+            } else {
+                // rho_k[m][n] = sum_rest rho[(rest, m), (rest, n)]; R_k[n][m] = rho_k[m][n].
+                r.fill(C::new(0.0, 0.0));
+                let kg = Geometry::new(c, self.modes);
+                let s = kg.stride(k);
+                let dim = kg.len;
+                for base in (0..dim).filter(|i| (i / s) % c == 0) {
+                    for m in 0..c {
+                        let i = base + m * s;
+                        for n in 0..c {
+                            let j = base + n * s;
+                            r[n * c + m] += state[i * dim + j];
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Slot values from the final state into `out` (one per slot).
+    pub fn values(&mut self, state: &[C], out: &mut [f64]) {
+        self.reduce(state);
+        for (t, (m, a)) in self.terms.iter().enumerate() {
+            let r = &self.r[*m];
+            self.e[t] = a
+                .iter()
+                .zip(r)
+                .map(|(x, y)| x.re * y.re - x.im * y.im)
+                .sum();
+        }
+        for (o, &(mean, var)) in out.iter_mut().zip(&self.slots) {
+            *o = match var {
+                None => self.e[mean],
+                Some(sq) => self.e[sq] - self.e[mean] * self.e[mean],
+            };
+        }
+    }
+
+    /// Cotangent of `sum_s adj[s] * slot_s` with respect to the state (written into `g`);
+    /// `values` must have been called on the same state. Returns false when all adjoints are 0.
+    pub fn seed(&mut self, state: &[C], adj: &[f64], g: &mut [C]) -> bool {
+        self.e_adj.fill(0.0);
+        let mut any = false;
+        for (&a, &(mean, var)) in adj.iter().zip(&self.slots) {
+            if a == 0.0 {
+                continue;
+            }
+            any = true;
+            match var {
+                None => self.e_adj[mean] += a,
+                Some(sq) => {
+                    self.e_adj[sq] += a;
+                    self.e_adj[mean] -= 2.0 * self.e[mean] * a;
+                }
+            }
+        }
+        g.fill(C::new(0.0, 0.0));
+        if !any {
+            return false;
+        }
+        for b in &mut self.b {
+            b.fill(C::new(0.0, 0.0));
+        }
+        for (t, (m, a)) in self.terms.iter().enumerate() {
+            let w = self.e_adj[t];
+            if w != 0.0 {
+                for (x, y) in self.b[*m].iter_mut().zip(a) {
+                    *x += w * y;
+                }
+            }
+        }
+        let c = self.geom.c;
+        for k in 0..self.modes {
+            if !self.used_modes[k] {
+                continue;
+            }
+            let b = &self.b[k];
+            if !self.mixed {
+                dense_apply(
+                    &self.geom,
+                    self.geom.stride(k),
+                    b,
+                    false,
+                    state,
+                    &mut self.scratch,
+                );
+                for (x, y) in g.iter_mut().zip(&self.scratch) {
+                    *x += 2.0 * y;
+                }
+            } else {
+                let kg = Geometry::new(c, self.modes);
+                let s = kg.stride(k);
+                let dim = kg.len;
+                for base in (0..dim).filter(|i| (i / s) % c == 0) {
+                    for m in 0..c {
+                        for n in 0..c {
+                            g[(base + m * s) * dim + base + n * s] += b[m * c + n];
+                        }
+                    }
+                }
+            }
+        }
+        true
+    }
+}

@@ -1,0 +1,315 @@
+//! Executor tests: the paper circuit against Strawberry Fields (values, kets, gradients) and
+//! reverse-mode gradients against central finite differences on random programs.
+
+use cvc::exec::build::paper_program;
+use cvc::exec::{Circuit, CompileOptions};
+use serde_json::Value as J;
+
+fn fixture() -> J {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/exec/paper_circuit.json"
+    ))
+    .expect("fixture");
+    serde_json::from_str(&text).expect("json")
+}
+
+fn f64s(v: &J) -> Vec<f64> {
+    v.as_array()
+        .expect("array")
+        .iter()
+        .map(|x| x.as_f64().expect("number"))
+        .collect()
+}
+
+#[test]
+fn paper_circuit_matches_strawberry_fields() {
+    let fx = fixture();
+    let n_params = fx["param_names"].as_array().unwrap().len();
+    let cutoff = fx["cutoff"].as_u64().unwrap() as usize;
+    let mut checked = 0;
+    for variant in ["single", "reupload"] {
+        let prog = paper_program(&fx["programs"][variant]["ops"], n_params, cutoff).unwrap();
+        let mut c = Circuit::compile(&prog, &CompileOptions::default()).unwrap();
+        assert_eq!(c.param_count(), 54);
+        let n_out = c.output_len();
+        for case in fx["cases"].as_array().unwrap() {
+            if case["variant"] != variant {
+                continue;
+            }
+            let params = f64s(&case["params"]);
+            let x = f64s(&case["x"]);
+            c.bind_params(&params).unwrap();
+            let mut out = vec![0.0; n_out];
+            let mut jac = vec![0.0; n_out * 54];
+            let mut jac_x = vec![0.0; n_out * 2];
+            c.jacobian(&x, &mut out, &mut jac, Some(&mut jac_x))
+                .unwrap();
+            // expectations (1e-10)
+            let want: Vec<f64> = [
+                f64s(&case["X"]),
+                f64s(&case["P"]),
+                f64s(&case["var_X"]),
+                f64s(&case["var_P"]),
+                f64s(&case["mean_photon"]),
+                vec![case["trace"].as_f64().unwrap()],
+            ]
+            .concat();
+            for (i, (a, b)) in out.iter().zip(&want).enumerate() {
+                assert!((a - b).abs() < 1e-10, "{variant} output {i}: {a} vs {b}");
+            }
+            // the plain forward pass agrees with the one inside the Jacobian
+            let mut out2 = vec![0.0; n_out];
+            c.eval(&x, &mut out2).unwrap();
+            assert_eq!(out, out2);
+            // ket (1e-10)
+            let ket = c.final_state();
+            for (i, amp) in case["ket"].as_array().unwrap().iter().enumerate() {
+                let (re, im) = (amp[0].as_f64().unwrap(), amp[1].as_f64().unwrap());
+                assert!(
+                    (ket[i].re - re).abs() < 1e-10 && (ket[i].im - im).abs() < 1e-10,
+                    "{variant} ket[{i}]"
+                );
+            }
+            // gradients (1e-8): rows 0, 1 = <X_k>, rows 2, 3 = <P_k>
+            for (row, key, keyx) in [(0, "grad_X", "grad_X_wrt_x"), (2, "grad_P", "grad_P_wrt_x")] {
+                for mode in 0..2 {
+                    let g = f64s(&case[key][mode]);
+                    let r = &jac[(row + mode) * 54..(row + mode + 1) * 54];
+                    for (j, (a, b)) in r.iter().zip(&g).enumerate() {
+                        assert!(
+                            (a - b).abs() < 1e-8,
+                            "{variant} {key}[{mode}][{j}]: {a} vs {b} ({})",
+                            case["grad_method"]
+                        );
+                    }
+                    let gx = f64s(&case[keyx][mode]);
+                    let rx = &jac_x[(row + mode) * 2..(row + mode + 1) * 2];
+                    for (j, (a, b)) in rx.iter().zip(&gx).enumerate() {
+                        assert!(
+                            (a - b).abs() < 1e-8,
+                            "{variant} {keyx}[{mode}][{j}]: {a} vs {b}"
+                        );
+                    }
+                }
+            }
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 16);
+}
+
+mod random_programs {
+    use super::*;
+    use cvc::exec::build::{input, mean, num, param, var, ProgramBuilder};
+    use cvc::ir::program::{Arg, BinaryOp, Expr, Func, ObservableKind, ParamInit, Program};
+    use proptest::prelude::*;
+
+    const N_PARAMS: usize = 6;
+
+    /// A gate argument from a small recipe: param, param * input + const, sin(param), const.
+    fn arg(kind: u8, p: usize, scale: f64) -> Arg {
+        let e = match kind % 4 {
+            0 => param(0, p),
+            1 => Expr::Binary(
+                BinaryOp::Add,
+                Box::new(Expr::Binary(
+                    BinaryOp::Mul,
+                    Box::new(param(0, p)),
+                    Box::new(input(0, p % 2)),
+                )),
+                Box::new(Expr::Const(0.1)),
+            ),
+            2 => Expr::Call(Func::Sin, vec![param(0, p)]),
+            _ => return num(0.3 * scale),
+        };
+        Arg::Expr(Expr::Binary(
+            BinaryOp::Mul,
+            Box::new(Expr::Const(scale)),
+            Box::new(e),
+        ))
+    }
+
+    /// (gate, number of real args, modes, magnitude scale of the first arg)
+    const GATES: &[(&str, usize, usize, f64)] = &[
+        ("Dgate", 2, 1, 0.6),
+        ("Sgate", 2, 1, 0.4),
+        ("Rgate", 1, 1, 1.0),
+        ("Kgate", 1, 1, 0.3),
+        ("Vgate", 1, 1, 0.2),
+        ("BSgate", 2, 2, 1.0),
+        ("MZgate", 2, 2, 1.0),
+        ("S2gate", 2, 2, 0.4),
+        ("LossChannel", 1, 1, 0.0),
+    ];
+
+    fn program(modes: usize, cutoff: usize, spec: &[(usize, u8, u8, usize, usize)]) -> Program {
+        let mut b = ProgramBuilder::new("random", modes, cutoff);
+        b.input("x", 2);
+        b.param("theta", N_PARAMS, ParamInit::Zeros);
+        for &(gi, k0, k1, p, m) in spec {
+            let (name, nargs, nm, scale) = GATES[gi % GATES.len()];
+            let args = if name == "LossChannel" {
+                // T in (0.5, 0.9): 0.7 + 0.2 sin(theta)
+                vec![Arg::Expr(Expr::Binary(
+                    BinaryOp::Add,
+                    Box::new(Expr::Const(0.7)),
+                    Box::new(Expr::Binary(
+                        BinaryOp::Mul,
+                        Box::new(Expr::Const(0.2)),
+                        Box::new(Expr::Call(Func::Sin, vec![param(0, p % N_PARAMS)])),
+                    )),
+                ))]
+            } else {
+                let mut a = vec![arg(k0, p % N_PARAMS, scale)];
+                if nargs == 2 {
+                    a.push(arg(k1, (p + 1) % N_PARAMS, 1.0));
+                }
+                a
+            };
+            let modes_v: Vec<usize> = if nm == 1 || modes == 1 {
+                if nm == 2 {
+                    continue;
+                }
+                vec![m % modes]
+            } else {
+                let a = m % modes;
+                vec![a, (a + 1 + (m / modes) % (modes - 1)) % modes]
+            };
+            b.op(name, args, &modes_v);
+        }
+        use ObservableKind::*;
+        let last = modes - 1;
+        b.output(
+            "y",
+            vec![
+                mean(X(0)),
+                mean(P(last)),
+                var(X(last)),
+                var(Quad(0, 0.7)),
+                mean(N(0)),
+                Expr::Binary(
+                    BinaryOp::Mul,
+                    Box::new(mean(Norm)),
+                    Box::new(Expr::Call(Func::Cos, vec![mean(P(0))])),
+                ),
+            ],
+        );
+        b.build()
+    }
+
+    fn fd_check(prog: &Program, mixed: bool, params: &[f64], x: &[f64]) -> Vec<f64> {
+        let opts = CompileOptions {
+            mixed,
+            ..CompileOptions::default()
+        };
+        let mut c = Circuit::compile(prog, &opts).unwrap();
+        let n_out = c.output_len();
+        c.bind_params(params).unwrap();
+        let mut out = vec![0.0; n_out];
+        let mut jac = vec![0.0; n_out * N_PARAMS];
+        let mut jac_x = vec![0.0; n_out * 2];
+        c.jacobian(x, &mut out, &mut jac, Some(&mut jac_x)).unwrap();
+        let h = 1e-5;
+        let mut eval = |p: &[f64], xx: &[f64]| {
+            c.bind_params(p).unwrap();
+            let mut o = vec![0.0; n_out];
+            c.eval(xx, &mut o).unwrap();
+            o
+        };
+        for j in 0..N_PARAMS + 2 {
+            let (mut pa, mut pb, mut xa, mut xb) =
+                (params.to_vec(), params.to_vec(), x.to_vec(), x.to_vec());
+            if j < N_PARAMS {
+                pa[j] += h;
+                pb[j] -= h;
+            } else {
+                xa[j - N_PARAMS] += h;
+                xb[j - N_PARAMS] -= h;
+            }
+            let (oa, ob) = (eval(&pa, &xa), eval(&pb, &xb));
+            for i in 0..n_out {
+                let fd = (oa[i] - ob[i]) / (2.0 * h);
+                let an = if j < N_PARAMS {
+                    jac[i * N_PARAMS + j]
+                } else {
+                    jac_x[i * 2 + j - N_PARAMS]
+                };
+                assert!(
+                    (fd - an).abs() < 1e-6 * (1.0 + fd.abs()),
+                    "mixed={mixed} out {i} wrt {j}: fd {fd} vs reverse {an}\n{prog:?}"
+                );
+            }
+        }
+        out
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig {
+            cases: 40,
+            rng_seed: proptest::test_runner::RngSeed::Fixed(20261213),
+            ..ProptestConfig::default()
+        })]
+        #[test]
+        fn reverse_mode_matches_finite_differences(
+            modes in 1usize..=3,
+            cutoff in 4usize..=6,
+            spec in proptest::collection::vec(
+                (0usize..9, any::<u8>(), any::<u8>(), 0usize..N_PARAMS, 0usize..6), 1..7),
+            params in proptest::collection::vec(-1.0f64..1.0, N_PARAMS),
+            x in proptest::collection::vec(-1.0f64..1.0, 2),
+        ) {
+            let prog = program(modes, cutoff, &spec);
+            let has_loss = prog.ops.iter().any(|o| o.name == "LossChannel");
+            let mixed_out = fd_check(&prog, true, &params, &x);
+            if !has_loss {
+                let pure_out = fd_check(&prog, false, &params, &x);
+                // the density-matrix path reproduces the ket path
+                for (a, b) in pure_out.iter().zip(&mixed_out) {
+                    prop_assert!((a - b).abs() < 1e-10, "pure {a} vs mixed {b}");
+                }
+            }
+        }
+    }
+}
+
+/// Loss is exact in the truncated space (Kraus operators only lower photon numbers): the
+/// trace is kept and the mean photon number of the lossy mode scales by T; the other mode is
+/// untouched.
+#[test]
+fn loss_channel_keeps_trace_and_scales_photon_number() {
+    use cvc::exec::build::{mean, num, ProgramBuilder};
+    use cvc::ir::program::ObservableKind::*;
+    let mk = |t: Option<f64>| {
+        let mut b = ProgramBuilder::new("loss", 2, 8);
+        b.op("Dgate", vec![num(0.5), num(0.3)], &[0]);
+        b.op("Sgate", vec![num(0.2), num(0.0)], &[1]);
+        b.op("BSgate", vec![num(0.4), num(0.1)], &[0, 1]);
+        if let Some(t) = t {
+            b.op("LossChannel", vec![num(t)], &[0]);
+        }
+        b.output("y", vec![mean(Norm), mean(N(0)), mean(N(1)), mean(X(1))]);
+        b.build()
+    };
+    let run = |p| {
+        let mut c = Circuit::compile(
+            &p,
+            &CompileOptions {
+                mixed: true,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        c.bind_params(&[]).unwrap();
+        let mut o = vec![0.0; 4];
+        c.eval(&[], &mut o).unwrap();
+        o
+    };
+    let before = run(mk(None));
+    let after = run(mk(Some(0.3)));
+    assert!((after[0] - before[0]).abs() < 1e-12);
+    assert!((after[1] - 0.3 * before[1]).abs() < 1e-12);
+    assert!((after[2] - before[2]).abs() < 1e-12);
+    assert!((after[3] - before[3]).abs() < 1e-12);
+    assert!(before[1] > 0.1);
+}
