@@ -32,7 +32,9 @@ fn bench(c: &mut Criterion) {
         }
         let n_out = circ.output_len();
         let x = [0.3, -0.7];
-        let xs: Vec<f64> = (0..8).flat_map(|i| [0.1 * i as f64, -0.05 * i as f64]).collect();
+        let xs: Vec<f64> = (0..8)
+            .flat_map(|i| [0.1 * i as f64, -0.05 * i as f64])
+            .collect();
         let mut out = vec![0.0; n_out];
         let mut outs = vec![0.0; 8 * n_out];
         // Policy-like cotangent: d loss / d <P_0>, d <P_1>.

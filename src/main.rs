@@ -29,8 +29,43 @@ enum DialectArg {
     Cv,
 }
 
+/// Arguments shared by `cvc run` and `cvc grad`.
+#[derive(clap::Args)]
+struct RunArgs {
+    file: PathBuf,
+    /// `NAME=v1,v2,...` (row-major); inputs not given are 0.
+    #[arg(long = "input", value_name = "NAME=VALUES")]
+    inputs: Vec<String>,
+    /// Parameter values: `{"NAME": [flat values]}` or a training checkpoint.
+    #[arg(long, value_name = "FILE.json")]
+    params: Option<PathBuf>,
+    /// Seed of the ChaCha8 generator that draws params from their `~ init` (without --params).
+    #[arg(long, default_value_t = 0)]
+    init_seed: u64,
+    /// Overrides the file's `cutoff_dim`.
+    #[arg(long)]
+    cutoff: Option<usize>,
+    /// Finite-shot estimates (not available yet: analytic expectations only).
+    #[arg(long)]
+    shots: Option<usize>,
+    /// `NAME=v` for a free `{parameter}` of an .xbb file.
+    #[arg(long = "bind", value_name = "NAME=VALUE")]
+    binds: Vec<String>,
+    #[arg(long, value_enum, default_value = "human")]
+    format: Format,
+    #[arg(long, value_enum)]
+    dialect: Option<DialectArg>,
+    /// Refuse circuits whose buffers (kept states, matrices) exceed this many bytes.
+    #[arg(long, default_value_t = 1 << 30)]
+    max_bytes: usize,
+}
+
 #[derive(Subcommand)]
 enum Command {
+    /// Simulate a circuit: its outputs, per-mode <x>, <p>, <n>, variances and the norm.
+    Run(RunArgs),
+    /// As `run`, plus the Jacobian of every output with respect to every param (reverse mode).
+    Grad(RunArgs),
     /// Train a circuit as the actor of a PPO agent on CartPole.
     Train,
     /// Check circuit files: every error and lint in one run.
@@ -81,9 +116,61 @@ fn print_diags(c: &cvc::Checked, format: Format, color: bool) {
     }
 }
 
+/// `cvc run` / `cvc grad`: exit 0 on success, 1 on errors in the file or the flags.
+fn run_command(a: RunArgs, grad: bool) -> anyhow::Result<()> {
+    use cvc::exec::cli::{parse_assignment, run_program, RunOptions};
+    let color = render::use_color(std::io::stderr().is_terminal());
+    let c = cvc::check(&a.file, &options(a.dialect, a.max_bytes as u64));
+    for d in c.diagnostics.iter().filter(|d| d.is_error()) {
+        eprint!("{}", render::render(d, &c.sources, color));
+    }
+    let Some(program) = c.program else {
+        std::process::exit(1);
+    };
+    let fail = |e: &dyn std::fmt::Display| -> ! {
+        eprintln!("error: {e}");
+        std::process::exit(1);
+    };
+    if a.shots.is_some() {
+        fail(&"--shots: finite-shot sampling is not available yet (analytic expectations only)");
+    }
+    let mut opts = RunOptions {
+        init_seed: a.init_seed,
+        cutoff: a.cutoff,
+        grad,
+        max_bytes: Some(a.max_bytes),
+        ..RunOptions::default()
+    };
+    for s in &a.inputs {
+        opts.inputs
+            .push(parse_assignment(s).unwrap_or_else(|e| fail(&e)));
+    }
+    for s in &a.binds {
+        let (n, v) = parse_assignment(s).unwrap_or_else(|e| fail(&e));
+        match v.as_slice() {
+            [x] => opts.binds.push((n, *x)),
+            _ => fail(&format!("--bind {s}: expected one value")),
+        }
+    }
+    if let Some(p) = &a.params {
+        match std::fs::read_to_string(p) {
+            Ok(t) => opts.params_json = Some(t),
+            Err(e) => fail(&format!("cannot read `{}`: {e}", p.display())),
+        }
+    }
+    let report = run_program(&program, &opts).unwrap_or_else(|e| fail(&e));
+    match a.format {
+        Format::Json => println!("{}", serde_json::to_string_pretty(&report.to_json())?),
+        Format::Human => print!("{}", report.to_text()),
+    }
+    Ok(())
+}
+
 fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
     match cli.command {
+        Command::Run(a) => run_command(a, false),
+        Command::Grad(a) => run_command(a, true),
         Command::Train => {
             eprintln!("cvc train: training is not implemented yet");
             std::process::exit(1);
@@ -105,7 +192,11 @@ fn main() -> anyhow::Result<()> {
                 warnings |= c.has_warnings();
                 if let (Format::Human, Some(s)) = (format, c.summary()) {
                     let nw = c.diagnostics.len();
-                    let w = if nw == 0 { String::new() } else { format!(" ({nw} warning{})", if nw == 1 { "" } else { "s" }) };
+                    let w = if nw == 0 {
+                        String::new()
+                    } else {
+                        format!(" ({nw} warning{})", if nw == 1 { "" } else { "s" })
+                    };
                     println!("{}: ok{w}: {s}", f.display());
                 }
             }
@@ -132,7 +223,10 @@ fn main() -> anyhow::Result<()> {
             match &c.program {
                 Some(p) => {
                     match format {
-                        Format::Json => println!("{}", serde_json::to_string_pretty(&cvc::ir::lower::program_json(p))?),
+                        Format::Json => println!(
+                            "{}",
+                            serde_json::to_string_pretty(&cvc::ir::lower::program_json(p))?
+                        ),
                         Format::Human => print!("{}", cvc::ir::lower::program_text(p)),
                     }
                     Ok(())
