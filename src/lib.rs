@@ -7,6 +7,7 @@
 
 pub mod diag;
 pub mod driver;
+pub mod exec;
 pub mod ir;
 pub mod sema;
 pub mod sim;

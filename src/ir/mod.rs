@@ -3,5 +3,6 @@
 
 pub mod lower;
 pub mod program;
+pub mod tape;
 
 pub use program::*;
