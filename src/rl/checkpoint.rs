@@ -1,0 +1,152 @@
+//! Agent checkpoints: everything needed to continue a run bit-for-bit (params, optimiser and
+//! RNG state, episode counter, pending transitions), written atomically (temp + fsync + rename),
+//! versioned and checksummed so a truncated or corrupt file is refused with a clear error.
+
+use super::adam::Adam;
+use super::config::Config;
+use super::ppo::Buffer;
+use serde::{Deserialize, Serialize};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+pub const FORMAT: &str = "cvc-ppo-checkpoint";
+pub const VERSION: u32 = 1;
+
+/// Why a checkpoint could not be written or read.
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{path}: not a valid checkpoint ({reason}); it may be truncated or corrupt")]
+    Corrupt { path: PathBuf, reason: String },
+    #[error(
+        "{path}: checkpoint version {found} is not supported (this build reads version {VERSION})"
+    )]
+    Version { path: PathBuf, found: u64 },
+}
+
+/// ChaCha8 generator position.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ChaChaState {
+    /// 32-byte key, hex.
+    pub seed: String,
+    pub stream: u64,
+    /// 128-bit word position, decimal.
+    pub word_pos: String,
+}
+
+/// The state of one agent between episodes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AgentState {
+    pub config: Config,
+    pub agent: usize,
+    pub seed: u64,
+    /// Episodes completed.
+    pub episode: usize,
+    pub actor_params: Vec<f64>,
+    pub critic_params: Vec<f64>,
+    pub actor_opt: Adam,
+    pub critic_opt: Adam,
+    pub rng: ChaChaState,
+    /// Environment generator words (`Env::rng_words`).
+    pub env_rng: Vec<u64>,
+    /// Transitions not yet used by an update (only with `update_every > 0`).
+    pub buffer: Buffer,
+    /// Returns of all completed episodes (for moving averages across a resume).
+    pub returns: Vec<f64>,
+    pub skipped_updates: u64,
+    pub cpu_s: f64,
+    pub wall_s: f64,
+}
+
+#[derive(Serialize, Deserialize)]
+struct FileRepr {
+    format: String,
+    version: u32,
+    /// FNV-1a 64 of the compact JSON of `state`, hex.
+    checksum: String,
+    state: AgentState,
+}
+
+/// FNV-1a, 64-bit.
+pub fn fnv1a64(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+fn io_err(path: &Path) -> impl Fn(std::io::Error) -> CheckpointError + '_ {
+    move |source| CheckpointError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+fn corrupt(path: &Path, reason: impl ToString) -> CheckpointError {
+    CheckpointError::Corrupt {
+        path: path.to_path_buf(),
+        reason: reason.to_string(),
+    }
+}
+
+/// Write `state` to `path` atomically: a reader sees the old file or the complete new one.
+pub fn save(path: &Path, state: &AgentState) -> Result<(), CheckpointError> {
+    let body = serde_json::to_string(state).map_err(|e| corrupt(path, e))?;
+    let file = FileRepr {
+        format: FORMAT.into(),
+        version: VERSION,
+        checksum: format!("{:016x}", fnv1a64(body.as_bytes())),
+        state: state.clone(),
+    };
+    let text = serde_json::to_string(&file).map_err(|e| corrupt(path, e))?;
+    let tmp = path.with_extension("json.tmp");
+    {
+        let mut f = std::fs::File::create(&tmp).map_err(io_err(&tmp))?;
+        f.write_all(text.as_bytes()).map_err(io_err(&tmp))?;
+        f.sync_all().map_err(io_err(&tmp))?;
+    }
+    std::fs::rename(&tmp, path).map_err(io_err(path))?;
+    // Make the rename itself durable.
+    if let Some(dir) = path.parent() {
+        if let Ok(d) = std::fs::File::open(dir) {
+            let _ = d.sync_all();
+        }
+    }
+    Ok(())
+}
+
+/// Read and verify a checkpoint.
+pub fn load(path: &Path) -> Result<AgentState, CheckpointError> {
+    let text = std::fs::read_to_string(path).map_err(io_err(path))?;
+    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| corrupt(path, e))?;
+    if v.get("format").and_then(|f| f.as_str()) != Some(FORMAT) {
+        return Err(corrupt(path, format!("missing `format: \"{FORMAT}\"`")));
+    }
+    let found = v.get("version").and_then(|f| f.as_u64()).unwrap_or(0);
+    if found != u64::from(VERSION) {
+        return Err(CheckpointError::Version {
+            path: path.to_path_buf(),
+            found,
+        });
+    }
+    let file: FileRepr = serde_json::from_value(v).map_err(|e| corrupt(path, e))?;
+    let body = serde_json::to_string(&file.state).map_err(|e| corrupt(path, e))?;
+    let sum = format!("{:016x}", fnv1a64(body.as_bytes()));
+    if sum != file.checksum {
+        return Err(corrupt(
+            path,
+            format!(
+                "checksum mismatch (stored {}, computed {sum})",
+                file.checksum
+            ),
+        ));
+    }
+    Ok(file.state)
+}

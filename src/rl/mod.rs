@@ -1,0 +1,13 @@
+//! Reinforcement learning: environments, policies (classical MLPs; photonic circuits plug in
+//! through `PolicyModel`), PPO, and the training runs behind `cvc train` / `cvc eval`.
+
+pub mod adam;
+pub mod checkpoint;
+pub mod config;
+pub mod env;
+pub mod log;
+pub mod mlp;
+pub mod policy;
+pub mod ppo;
+pub mod seed;
+pub mod train;

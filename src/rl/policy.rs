@@ -1,0 +1,96 @@
+//! The `PolicyModel` trait (classical MLPs and photonic circuits plug in through it) and the
+//! softmax / categorical helpers the trainer uses on its logits.
+
+/// A differentiable map from an observation to action logits (`Pr(a) = softmax(logits)`).
+///
+/// Object safe: the trainer holds a `Box<dyn PolicyModel>`. Methods take `&mut self` so that
+/// implementations keep scratch buffers (hot loops allocate nothing) and circuits can cache.
+pub trait PolicyModel: Send {
+    /// Number of trainable parameters.
+    fn num_params(&self) -> usize;
+    /// Current parameters (flat).
+    fn params(&self) -> &[f64];
+    /// Replace all parameters; a circuit rebuilds its bound gates here.
+    /// `params.len()` must equal `num_params()`.
+    fn set_params(&mut self, params: &[f64]);
+    /// Number of discrete actions (length of the logits).
+    fn num_actions(&self) -> usize;
+    /// Write the logits for `obs` into `logits` (length `num_actions`).
+    fn logits(&mut self, obs: &[f64], logits: &mut [f64]);
+    /// Vector-Jacobian product: `grad += d(sum_a d_logits[a] * logits[a]) / d params`.
+    fn logits_vjp(&mut self, obs: &[f64], d_logits: &[f64], grad: &mut [f64]);
+    /// Minibatch version; the default loops. Circuits can share work across the batch.
+    fn logits_vjp_batch(&mut self, obs: &[&[f64]], d_logits: &[&[f64]], grad: &mut [f64]) {
+        for (o, d) in obs.iter().zip(d_logits) {
+            self.logits_vjp(o, d, grad);
+        }
+    }
+    /// Which parameters the L2 penalty (alpha) applies to: active-gate magnitudes for circuits.
+    fn l2_mask(&self) -> Vec<bool>;
+    /// Mean squared norm of the truncated state over the `logits` calls since the last call
+    /// of this method (then reset); `None` for models without a state (MLPs).
+    fn mean_state_norm(&mut self) -> Option<f64> {
+        None
+    }
+    /// Short description for logs, e.g. `mlp:8`.
+    fn describe(&self) -> String;
+}
+
+/// Numerically stable softmax: `probs = exp(z - max z) / sum`. `probs.len() == z.len()`.
+pub fn softmax(z: &[f64], probs: &mut [f64]) {
+    let m = z.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let mut s = 0.0;
+    for (p, &zi) in probs.iter_mut().zip(z) {
+        *p = (zi - m).exp();
+        s += *p;
+    }
+    for p in probs.iter_mut() {
+        *p /= s;
+    }
+}
+
+/// Log-softmax: `z - logsumexp(z)`.
+pub fn log_softmax(z: &[f64], logp: &mut [f64]) {
+    let m = z.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let lse = m + z.iter().map(|&zi| (zi - m).exp()).sum::<f64>().ln();
+    for (l, &zi) in logp.iter_mut().zip(z) {
+        *l = zi - lse;
+    }
+}
+
+/// Sample from a categorical distribution with inverse-CDF on a uniform `u` in [0, 1).
+/// Returns the last action if rounding leaves `u` above the cumulative sum.
+pub fn sample_categorical(probs: &[f64], u: f64) -> usize {
+    let mut c = 0.0;
+    for (i, &p) in probs.iter().enumerate() {
+        c += p;
+        if u < c {
+            return i;
+        }
+    }
+    probs.len().saturating_sub(1)
+}
+
+/// Index of the largest probability (first on ties).
+pub fn argmax(v: &[f64]) -> usize {
+    let mut best = 0;
+    for (i, &x) in v.iter().enumerate() {
+        if x > v[best] {
+            best = i;
+        }
+    }
+    best
+}
+
+/// Entropy `-sum p log p` given probabilities and their logs.
+pub fn entropy(probs: &[f64], logp: &[f64]) -> f64 {
+    -probs.iter().zip(logp).map(|(p, l)| p * l).sum::<f64>()
+}
+
+/// Exact categorical `KL(p || q) = sum p (log p - log q)` from log-probabilities.
+pub fn kl_categorical(logp: &[f64], logq: &[f64]) -> f64 {
+    logp.iter()
+        .zip(logq)
+        .map(|(&lp, &lq)| lp.exp() * (lp - lq))
+        .sum()
+}
