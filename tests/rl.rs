@@ -1,5 +1,5 @@
-//! Tests of the RL area: gymnasium-exact CartPole and resets, exact gradients, Adam and PPO
-//! pieces against hand-computed values, reproducible / resumable training, learning.
+//! RL tests: bit-exact CartPole and resets, gradients, Adam/PPO vs hand values, reproducible and resumed runs, learning.
+#![allow(clippy::needless_range_loop)] // index loops read clearer when comparing arrays element-wise
 
 use cvc::rl::adam::Adam;
 use cvc::rl::checkpoint;

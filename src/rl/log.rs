@@ -141,6 +141,16 @@ pub fn moving_average(returns: &[f64], w: usize) -> Vec<f64> {
     out
 }
 
+/// Mean of the last `w` values (all of them if fewer; 0 if empty).
+pub fn tail_mean(v: &[f64], w: usize) -> f64 {
+    let t = &v[v.len().saturating_sub(w)..];
+    if t.is_empty() {
+        0.0
+    } else {
+        t.iter().sum::<f64>() / t.len() as f64
+    }
+}
+
 /// First 1-based episode whose full 20-episode window averages at least 195.
 pub fn first_ma_195(returns: &[f64]) -> Option<usize> {
     if returns.len() < 20 {

@@ -145,6 +145,7 @@ pub fn build_policy(
             Box::new(Tempered {
                 inner: p,
                 tau: cfg.tau,
+                scratch: Vec::with_capacity(num_actions),
             })
         });
     }
@@ -163,6 +164,7 @@ pub fn build_policy(
 struct Tempered {
     inner: Box<dyn PolicyModel>,
     tau: f64,
+    scratch: Vec<f64>,
 }
 
 impl PolicyModel for Tempered {
@@ -183,13 +185,10 @@ impl PolicyModel for Tempered {
         logits.iter_mut().for_each(|z| *z /= self.tau);
     }
     fn logits_vjp(&mut self, obs: &[f64], d: &[f64], grad: &mut [f64]) {
-        // d(z/tau) chain rule: scale the cotangent by 1/tau (few actions: stack buffer).
-        let mut buf = [0.0f64; 16];
-        let n = d.len().min(16);
-        for (b, &x) in buf.iter_mut().zip(d) {
-            *b = x / self.tau;
-        }
-        self.inner.logits_vjp(obs, &buf[..n], grad);
+        // z = raw / tau: scale the cotangent by 1/tau (scratch reused, no allocation once sized).
+        self.scratch.clear();
+        self.scratch.extend(d.iter().map(|x| x / self.tau));
+        self.inner.logits_vjp(obs, &self.scratch, grad);
     }
     fn l2_mask(&self) -> Vec<bool> {
         self.inner.l2_mask()
@@ -495,20 +494,19 @@ fn run_agent(
             cpu_s,
         };
         csv.write(&row).map_err(io(&csv_path))?;
-        let ma = log::moving_average(&a.returns[a.returns.len().saturating_sub(20)..], 20);
+        let ma = log::tail_mean(&a.returns, 20);
         let rate = (a.episode - start_ep) as f64 / wall_start.elapsed().as_secs_f64().max(1e-9);
-        progress.episode(i, a.episode, ma.last().copied().unwrap_or(0.0), rate);
+        progress.episode(i, a.episode, ma, rate);
         if a.episode % cfg.checkpoint_every == 0 || a.episode == cfg.episodes {
             checkpoint::save(&ckpt, &a.snapshot(cfg, cpu_s, wall_s))?;
         }
     }
     progress.finish(i);
     let (cpu_s, wall_s) = elapsed(&a);
-    let ma = log::moving_average(&a.returns[a.returns.len().saturating_sub(20)..], 20);
     Ok(AgentSummary {
         agent: i,
         seed: a.seed,
-        final_ma20: ma.last().copied().unwrap_or(0.0),
+        final_ma20: log::tail_mean(&a.returns, 20),
         first_ma_195: log::first_ma_195(&a.returns),
         cpu_s,
         wall_s,

@@ -97,7 +97,9 @@ impl CartPole {
         ];
     }
 
-    /// Termination test on the f64 state.
+    /// Termination test on the f64 state, written as gymnasium's four comparisons (a NaN state
+    /// is not terminal there; `!range.contains` would differ).
+    #[allow(clippy::manual_range_contains)]
     pub fn is_terminal(&self) -> bool {
         let [x, _, theta, _] = self.state;
         x < -X_THRESHOLD || x > X_THRESHOLD || theta < -THETA_THRESHOLD || theta > THETA_THRESHOLD
