@@ -34,13 +34,23 @@ enum Command {
     },
 }
 
-fn main() -> anyhow::Result<()> {
+fn main() {
     let cli = Cli::parse();
+    if let Err(e) = run(cli) {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Train(args) => {
             use cvc::rl::train;
             let (cfg, run) = match &args.resume {
                 Some(dir) => {
+                    if args.config.is_some() {
+                        anyhow::bail!("--resume takes the run's own config.toml; drop --config");
+                    }
                     let mut cfg = train::load_run_config(dir)?;
                     args.apply(&mut cfg);
                     (cfg, dir.clone())

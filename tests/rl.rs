@@ -852,3 +852,90 @@ fn summary_statistics_and_paper_filter() {
     lucky[0] = 120.0;
     assert!(!log::paper_filter_keeps(&lucky));
 }
+
+#[test]
+fn tempered_policy_divides_logits_and_scales_gradients() {
+    use cvc::rl::policy::Tempered;
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let net = Mlp::glorot(2, 8, 2, &mut rng);
+    let mut plain = MlpPolicy { net: net.clone() };
+    let mut hot = Tempered::new(Box::new(MlpPolicy { net }), 2.5);
+    let obs = [0.2, -0.3];
+    let (mut z1, mut z2) = ([0.0; 2], [0.0; 2]);
+    plain.logits(&obs, &mut z1);
+    hot.logits(&obs, &mut z2);
+    assert!((z2[0] - z1[0] / 2.5).abs() < 1e-15 && (z2[1] - z1[1] / 2.5).abs() < 1e-15);
+    // Gradient of d . z/tau by central differences on the tempered model.
+    let d = [0.7, -0.4];
+    let mut g = vec![0.0; 42];
+    hot.logits_vjp(&obs, &d, &mut g);
+    let p0 = hot.params().to_vec();
+    for i in [0, 7, 20, 33, 41] {
+        let f = |m: &mut Tempered, delta: f64| {
+            let mut p = p0.clone();
+            p[i] += delta;
+            m.set_params(&p);
+            let mut z = [0.0; 2];
+            m.logits(&obs, &mut z);
+            d[0] * z[0] + d[1] * z[1]
+        };
+        let fd = (f(&mut hot, 1e-6) - f(&mut hot, -1e-6)) / 2e-6;
+        assert!((fd - g[i]).abs() < 1e-8, "param {i}: {fd} vs {}", g[i]);
+    }
+}
+
+#[test]
+fn killed_process_resumes_to_the_same_results() {
+    // The real binary, killed (SIGKILL) once its first checkpoint exists, then `--resume`d.
+    use std::process::{Command, Stdio};
+    let exe = env!("CARGO_BIN_EXE_cvc");
+    let cfg = Config {
+        checkpoint_every: 7,
+        ..small_cfg(2, 300)
+    };
+    let straight = tmpdir("kill-straight");
+    train::train(&cfg, &straight, &RunOptions::default(), &NoProgress).expect("run");
+    let killed = tmpdir("kill-proc");
+    let out = killed.display().to_string();
+    let mut child = Command::new(exe)
+        .args([
+            "train",
+            "--policy",
+            "mlp:8",
+            "--agents",
+            "2",
+            "--episodes",
+            "300",
+            "--seed",
+            "42",
+        ])
+        .args([
+            "--checkpoint-every",
+            "7",
+            "--jobs",
+            "2",
+            "--no-progress",
+            "--out",
+            &out,
+        ])
+        .stdout(Stdio::null())
+        .spawn()
+        .expect("spawn cvc");
+    let first = train::agent_dir(&killed, 0).join("checkpoint.json");
+    while !first.exists() && child.try_wait().expect("wait").is_none() {
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    let rows_at_kill = csv_rows(&killed, 0).len();
+    let st = Command::new(exe)
+        .args(["train", "--resume", &out, "--no-progress"])
+        .stdout(Stdio::null())
+        .status()
+        .expect("resume");
+    assert!(st.success());
+    assert_same_run(&straight, &killed, 2);
+    eprintln!("killed with {rows_at_kill} rows of agent 0 written");
+    let _ = std::fs::remove_dir_all(straight);
+    let _ = std::fs::remove_dir_all(killed);
+}

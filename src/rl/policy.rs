@@ -36,6 +36,58 @@ pub trait PolicyModel: Send {
     fn describe(&self) -> String;
 }
 
+/// `logits / tau` around another policy.
+pub struct Tempered {
+    inner: Box<dyn PolicyModel>,
+    tau: f64,
+    scratch: Vec<f64>,
+}
+
+impl Tempered {
+    pub fn new(inner: Box<dyn PolicyModel>, tau: f64) -> Self {
+        let n = inner.num_actions();
+        Tempered {
+            inner,
+            tau,
+            scratch: Vec::with_capacity(n),
+        }
+    }
+}
+
+impl PolicyModel for Tempered {
+    fn num_params(&self) -> usize {
+        self.inner.num_params()
+    }
+    fn params(&self) -> &[f64] {
+        self.inner.params()
+    }
+    fn set_params(&mut self, params: &[f64]) {
+        self.inner.set_params(params)
+    }
+    fn num_actions(&self) -> usize {
+        self.inner.num_actions()
+    }
+    fn logits(&mut self, obs: &[f64], logits: &mut [f64]) {
+        self.inner.logits(obs, logits);
+        logits.iter_mut().for_each(|z| *z /= self.tau);
+    }
+    fn logits_vjp(&mut self, obs: &[f64], d: &[f64], grad: &mut [f64]) {
+        // z = raw / tau: scale the cotangent by 1/tau (scratch reused, no allocation once sized).
+        self.scratch.clear();
+        self.scratch.extend(d.iter().map(|x| x / self.tau));
+        self.inner.logits_vjp(obs, &self.scratch, grad);
+    }
+    fn l2_mask(&self) -> Vec<bool> {
+        self.inner.l2_mask()
+    }
+    fn mean_state_norm(&mut self) -> Option<f64> {
+        self.inner.mean_state_norm()
+    }
+    fn describe(&self) -> String {
+        format!("{}/tau={}", self.inner.describe(), self.tau)
+    }
+}
+
 /// Numerically stable softmax: `probs = exp(z - max z) / sum`. `probs.len() == z.len()`.
 pub fn softmax(z: &[f64], probs: &mut [f64]) {
     let m = z.iter().copied().fold(f64::NEG_INFINITY, f64::max);

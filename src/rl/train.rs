@@ -7,7 +7,7 @@ use super::config::{Config, Filter};
 use super::env::{CartPole, Env};
 use super::log::{self, AgentSummary, CsvLog, EpisodeRow, Summary};
 use super::mlp::{Mlp, MlpPolicy};
-use super::policy::{argmax, log_softmax, sample_categorical, softmax, PolicyModel};
+use super::policy::{argmax, log_softmax, sample_categorical, softmax, PolicyModel, Tempered};
 use super::ppo::{self, Buffer, Scratch, UpdateStats};
 use super::seed::{agent_seed, u64_to_unit};
 use rand_chacha::rand_core::{Rng, SeedableRng};
@@ -142,11 +142,7 @@ pub fn build_policy(
         return Ok(if cfg.tau == 1.0 {
             p
         } else {
-            Box::new(Tempered {
-                inner: p,
-                tau: cfg.tau,
-                scratch: Vec::with_capacity(num_actions),
-            })
+            Box::new(Tempered::new(p, cfg.tau))
         });
     }
     if cfg.policy == "circuit" {
@@ -158,47 +154,6 @@ pub fn build_policy(
         "unknown policy `{}` (expected `circuit` or `mlp:H`)",
         cfg.policy
     )))
-}
-
-/// `logits / tau` around another policy.
-struct Tempered {
-    inner: Box<dyn PolicyModel>,
-    tau: f64,
-    scratch: Vec<f64>,
-}
-
-impl PolicyModel for Tempered {
-    fn num_params(&self) -> usize {
-        self.inner.num_params()
-    }
-    fn params(&self) -> &[f64] {
-        self.inner.params()
-    }
-    fn set_params(&mut self, params: &[f64]) {
-        self.inner.set_params(params)
-    }
-    fn num_actions(&self) -> usize {
-        self.inner.num_actions()
-    }
-    fn logits(&mut self, obs: &[f64], logits: &mut [f64]) {
-        self.inner.logits(obs, logits);
-        logits.iter_mut().for_each(|z| *z /= self.tau);
-    }
-    fn logits_vjp(&mut self, obs: &[f64], d: &[f64], grad: &mut [f64]) {
-        // z = raw / tau: scale the cotangent by 1/tau (scratch reused, no allocation once sized).
-        self.scratch.clear();
-        self.scratch.extend(d.iter().map(|x| x / self.tau));
-        self.inner.logits_vjp(obs, &self.scratch, grad);
-    }
-    fn l2_mask(&self) -> Vec<bool> {
-        self.inner.l2_mask()
-    }
-    fn mean_state_norm(&mut self) -> Option<f64> {
-        self.inner.mean_state_norm()
-    }
-    fn describe(&self) -> String {
-        format!("{}/tau={}", self.inner.describe(), self.tau)
-    }
 }
 
 /// CPU seconds consumed by the calling thread (each agent runs on one rayon thread).
