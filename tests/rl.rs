@@ -710,6 +710,26 @@ fn truncated_or_corrupt_checkpoints_are_refused() {
     let e = checkpoint::load(&path).expect_err("version").to_string();
     assert!(e.contains("version 99"), "{e}");
 
+    // A non-finite value is never written.
+    std::fs::write(&path, &good).expect("write");
+    let mut st = checkpoint::load(&path).expect("good again");
+    st.actor_params[3] = f64::NAN;
+    let e = checkpoint::save(&path, &st).expect_err("nan").to_string();
+    assert!(e.contains("non-finite actor parameters"), "{e}");
+    assert!(checkpoint::load(&path).is_ok(), "old checkpoint intact");
+    // Resuming to fewer episodes than done is refused.
+    let mut fewer = train::load_run_config(&run).expect("config");
+    fewer.episodes = 2;
+    let e = train::resume(&fewer, &run, &RunOptions::default(), &NoProgress)
+        .expect_err("shrink")
+        .to_string();
+    assert!(e.contains("already has 3 episodes"), "{e}");
+    assert_eq!(
+        train::load_run_config(&run).expect("config").episodes,
+        3,
+        "config untouched"
+    );
+
     // Resume refuses too, with the file named.
     std::fs::write(&path, &good[..10]).expect("write");
     let cfg = train::load_run_config(&run).expect("config");

@@ -27,6 +27,8 @@ pub enum CheckpointError {
         "{path}: checkpoint version {found} is not supported (this build reads version {VERSION})"
     )]
     Version { path: PathBuf, found: u64 },
+    #[error("{path}: refusing to checkpoint non-finite {what}")]
+    NonFinite { path: PathBuf, what: &'static str },
 }
 
 /// ChaCha8 generator position.
@@ -98,6 +100,35 @@ fn corrupt(path: &Path, reason: impl ToString) -> CheckpointError {
 
 /// Write `state` to `path` atomically: a reader sees the old file or the complete new one.
 pub fn save(path: &Path, state: &AgentState) -> Result<(), CheckpointError> {
+    // JSON has no NaN/inf (serde_json would write `null`): a non-finite value must never be
+    // persisted; the trainer skips such updates, so this is a last line of defence.
+    let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+    for (what, ok) in [
+        ("actor parameters", finite(&state.actor_params)),
+        ("critic parameters", finite(&state.critic_params)),
+        (
+            "actor optimiser state",
+            finite(&state.actor_opt.m) && finite(&state.actor_opt.v),
+        ),
+        (
+            "critic optimiser state",
+            finite(&state.critic_opt.m) && finite(&state.critic_opt.v),
+        ),
+        (
+            "buffered transitions",
+            finite(&state.buffer.obs)
+                && finite(&state.buffer.next_obs)
+                && finite(&state.buffer.old_logp),
+        ),
+        ("returns", finite(&state.returns)),
+    ] {
+        if !ok {
+            return Err(CheckpointError::NonFinite {
+                path: path.to_path_buf(),
+                what,
+            });
+        }
+    }
     let body = serde_json::to_string(state).map_err(|e| corrupt(path, e))?;
     let file = FileRepr {
         format: FORMAT.into(),

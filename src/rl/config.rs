@@ -160,6 +160,9 @@ impl Config {
         if !(self.tau.is_finite() && self.tau > 0.0) {
             bad.push("tau must be > 0");
         }
+        if self.seed > i64::MAX as u64 {
+            bad.push("seed must be < 2^63 (it is stored in TOML)");
+        }
         if self.checkpoint_every == 0 {
             bad.push("checkpoint_every must be >= 1");
         }

@@ -362,6 +362,13 @@ fn run_agent(
             )));
         }
         let rows = st.episode;
+        if rows > cfg.episodes {
+            return Err(TrainError::Resume(format!(
+                "{}: already has {rows} episodes, more than the {} requested",
+                ckpt.display(),
+                cfg.episodes
+            )));
+        }
         let a = Agent::from_state(cfg, st, &ckpt)?;
         (a, CsvLog::resume(&csv_path, rows).map_err(io(&csv_path))?)
     } else {
@@ -517,6 +524,20 @@ pub fn resume(
             "{}: only --episodes and --filter may change on resume",
             run.join("config.toml").display()
         )));
+    }
+    // Refuse to shrink before touching anything in the run directory.
+    for i in 0..cfg.agents {
+        let ckpt = agent_dir(run, i).join("checkpoint.json");
+        if ckpt.exists() {
+            let done = checkpoint::load(&ckpt)?.episode;
+            if done > cfg.episodes {
+                return Err(TrainError::Resume(format!(
+                    "{}: already has {done} episodes, more than the {} requested",
+                    ckpt.display(),
+                    cfg.episodes
+                )));
+            }
+        }
     }
     let cpath = run.join("config.toml");
     std::fs::write(&cpath, cfg.to_toml().map_err(TrainError::Config)?).map_err(io(&cpath))?;
