@@ -66,8 +66,20 @@ enum Command {
     Run(RunArgs),
     /// As `run`, plus the Jacobian of every output with respect to every param (reverse mode).
     Grad(RunArgs),
-    /// Train a circuit as the actor of a PPO agent on CartPole.
-    Train,
+    /// Train a circuit (or a classical MLP) as the actor of PPO agents on CartPole.
+    Train(Box<cvc::rl::config::TrainArgs>),
+    /// Replay the policy stored in a training checkpoint.
+    Eval {
+        checkpoint: PathBuf,
+        #[arg(long, default_value_t = 10)]
+        episodes: usize,
+        /// Take the most probable action instead of sampling.
+        #[arg(long)]
+        greedy: bool,
+        /// Seed of the resets (and of the action sampling).
+        #[arg(long, default_value_t = 12345)]
+        seed: u64,
+    },
     /// Check circuit files: every error and lint in one run.
     Check {
         #[arg(required = true)]
@@ -171,10 +183,13 @@ fn main() -> anyhow::Result<()> {
     match cli.command {
         Command::Run(a) => run_command(a, false),
         Command::Grad(a) => run_command(a, true),
-        Command::Train => {
-            eprintln!("cvc train: training is not implemented yet");
-            std::process::exit(1);
-        }
+        Command::Train(args) => train_command(*args),
+        Command::Eval {
+            checkpoint,
+            episodes,
+            greedy,
+            seed,
+        } => eval_command(&checkpoint, episodes, greedy, seed),
         Command::Check {
             files,
             format,
@@ -228,4 +243,61 @@ fn main() -> anyhow::Result<()> {
             }
         }
     }
+}
+
+/// `cvc train`: exit 1 on bad flags, an unreadable circuit or a refused checkpoint.
+fn train_command(args: cvc::rl::config::TrainArgs) -> anyhow::Result<()> {
+    use cvc::rl::train;
+    let (cfg, run) = match &args.resume {
+        Some(dir) => {
+            if args.config.is_some() {
+                anyhow::bail!("--resume takes the run's own config.toml; drop --config");
+            }
+            let mut cfg = train::load_run_config(dir)?;
+            args.apply(&mut cfg);
+            (cfg, dir.clone())
+        }
+        None => (
+            args.resolve().map_err(anyhow::Error::msg)?,
+            args.out.clone(),
+        ),
+    };
+    let bars = train::BarProgress::new(
+        cfg.agents,
+        cfg.episodes,
+        !args.no_progress && std::io::stderr().is_terminal(),
+    );
+    let opts = train::RunOptions {
+        jobs: args.jobs,
+        interrupt_after: None,
+    };
+    let summary = match &args.resume {
+        Some(_) => train::resume(&cfg, &run, &opts, &bars)?,
+        None => train::train(&cfg, &run, &opts, &bars)?,
+    };
+    let kept: Vec<_> = summary.agents_summary.iter().filter(|a| a.kept).collect();
+    let n = kept.len().max(1) as f64;
+    let ma = kept.iter().map(|a| a.final_ma20).sum::<f64>() / n;
+    let cpu = kept.iter().map(|a| a.cpu_s).sum::<f64>() / n;
+    println!(
+        "{}: {} agents ({} kept) x {} episodes; mean final MA20 {:.1}; mean CPU {:.2} s/agent",
+        run.display(),
+        summary.agents,
+        kept.len(),
+        summary.episodes,
+        ma,
+        cpu
+    );
+    Ok(())
+}
+
+/// `cvc eval`: replays a checkpoint's policy.
+fn eval_command(checkpoint: &std::path::Path, episodes: usize, greedy: bool, seed: u64) -> anyhow::Result<()> {
+    let r = cvc::rl::train::eval(checkpoint, episodes, greedy, seed)?;
+    for (i, ret) in r.returns.iter().enumerate() {
+        println!("episode {}: return {}", i + 1, ret);
+    }
+    let mean = r.returns.iter().sum::<f64>() / r.returns.len().max(1) as f64;
+    println!("mean return {mean:.2} over {} episodes", r.returns.len());
+    Ok(())
 }
