@@ -7,5 +7,6 @@
 
 pub mod diag;
 pub mod ir;
+pub mod report;
 pub mod sema;
 pub mod source;
