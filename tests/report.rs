@@ -377,6 +377,13 @@ fn paper_circuit(layers: usize) -> Program {
     p
 }
 
+/// With CVC_TEST_DUMP=DIR set, drawings are also written there for a person to look at.
+fn dump(name: &str, text: &str) {
+    if let Ok(d) = std::env::var("CVC_TEST_DUMP") {
+        let _ = std::fs::write(Path::new(&d).join(name), text);
+    }
+}
+
 fn count_class(svg: &str, tag: &str, class: &str) -> usize {
     let doc = roxmltree::Document::parse(svg).expect("SVG is well-formed XML");
     doc.descendants()
@@ -388,6 +395,8 @@ fn count_class(svg: &str, tag: &str, class: &str) -> usize {
 fn paper_circuit_drawing_structure() {
     let p = paper_circuit(3);
     let svg = draw::to_svg(&p);
+    dump("paper.svg", &svg);
+    dump("paper.txt", &draw::to_text(&p));
     assert_eq!(count_class(&svg, "line", "wire"), 2);
     assert_eq!(count_class(&svg, "rect", "gate"), p.ops.len());
     assert_eq!(p.ops.len(), 2 + 3 * 14);
@@ -457,6 +466,8 @@ fn measurements_nested_groups_and_text_rendering() {
     });
 
     let svg = draw::to_svg(&p);
+    dump("teleport.svg", &svg);
+    dump("teleport.txt", &draw::to_text(&p));
     assert_eq!(count_class(&svg, "line", "wire"), 3);
     assert_eq!(count_class(&svg, "rect", "gate"), 4);
     assert_eq!(count_class(&svg, "rect", "meas"), 2);

@@ -412,12 +412,20 @@ fn text_w(s: &str, px: f64) -> f64 {
     s.chars().count() as f64 * px * EM_ADV
 }
 
-fn box_w(p: &Placed) -> f64 {
-    let w = text_w(&p.name, NAME_PX).max(text_w(&p.args, ARG_PX)) + 14.0;
-    if p.measurement {
-        w.max(44.0)
+/// The text under a meter: `X`, `Homodyne(phi=π)`.
+fn meter_label(p: &Placed) -> String {
+    if p.args.is_empty() {
+        p.name.clone()
     } else {
-        w.max(34.0)
+        format!("{}({})", p.name, p.args)
+    }
+}
+
+fn box_w(p: &Placed) -> f64 {
+    if p.measurement {
+        (text_w(&meter_label(p), ARG_PX) + 12.0).max(44.0)
+    } else {
+        (text_w(&p.name, NAME_PX).max(text_w(&p.args, ARG_PX)) + 14.0).max(34.0)
     }
 }
 
@@ -519,12 +527,7 @@ pub fn to_svg(prog: &Program) -> String {
                 "meter",
             );
             svg.line(mx, my, mx + 8.0, my - 11.0, "meter");
-            let label = if p.args.is_empty() {
-                p.name.clone()
-            } else {
-                format!("{}({})", p.name, p.args)
-            };
-            svg.text(cx, my + 13.0, &label, "args", "middle");
+            svg.text(cx, my + 13.0, &meter_label(p), "args", "middle");
         } else if p.args.is_empty() {
             svg.text(cx, mid + 5.0, &p.name, "name", "middle");
         } else {
