@@ -5,7 +5,11 @@ use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
 #[derive(Parser)]
-#[command(name = "cvc", version, about = "Compile, simulate and train photonic quantum circuits")]
+#[command(
+    name = "cvc",
+    version,
+    about = "Compile, simulate and train photonic quantum circuits"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

@@ -65,7 +65,11 @@ fn write_run(dir: &Path, label: &str, kinds: &[Kind], episodes: usize, seed: u64
             rets.push(r);
             cpu += 0.15 + 0.001 * r;
             wall += 0.1 + 0.001 * r;
-            let norm = if t % 3 == 0 { String::new() } else { format!("{:.4}", 0.99) };
+            let norm = if t % 3 == 0 {
+                String::new()
+            } else {
+                format!("{:.4}", 0.99)
+            };
             csv.push_str(&format!(
                 "{t},{r},{r},0.1,0.2,0.69,0.001,0.05,{norm},0,{wall:.4},{cpu:.4}\n"
             ));
@@ -107,7 +111,10 @@ fn moving_stats_match_direct_windows() {
         assert!((ma[t] - m).abs() < 1e-12);
         assert!((sd[t] - v.sqrt()).abs() < 1e-12);
     }
-    assert_eq!(run::first_reach_and_stay(&[1.0, 5.0, 2.0, 5.0, 6.0], 5.0), Some(3));
+    assert_eq!(
+        run::first_reach_and_stay(&[1.0, 5.0, 2.0, 5.0, 6.0], 5.0),
+        Some(3)
+    );
     assert_eq!(run::first_reach_and_stay(&[5.0, 6.0], 5.0), Some(0));
     assert_eq!(run::first_reach_and_stay(&[5.0, 4.0], 5.0), None);
 }
@@ -136,12 +143,19 @@ fn paper_filter_and_table_numbers() {
     let t = table::run_table(&r, &stats);
     assert_eq!(t.kept, 3);
     let eps: Vec<usize> = t.checkpoints.iter().map(|c| c.0).collect();
-    assert_eq!(eps, vec![100, 200, 300, 500], "600 episodes reach no 1000 checkpoint");
+    assert_eq!(
+        eps,
+        vec![100, 200, 300, 500],
+        "600 episodes reach no 1000 checkpoint"
+    );
     assert!((t.checkpoints[2].1 - direct).abs() < 1e-9);
     // The mean MA20 first reaches 195 and stays at the episode computed directly here.
     let (mma, _) = run::moving_stats(&stats.mean, 20);
     let last_below = mma.iter().rposition(|&x| x < 195.0);
-    assert_eq!(t.mean_ma_195, last_below.map(|i| i + 2).filter(|&e| e <= 600));
+    assert_eq!(
+        t.mean_ma_195,
+        last_below.map(|i| i + 2).filter(|&e| e <= 600)
+    );
     // CPU per 1000 episodes: mean over all 5 agents of their last cumulative cpu_s * 1000/600.
     let cpu: f64 = rets
         .iter()
@@ -150,7 +164,10 @@ fn paper_filter_and_table_numbers() {
         / 5.0;
     assert!((t.cpu_per_1000.unwrap() - cpu).abs() < 1e-2 * cpu);
     let md = t.to_markdown(20);
-    assert!(md.contains("| agents kept by the filter | 3 of 5 |"), "{md}");
+    assert!(
+        md.contains("| agents kept by the filter | 3 of 5 |"),
+        "{md}"
+    );
     assert!(md.contains("agent 2:") && md.contains("agent 4:"), "{md}");
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -225,25 +242,46 @@ fn run_figure_has_one_curve_and_band_per_kept_agent() {
     let unused = hex(plot::PALETTE[k]);
     assert!(!els.iter().any(|e| e.1 == unused || e.2 == unused));
     let mean = hex(plot::MEAN_COLOR);
-    assert_eq!(els.iter().filter(|e| e.0 == "polyline" && e.1 == mean).count(), 1);
-    assert_eq!(els.iter().filter(|e| e.0 == "polygon" && e.2 == mean).count(), 1);
+    assert_eq!(
+        els.iter()
+            .filter(|e| e.0 == "polyline" && e.1 == mean)
+            .count(),
+        1
+    );
+    assert_eq!(
+        els.iter()
+            .filter(|e| e.0 == "polygon" && e.2 == mean)
+            .count(),
+        1
+    );
     // The mean polyline has one point per episode.
     let doc = roxmltree::Document::parse(&fig.svg).unwrap();
     let mean_line = doc
         .descendants()
         .find(|n| {
             n.tag_name().name() == "polyline"
-                && n.attribute("stroke").is_some_and(|s| s.eq_ignore_ascii_case(&mean))
+                && n.attribute("stroke")
+                    .is_some_and(|s| s.eq_ignore_ascii_case(&mean))
         })
         .unwrap();
-    assert_eq!(mean_line.attribute("points").unwrap().split_whitespace().count(), 500);
+    assert_eq!(
+        mean_line
+            .attribute("points")
+            .unwrap()
+            .split_whitespace()
+            .count(),
+        500
+    );
     // Titles and axis descriptions are text.
     let texts: Vec<String> = doc
         .descendants()
         .filter(|n| n.tag_name().name() == "text")
         .filter_map(|n| n.text().map(|t| t.trim().to_string()))
         .collect();
-    assert!(texts.iter().any(|t| t.contains("single encoding")), "{texts:?}");
+    assert!(
+        texts.iter().any(|t| t.contains("single encoding")),
+        "{texts:?}"
+    );
     assert!(texts.iter().filter(|t| t.as_str() == "episode").count() == 2);
     assert_eq!(png_size(&fig.png), plot::RUN_SIZE);
     let _ = std::fs::remove_dir_all(&dir);
@@ -273,8 +311,16 @@ fn report_writes_figures_comparison_and_summary() {
     for (i, c) in plot::PALETTE.iter().take(3).enumerate() {
         let h = hex(*c);
         // One curve per run; the legend swatch is a filled rect, not a polyline.
-        assert_eq!(els.iter().filter(|e| e.0 == "polyline" && e.1 == h).count(), 1, "run {i}");
-        assert_eq!(els.iter().filter(|e| e.0 == "polygon" && e.2 == h).count(), 1, "run {i}");
+        assert_eq!(
+            els.iter().filter(|e| e.0 == "polyline" && e.1 == h).count(),
+            1,
+            "run {i}"
+        );
+        assert_eq!(
+            els.iter().filter(|e| e.0 == "polygon" && e.2 == h).count(),
+            1,
+            "run {i}"
+        );
     }
     let png = std::fs::read(out.join("compare.png")).unwrap();
     assert_eq!(png_size(&png), plot::COMPARE_SIZE);
@@ -322,19 +368,30 @@ fn empty_program(name: &str, modes: usize) -> Program {
 /// The paper's re-uploading circuit with `layers` layers, each a loop iteration.
 fn paper_circuit(layers: usize) -> Program {
     let mut p = empty_program("reupload", 2);
-    p.inputs.push(InputDecl { name: "x".into(), shape: vec![2], span: Span::default() });
+    p.inputs.push(InputDecl {
+        name: "x".into(),
+        shape: vec![2],
+        span: Span::default(),
+    });
     p.params.push(ParamDecl {
         name: "w".into(),
         shape: vec![14 * layers],
-        init: ParamInit::Normal { mean: 0.0, std: 0.1 },
+        init: ParamInit::Normal {
+            mean: 0.0,
+            std: 0.1,
+        },
         span: Span::default(),
     });
     for m in 0..2 {
-        p.ops.push(op("Sgate", vec![f(0.5), f(0.0)], vec![m], vec![]));
+        p.ops
+            .push(op("Sgate", vec![f(0.5), f(0.0)], vec![m], vec![]));
     }
     let half_pi = f(std::f64::consts::FRAC_PI_2);
     for l in 0..layers {
-        let g = vec![Group { id: l, label: format!("for l = {l}") }];
+        let g = vec![Group {
+            id: l,
+            label: format!("for l = {l}"),
+        }];
         let mut k = 14 * l;
         let mut next = || {
             k += 1;
@@ -342,19 +399,30 @@ fn paper_circuit(layers: usize) -> Program {
         };
         for m in 0..2 {
             let x = Arg::Expr(Expr::Input { input: 0, index: m });
-            p.ops.push(op("Dgate", vec![x, half_pi.clone()], vec![m], g.clone()));
+            p.ops
+                .push(op("Dgate", vec![x, half_pi.clone()], vec![m], g.clone()));
         }
-        p.ops.push(op("BSgate", vec![next(), next()], vec![0, 1], g.clone()));
+        p.ops
+            .push(op("BSgate", vec![next(), next()], vec![0, 1], g.clone()));
         for name in ["Dgate", "Rgate"] {
             for m in 0..2 {
-                let args = if name == "Dgate" { vec![next(), f(0.0)] } else { vec![next()] };
+                let args = if name == "Dgate" {
+                    vec![next(), f(0.0)]
+                } else {
+                    vec![next()]
+                };
                 p.ops.push(op(name, args, vec![m], g.clone()));
             }
         }
-        p.ops.push(op("BSgate", vec![next(), next()], vec![0, 1], g.clone()));
+        p.ops
+            .push(op("BSgate", vec![next(), next()], vec![0, 1], g.clone()));
         for name in ["Sgate", "Rgate", "Kgate"] {
             for m in 0..2 {
-                let args = if name == "Sgate" { vec![next(), f(0.0)] } else { vec![next()] };
+                let args = if name == "Sgate" {
+                    vec![next(), f(0.0)]
+                } else {
+                    vec![next()]
+                };
                 p.ops.push(op(name, args, vec![m], g.clone()));
             }
         }
@@ -367,7 +435,10 @@ fn paper_circuit(layers: usize) -> Program {
             .map(|m| {
                 Expr::Binary(
                     BinaryOp::Div,
-                    Box::new(Expr::Observable(Observable { stat: Stat::Mean, kind: ObservableKind::P(m) })),
+                    Box::new(Expr::Observable(Observable {
+                        stat: Stat::Mean,
+                        kind: ObservableKind::P(m),
+                    })),
                     Box::new(tau.clone()),
                 )
             })
@@ -408,7 +479,14 @@ fn paper_circuit_drawing_structure() {
         .filter(|n| n.tag_name().name() == "text")
         .filter_map(|n| n.text())
         .collect();
-    for want in ["for l = 0", "for l = 2", "BS", "w[0], w[1]", "x[1], π/2", "mean(P) → logits[1]"] {
+    for want in [
+        "for l = 0",
+        "for l = 2",
+        "BS",
+        "w[0], w[1]",
+        "x[1], π/2",
+        "mean(P) → logits[1]",
+    ] {
         assert!(texts.contains(&want), "missing text {want:?} in {texts:?}");
     }
     // Two-mode gates span both wires: their boxes are taller than one-mode boxes.
@@ -434,22 +512,42 @@ fn paper_circuit_drawing_structure() {
 fn measurements_nested_groups_and_text_rendering() {
     let mut p = empty_program("teleport", 3);
     p.free_params.push("phi".into());
-    let outer = Group { id: 0, label: "prep(0.1) | [0, 1]".into() };
-    let inner = Group { id: 1, label: "for k = 0".into() };
-    p.ops.push(op("Coherent", vec![f(0.1), f(0.0)], vec![0], vec![outer.clone()]));
+    let outer = Group {
+        id: 0,
+        label: "prep(0.1) | [0, 1]".into(),
+    };
+    let inner = Group {
+        id: 1,
+        label: "for k = 0".into(),
+    };
+    p.ops.push(op(
+        "Coherent",
+        vec![f(0.1), f(0.0)],
+        vec![0],
+        vec![outer.clone()],
+    ));
     p.ops.push(op(
         "Sgate",
         vec![Arg::Expr(Expr::Free("phi".into())), f(0.0)],
         vec![1],
         vec![outer.clone(), inner.clone()],
     ));
-    p.ops.push(op("BSgate", vec![f(std::f64::consts::FRAC_PI_4), f(0.0)], vec![2, 0], vec![]));
+    p.ops.push(op(
+        "BSgate",
+        vec![f(std::f64::consts::FRAC_PI_4), f(0.0)],
+        vec![2, 0],
+        vec![],
+    ));
     p.ops.push(op(
         "Xgate",
         vec![Arg::Expr(Expr::Binary(
             BinaryOp::Mul,
             Box::new(Expr::Measured(0)),
-            Box::new(Expr::Binary(BinaryOp::Add, Box::new(Expr::Const(1.0)), Box::new(Expr::Const(2.5)))),
+            Box::new(Expr::Binary(
+                BinaryOp::Add,
+                Box::new(Expr::Const(1.0)),
+                Box::new(Expr::Const(2.5)),
+            )),
         ))],
         vec![2],
         vec![],
@@ -461,7 +559,10 @@ fn measurements_nested_groups_and_text_rendering() {
     p.outputs.push(OutputDecl {
         name: "n".into(),
         shape: vec![],
-        elements: vec![Expr::Observable(Observable { stat: Stat::Mean, kind: ObservableKind::Norm })],
+        elements: vec![Expr::Observable(Observable {
+            stat: Stat::Mean,
+            kind: ObservableKind::Norm,
+        })],
         span: Span::default(),
     });
 
@@ -482,19 +583,36 @@ fn measurements_nested_groups_and_text_rendering() {
     assert_eq!(x.args, "q0*(1+2.5)");
     let inner_frame = l.frames.iter().find(|f| f.id == 1).unwrap();
     let outer_frame = l.frames.iter().find(|f| f.id == 0).unwrap();
-    assert_eq!((inner_frame.depth, outer_frame.depth, outer_frame.inner), (1, 0, 1));
+    assert_eq!(
+        (inner_frame.depth, outer_frame.depth, outer_frame.inner),
+        (1, 0, 1)
+    );
     assert!(outer_frame.lo <= inner_frame.lo && inner_frame.hi <= outer_frame.hi);
     assert_eq!(l.other_outputs, vec!["norm() → n".to_string()]);
 
     let txt = draw::to_text(&p);
     let lines: Vec<&str> = txt.lines().collect();
     assert!(lines[0] == "teleport");
-    for want in ["S({phi}, 0)", "M:X", "M:Homodyne(phi=π)", "BS(π/4, 0)", "prep(0.1) | [0, 1]", "for k = 0"] {
+    for want in [
+        "S({phi}, 0)",
+        "M:X",
+        "M:Homodyne(phi=π)",
+        "BS(π/4, 0)",
+        "prep(0.1) | [0, 1]",
+        "for k = 0",
+    ] {
         assert!(txt.contains(want), "missing {want:?} in\n{txt}");
     }
     // Three wire rows, each starting with its label.
     for w in 0..3 {
-        assert_eq!(lines.iter().filter(|l| l.starts_with(&format!("q{w}:"))).count(), 1, "\n{txt}");
+        assert_eq!(
+            lines
+                .iter()
+                .filter(|l| l.starts_with(&format!("q{w}:")))
+                .count(),
+            1,
+            "\n{txt}"
+        );
     }
     // The measured wire rows end in a box edge then wire, never in a stray character.
     assert!(txt.contains("outputs: norm() → n"));
@@ -520,10 +638,17 @@ fn number_formatting() {
     });
     let long = Expr::Binary(
         BinaryOp::Add,
-        Box::new(Expr::Param { param: 0, index: 42 }),
-        Box::new(Expr::Param { param: 0, index: 43 }),
+        Box::new(Expr::Param {
+            param: 0,
+            index: 42,
+        }),
+        Box::new(Expr::Param {
+            param: 0,
+            index: 43,
+        }),
     );
-    p.ops.push(op("Rgate", vec![Arg::Expr(long)], vec![0], vec![]));
+    p.ops
+        .push(op("Rgate", vec![Arg::Expr(long)], vec![0], vec![]));
     let l = draw::layout(&p);
     assert_eq!(l.placed[0].args.chars().count(), draw::MAX_ARG_CHARS);
     assert!(l.placed[0].args.ends_with('…'));

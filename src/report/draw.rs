@@ -4,9 +4,7 @@
 //! or as terminal text from one shared layout.
 
 use super::svg::Svg;
-use crate::ir::program::{
-    Arg, BinaryOp, Expr, Group, ObservableKind, Program, Stat, Value,
-};
+use crate::ir::program::{Arg, BinaryOp, Expr, Group, ObservableKind, Program, Stat, Value};
 
 /// Longest argument text shown in a box before it is cut with "…".
 pub const MAX_ARG_CHARS: usize = 14;
@@ -91,7 +89,12 @@ pub fn layout(prog: &Program) -> Layout {
             }
         }
         prev = &op.groups;
-        let col = next_free[lo..=hi].iter().copied().max().unwrap_or(0).max(barrier);
+        let col = next_free[lo..=hi]
+            .iter()
+            .copied()
+            .max()
+            .unwrap_or(0)
+            .max(barrier);
         for f in &mut next_free[lo..=hi] {
             *f = col + 1;
         }
@@ -242,7 +245,11 @@ pub fn num_text(x: f64) -> String {
             if kr != 0.0 && kr.abs() <= 16.0 && (k - kr).abs() < 1e-9 {
                 let sign = if kr < 0.0 { "-" } else { "" };
                 let k = kr.abs() as i64;
-                let num = if k == 1 { "π".to_string() } else { format!("{k}π") };
+                let num = if k == 1 {
+                    "π".to_string()
+                } else {
+                    format!("{k}π")
+                };
                 return if d == 1.0 {
                     format!("{sign}{num}")
                 } else {
@@ -334,7 +341,11 @@ pub fn expr_text(prog: &Program, e: &Expr, outer: u8) -> String {
             };
             // Left-associative except `^`: the right operand of - and / needs parentheses
             // at equal precedence.
-            let (lp, rp) = if *op == BinaryOp::Pow { (p + 1, p) } else { (p, p + 1) };
+            let (lp, rp) = if *op == BinaryOp::Pow {
+                (p + 1, p)
+            } else {
+                (p, p + 1)
+            };
             let s = format!("{}{sym}{}", expr_text(prog, a, lp), expr_text(prog, b, rp));
             if p < outer {
                 format!("({s})")
@@ -460,7 +471,11 @@ pub fn to_svg(prog: &Program) -> String {
     for p in &l.placed {
         widths[p.col] = widths[p.col].max(box_w(p));
     }
-    let barrier_gap = if max_inner > 0 { 2.0 * pad_x(max_inner - 1) + 6.0 } else { 0.0 };
+    let barrier_gap = if max_inner > 0 {
+        2.0 * pad_x(max_inner - 1) + 6.0
+    } else {
+        0.0
+    };
     let mut centers = Vec::with_capacity(l.columns);
     let mut x = LEFT + 12.0 + barrier_gap / 2.0;
     for (c, w) in widths.iter().enumerate() {
@@ -476,7 +491,11 @@ pub fn to_svg(prog: &Program) -> String {
         .iter()
         .map(|v| text_w(&v.join(", "), 12.0))
         .fold(0.0, f64::max);
-    let bottom_extra = if l.other_outputs.is_empty() { 0.0 } else { 22.0 };
+    let bottom_extra = if l.other_outputs.is_empty() {
+        0.0
+    } else {
+        22.0
+    };
     let width = (wire_end + 10.0 + out_w + 16.0).max(200.0);
     let height = wire_y(l.wires - 1) + BOX_HALF + frame_room + bottom_extra + 16.0;
     let mut svg = Svg::new(width, height, STYLE);
@@ -512,7 +531,13 @@ pub fn to_svg(prog: &Program) -> String {
         let y0 = wire_y(p.lo) - BOX_HALF;
         let y1 = wire_y(p.hi) + BOX_HALF;
         let mid = (y0 + y1) / 2.0;
-        svg.rect(cx - w / 2.0, y0, w, y1 - y0, if p.measurement { "meas" } else { "gate" });
+        svg.rect(
+            cx - w / 2.0,
+            y0,
+            w,
+            y1 - y0,
+            if p.measurement { "meas" } else { "gate" },
+        );
         if p.measurement {
             // Meter: an arc over a needle, then the measured quantity below.
             let (mx, my) = (cx, mid + 1.0);
@@ -538,7 +563,13 @@ pub fn to_svg(prog: &Program) -> String {
         let ascending = p.modes.windows(2).all(|m| m[0] < m[1]);
         if p.modes.len() > 1 && !ascending {
             for (k, &m) in p.modes.iter().enumerate() {
-                svg.text(cx - w / 2.0 + 3.0, wire_y(m) + 4.0, &k.to_string(), "args", "start");
+                svg.text(
+                    cx - w / 2.0 + 3.0,
+                    wire_y(m) + 4.0,
+                    &k.to_string(),
+                    "args",
+                    "start",
+                );
             }
         } else if p.modes.len() > 1 && p.hi - p.lo + 1 > p.modes.len() {
             // Non-adjacent modes: dots on the wires the op acts on.
@@ -552,7 +583,13 @@ pub fn to_svg(prog: &Program) -> String {
     svg.open_group("outputs");
     for (w, outs) in l.wire_outputs.iter().enumerate() {
         if !outs.is_empty() {
-            svg.text(wire_end + 8.0, wire_y(w) + 4.0, &outs.join(", "), "output", "start");
+            svg.text(
+                wire_end + 8.0,
+                wire_y(w) + 4.0,
+                &outs.join(", "),
+                "output",
+                "start",
+            );
         }
     }
     if !l.other_outputs.is_empty() {
@@ -571,7 +608,11 @@ pub fn to_svg(prog: &Program) -> String {
 pub fn to_text(prog: &Program) -> String {
     let l = layout(prog);
     let label = |p: &Placed| -> String {
-        let n = if p.measurement { format!("M:{}", p.name) } else { p.name.clone() };
+        let n = if p.measurement {
+            format!("M:{}", p.name)
+        } else {
+            p.name.clone()
+        };
         if p.args.is_empty() {
             n
         } else {
@@ -614,9 +655,7 @@ pub fn to_text(prog: &Program) -> String {
     for w in 0..l.wires {
         let r = wire_row(w);
         put(&mut g, r, 0, &format!("q{w}:"));
-        for c in prefix..wire_end {
-            g[r][c] = '─';
-        }
+        g[r][prefix..wire_end].fill('─');
         let outs = l.wire_outputs[w].join(", ");
         if !outs.is_empty() {
             put(&mut g, r, wire_end + 1, &outs);
@@ -626,9 +665,7 @@ pub fn to_text(prog: &Program) -> String {
         let x0 = starts[f.col0].saturating_sub(1);
         let x1 = starts[f.col1] + widths[f.col1];
         let r = f.depth;
-        for c in x0..=x1 {
-            g[r][c] = '╌';
-        }
+        g[r][x0..=x1].fill('╌');
         g[r][x0] = '┌';
         g[r][x1] = '┐';
         let text = format!(" {} ", f.label);
@@ -645,10 +682,8 @@ pub fn to_text(prog: &Program) -> String {
                 *cell = ' ';
             }
         }
-        for c in x0..=x1 {
-            g[r0][c] = '─';
-            g[r1][c] = '─';
-        }
+        g[r0][x0..=x1].fill('─');
+        g[r1][x0..=x1].fill('─');
         for row in g.iter_mut().take(r1).skip(r0 + 1) {
             row[x0] = '│';
             row[x1] = '│';

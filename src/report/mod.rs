@@ -55,9 +55,19 @@ fn write(path: &Path, bytes: &[u8], out: &mut ReportOutput) -> Result<(), Report
 pub fn slug(label: &str) -> String {
     let s: String = label
         .chars()
-        .map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
         .collect();
-    if s.is_empty() { "run".into() } else { s }
+    if s.is_empty() {
+        "run".into()
+    } else {
+        s
+    }
 }
 
 /// `cvc report`: for each run directory the paper's figure (`<label>.svg/.png`) and its table,
@@ -85,7 +95,11 @@ pub fn report(
             k += 1;
         }
         let fig = plot::run_figure(&stats)?;
-        write(&out_dir.join(format!("{name}.svg")), fig.svg.as_bytes(), &mut out)?;
+        write(
+            &out_dir.join(format!("{name}.svg")),
+            fig.svg.as_bytes(),
+            &mut out,
+        )?;
         write(&out_dir.join(format!("{name}.png")), &fig.png, &mut out)?;
         let t = table::run_table(&r, &stats);
         out.markdown.push_str(&t.to_markdown(window));

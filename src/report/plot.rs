@@ -20,7 +20,9 @@ fn ensure_font() -> Result<(), ReportError> {
     if ok {
         Ok(())
     } else {
-        Err(ReportError::Plot("embedded font could not be parsed".into()))
+        Err(ReportError::Plot(
+            "embedded font could not be parsed".into(),
+        ))
     }
 }
 
@@ -73,7 +75,10 @@ fn band(mean: &[f64], sd: &[f64], lo: f64, hi: f64) -> Vec<(f64, f64)> {
 }
 
 fn line(ys: &[f64]) -> Vec<(f64, f64)> {
-    ys.iter().enumerate().map(|(t, &y)| ((t + 1) as f64, y)).collect()
+    ys.iter()
+        .enumerate()
+        .map(|(t, &y)| ((t + 1) as f64, y))
+        .collect()
 }
 
 /// y range: CartPole returns live in [0, 200]; widen only if the data do.
@@ -104,9 +109,7 @@ fn draw_run<DB: DrawingBackend>(
         stats.kept.len(),
         stats.kept.len() + stats.dropped.len()
     );
-    let root = root
-        .titled(&title, ("sans-serif", 24))
-        .map_err(perr)?;
+    let root = root.titled(&title, ("sans-serif", 24)).map_err(perr)?;
     let (left, right) = root.split_horizontally(root.dim_in_pixel().0 / 2);
 
     // Left: mean of the kept agents' raw returns, ±1σ across agents.
@@ -139,10 +142,16 @@ fn draw_run<DB: DrawingBackend>(
             .map_err(perr)?
             .label("± 1σ across agents")
             .legend(|(x, y)| {
-                Rectangle::new([(x, y - 5), (x + 20, y + 5)], MEAN_COLOR.mix(BAND_ALPHA).filled())
+                Rectangle::new(
+                    [(x, y - 5), (x + 20, y + 5)],
+                    MEAN_COLOR.mix(BAND_ALPHA).filled(),
+                )
             });
         chart
-            .draw_series(LineSeries::new(line(&stats.mean), MEAN_COLOR.stroke_width(2)))
+            .draw_series(LineSeries::new(
+                line(&stats.mean),
+                MEAN_COLOR.stroke_width(2),
+            ))
             .map_err(perr)?
             .label(format!("mean over {} agents", stats.kept.len()))
             .legend(|(x, y)| Rectangle::new([(x, y - 1), (x + 20, y + 1)], MEAN_COLOR.filled()));
@@ -332,5 +341,9 @@ pub fn run_figure(stats: &RunStats) -> Result<Figure, ReportError> {
 
 /// Several runs on one plot.
 pub fn compare_figure(runs: &[RunStats]) -> Result<Figure, ReportError> {
-    render(COMPARE_SIZE, |r| draw_compare(r, runs), |r| draw_compare(r, runs))
+    render(
+        COMPARE_SIZE,
+        |r| draw_compare(r, runs),
+        |r| draw_compare(r, runs),
+    )
 }

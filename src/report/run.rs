@@ -107,11 +107,13 @@ pub fn load_run(dir: &Path) -> Result<Run, ReportError> {
     let mut agents = Vec::with_capacity(agent_dirs.len());
     for (n, csv) in agent_dirs {
         let text = read(&csv)?;
-        agents.push(parse_episodes_csv(n, &text).map_err(|(line, msg)| ReportError::Csv {
-            path: csv.clone(),
-            line,
-            msg,
-        })?);
+        agents.push(
+            parse_episodes_csv(n, &text).map_err(|(line, msg)| ReportError::Csv {
+                path: csv.clone(),
+                line,
+                msg,
+            })?,
+        );
     }
     let label = summary.label.clone().unwrap_or_else(|| {
         dir.file_name()
@@ -177,9 +179,7 @@ pub fn parse_episodes_csv(agent: usize, text: &str) -> Result<AgentCurve, (usize
         let opt = |col: Option<usize>, name: &str| -> Result<f64, (usize, String)> {
             match col.map(get) {
                 None | Some("") => Ok(0.0),
-                Some(s) => s
-                    .parse()
-                    .map_err(|_| (lineno, format!("bad {name} `{s}`"))),
+                Some(s) => s.parse().map_err(|_| (lineno, format!("bad {name} `{s}`"))),
             }
         };
         curve.episodes.push(ep);

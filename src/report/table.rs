@@ -35,7 +35,12 @@ pub struct RunTable {
 pub fn run_table(run: &Run, stats: &RunStats) -> RunTable {
     let window = stats.window;
     let (mean_ma, _) = moving_stats(&stats.mean, window);
-    let episodes = run.agents.iter().map(|a| a.returns.len()).max().unwrap_or(0);
+    let episodes = run
+        .agents
+        .iter()
+        .map(|a| a.returns.len())
+        .max()
+        .unwrap_or(0);
     let mut checkpoints = Vec::new();
     for &ep in &CHECKPOINTS {
         let t = ep - 1;
@@ -99,7 +104,11 @@ impl RunTable {
             let _ = writeln!(s, "| policy | {p} |");
         }
         let _ = writeln!(s, "| episodes | {} |", self.episodes);
-        let _ = writeln!(s, "| agents kept by the filter | {} of {} |", self.kept, self.agents);
+        let _ = writeln!(
+            s,
+            "| agents kept by the filter | {} of {} |",
+            self.kept, self.agents
+        );
         if !self.dropped.is_empty() {
             let list: Vec<String> = self
                 .dropped
@@ -128,8 +137,16 @@ impl RunTable {
             self.kept
         );
         let secs = |v: Option<f64>| v.map_or_else(|| "—".to_string(), |x| format!("{x:.1} s"));
-        let _ = writeln!(s, "| CPU time per 1000 episodes (mean over all agents) | {} |", secs(self.cpu_per_1000));
-        let _ = writeln!(s, "| wall time per 1000 episodes (mean over all agents) | {} |", secs(self.wall_per_1000));
+        let _ = writeln!(
+            s,
+            "| CPU time per 1000 episodes (mean over all agents) | {} |",
+            secs(self.cpu_per_1000)
+        );
+        let _ = writeln!(
+            s,
+            "| wall time per 1000 episodes (mean over all agents) | {} |",
+            secs(self.wall_per_1000)
+        );
         let _ = writeln!(
             s,
             "\n| episode | mean return ± σ (kept agents) | mean MA{window} |\n|---:|---:|---:|"
