@@ -48,7 +48,7 @@ enum Command {
 
 #[derive(Clone, Copy, ValueEnum)]
 enum ReportFilter {
-    /// Drop agents above 100 at episode 1 or whose MA is below 100 at episode 500.
+    /// Drop agents above 100 at episode 1 or below 100 at episode 500.
     Paper,
     None,
 }

@@ -135,6 +135,18 @@ fn paper_filter_and_table_numbers() {
     assert_eq!(dropped, vec![2, 4]);
     let none = run::run_stats(&r, Filter::None, 20);
     assert_eq!(none.kept.len(), 5);
+    // The drop reasons are the paper's two criteria.
+    assert!(stats.dropped[0].1.contains("at episode 500"), "{:?}", stats.dropped);
+    assert!(stats.dropped[1].1.contains("initial return 150"), "{:?}", stats.dropped);
+    // A run shorter than 500 episodes is judged on its first episode only.
+    let short = run::AgentCurve {
+        agent: 0,
+        episodes: (1..=300).collect(),
+        returns: rets[2][..300].to_vec(),
+        cpu_s: vec![0.0; 300],
+        wall_s: vec![0.0; 300],
+    };
+    assert_eq!(run::filter_reason(&short, Filter::PAPER), None);
 
     // Mean return at episode 300 over kept agents, computed directly.
     let direct: f64 = [0usize, 1, 3].iter().map(|&a| rets[a][299]).sum::<f64>() / 3.0;

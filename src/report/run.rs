@@ -226,8 +226,9 @@ pub enum Filter {
     /// Keep every agent.
     None,
     /// The paper's protocol: drop an agent whose first-episode return is above `initial_max`
-    /// (it started lucky), and one whose moving average at episode `at` is below `min_at`
-    /// (it did not learn). A run shorter than `at` episodes is judged at its last episode.
+    /// (it started lucky), and one whose return at episode `at` is below `min_at` (it did not
+    /// learn). An agent with fewer than `at` episodes is judged on the first criterion only.
+    /// Same reading as the trainer's `kept` flag in summary.json (src/rl/log.rs).
     Paper {
         at: usize,
         min_at: f64,
@@ -245,7 +246,7 @@ impl Filter {
 }
 
 /// Why an agent was dropped, or `None` if kept.
-pub fn filter_reason(agent: &AgentCurve, filter: Filter, window: usize) -> Option<String> {
+pub fn filter_reason(agent: &AgentCurve, filter: Filter) -> Option<String> {
     match filter {
         Filter::None => None,
         Filter::Paper {
@@ -257,16 +258,12 @@ pub fn filter_reason(agent: &AgentCurve, filter: Filter, window: usize) -> Optio
             if first > initial_max {
                 return Some(format!("initial return {first:.0} > {initial_max:.0}"));
             }
-            let (ma, _) = moving_stats(&agent.returns, window);
-            let idx = at.min(ma.len()).saturating_sub(1);
-            let v = ma[idx];
-            if v < min_at {
-                return Some(format!(
-                    "MA{window} {v:.1} < {min_at:.0} at episode {}",
-                    idx + 1
-                ));
+            match agent.returns.get(at.wrapping_sub(1)) {
+                Some(&v) if v < min_at => {
+                    Some(format!("return {v:.0} < {min_at:.0} at episode {at}"))
+                }
+                _ => None,
             }
-            None
         }
     }
 }
@@ -319,7 +316,7 @@ pub fn run_stats(run: &Run, filter: Filter, window: usize) -> RunStats {
     let mut kept = Vec::new();
     let mut dropped = Vec::new();
     for (i, a) in run.agents.iter().enumerate() {
-        match filter_reason(a, filter, window) {
+        match filter_reason(a, filter) {
             None => kept.push(i),
             Some(r) => dropped.push((a.agent, r)),
         }
