@@ -4,6 +4,7 @@
 
 use super::run::{across_mean_std, RunStats};
 use super::ReportError;
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::sync::OnceLock;
@@ -47,6 +48,9 @@ pub const PALETTE: [RGBColor; 10] = [
     RGBColor(0xbc, 0xbd, 0x22),
     RGBColor(0x17, 0xbe, 0xcf),
 ];
+
+/// Colour of the dashed "solved" line at return 195.
+pub const SOLVED_COLOR: RGBColor = RGBColor(0x60, 0x60, 0x60);
 
 /// Opacity of the ±σ bands.
 const BAND_ALPHA: f64 = 0.18;
@@ -95,6 +99,30 @@ fn y_range(curves: &[(&[f64], &[f64])]) -> (f64, f64) {
     }
     // Bands above 200 come from the std, not from returns: cap the axis at 10% headroom.
     (lo.max(-20.0), hi.min(230.0) + 5.0)
+}
+
+type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// CartPole-v0 counts as solved at an average return of 195: a dashed reference line.
+fn draw_solved<DB: DrawingBackend>(
+    chart: &mut Chart<'_, DB>,
+    n: f64,
+    legend: bool,
+) -> Result<(), ReportError> {
+    let series = chart
+        .draw_series(DashedLineSeries::new(
+            vec![(1.0, super::table::SOLVED), (n, super::table::SOLVED)],
+            6,
+            4,
+            SOLVED_COLOR.stroke_width(1),
+        ))
+        .map_err(perr)?;
+    if legend {
+        series
+            .label(format!("{:.0} (solved)", super::table::SOLVED))
+            .legend(|(x, y)| Rectangle::new([(x, y), (x + 20, y + 1)], SOLVED_COLOR.filled()));
+    }
+    Ok(())
 }
 
 fn draw_run<DB: DrawingBackend>(
@@ -155,6 +183,7 @@ fn draw_run<DB: DrawingBackend>(
             .map_err(perr)?
             .label(format!("mean over {} agents", stats.kept.len()))
             .legend(|(x, y)| Rectangle::new([(x, y - 1), (x + 20, y + 1)], MEAN_COLOR.filled()));
+        draw_solved(&mut chart, n, true)?;
         chart
             .configure_series_labels()
             .position(SeriesLabelPosition::LowerRight)
@@ -209,6 +238,7 @@ fn draw_run<DB: DrawingBackend>(
             .draw_series(LineSeries::new(line(m), c.stroke_width(1)))
             .map_err(perr)?;
     }
+    draw_solved(&mut chart, n, false)?;
     root.present().map_err(perr)?;
     Ok(())
 }
@@ -279,6 +309,7 @@ fn draw_compare<DB: DrawingBackend>(
             .label(label.clone())
             .legend(move |(x, y)| Rectangle::new([(x, y - 2), (x + 20, y + 2)], c.filled()));
     }
+    draw_solved(&mut chart, n, true)?;
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::LowerRight)
@@ -328,6 +359,8 @@ pub fn encode_png(rgb: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>, ReportError
         let mut enc = png::Encoder::new(&mut out, w, h);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
+        enc.set_compression(png::Compression::Best);
+        enc.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
         let mut writer = enc.write_header().map_err(perr)?;
         writer.write_image_data(rgb).map_err(perr)?;
     }
