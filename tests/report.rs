@@ -136,8 +136,16 @@ fn paper_filter_and_table_numbers() {
     let none = run::run_stats(&r, Filter::None, 20);
     assert_eq!(none.kept.len(), 5);
     // The drop reasons are the paper's two criteria.
-    assert!(stats.dropped[0].1.contains("at episode 500"), "{:?}", stats.dropped);
-    assert!(stats.dropped[1].1.contains("initial return 150"), "{:?}", stats.dropped);
+    assert!(
+        stats.dropped[0].1.contains("at episode 500"),
+        "{:?}",
+        stats.dropped
+    );
+    assert!(
+        stats.dropped[1].1.contains("initial return 150"),
+        "{:?}",
+        stats.dropped
+    );
     // A run shorter than 500 episodes is judged on its first episode only.
     let short = run::AgentCurve {
         agent: 0,
