@@ -10,6 +10,7 @@ pub mod driver;
 pub mod exec;
 pub mod ir;
 pub mod rl;
+pub mod report;
 pub mod sema;
 pub mod sim;
 pub mod source;

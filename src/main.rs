@@ -68,6 +68,10 @@ enum Command {
     Grad(RunArgs),
     /// Train a circuit (or a classical MLP) as the actor of PPO agents on CartPole.
     Train(Box<cvc::rl::config::TrainArgs>),
+    /// Learning-curve figures and summary tables of training runs.
+    Report(cvc::report::cli::ReportArgs),
+    /// Draw a circuit: quantikz-style SVG, or text for the terminal.
+    Draw(cvc::report::cli::DrawArgs),
     /// Replay the policy stored in a training checkpoint.
     Eval {
         checkpoint: PathBuf,
@@ -184,6 +188,8 @@ fn main() -> anyhow::Result<()> {
         Command::Run(a) => run_command(a, false),
         Command::Grad(a) => run_command(a, true),
         Command::Train(args) => train_command(*args),
+        Command::Report(a) => std::process::exit(cvc::report::cli::report_main(&a)),
+        Command::Draw(a) => std::process::exit(cvc::report::cli::draw_main(&a)),
         Command::Eval {
             checkpoint,
             episodes,
