@@ -36,7 +36,8 @@ impl fmt::Display for T<'_> {
 type Err<'a, 's> = extra::Err<Rich<'a, T<'s>>>;
 type In<'a, 's> = &'a [T<'s>];
 
-/// One logical line: its indentation and tokens (newlines inside brackets removed).
+/// One line: its indentation and tokens (a statement never spans lines, as in Blackbird, so
+/// an unclosed bracket costs one line, not the rest of the file).
 struct Line<'s> {
     indent: &'s str,
     toks: Vec<Token<'s>>,
@@ -102,7 +103,7 @@ struct P<'s> {
 type RawExpr = Expr;
 
 fn tok<'a, 's: 'a>(k: Tok) -> impl Parser<'a, In<'a, 's>, T<'s>, Err<'a, 's>> + Clone {
-    any().filter(move |t: &T| t.tok == k)
+    any().filter(move |t: &T| t.tok == k).labelled(k.describe())
 }
 
 fn kw<'a, 's: 'a>(word: &'static str) -> impl Parser<'a, In<'a, 's>, T<'s>, Err<'a, 's>> + Clone {
@@ -292,11 +293,9 @@ impl<'s> P<'s> {
     fn split_lines(&mut self, toks: Vec<Token<'s>>) -> Vec<Line<'s>> {
         let mut lines = Vec::new();
         let mut cur: Vec<Token<'s>> = Vec::new();
-        let mut depth: i32 = 0;
         let mut bad = false;
         for t in toks {
             match t.tok {
-                Tok::Newline if depth > 0 => continue,
                 Tok::Newline => {
                     if !cur.is_empty() {
                         lines.push(self.make_line(std::mem::take(&mut cur), bad));
@@ -304,8 +303,6 @@ impl<'s> P<'s> {
                     bad = false;
                     continue;
                 }
-                Tok::LParen | Tok::LBracket | Tok::LBrace => depth += 1,
-                Tok::RParen | Tok::RBracket | Tok::RBrace => depth = (depth - 1).max(0),
                 Tok::Error => {
                     self.diags.push(
                         Diagnostic::error("E0102", format!("unexpected character `{}`", t.text))
@@ -337,7 +334,6 @@ impl<'s> P<'s> {
         let first = toks[0].start;
         let line_start = self.src[..first].rfind('\n').map(|i| i + 1).unwrap_or(0);
         let indent = &self.src[line_start..first];
-        // a line continuing a bracket from the line before keeps that line's indentation
         Line { indent, toks, lex_error }
     }
 
