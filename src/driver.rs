@@ -51,12 +51,24 @@ impl Checked {
     /// The summary line for a clean file.
     pub fn summary(&self) -> Option<String> {
         let p = self.program.as_ref()?;
-        let names = |v: Vec<String>| if v.is_empty() { "none".to_string() } else { v.join(", ") };
+        let names = |v: Vec<String>| {
+            if v.is_empty() {
+                "none".to_string()
+            } else {
+                v.join(", ")
+            }
+        };
         let shape = |s: &[usize]| {
             if s.is_empty() {
                 String::new()
             } else {
-                format!("[{}]", s.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(", "))
+                format!(
+                    "[{}]",
+                    s.iter()
+                        .map(|x| x.to_string())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )
             }
         };
         Some(format!(
@@ -83,7 +95,13 @@ pub fn dialect_of(path: &Path) -> Dialect {
 pub fn check(path: &Path, opts: &Options) -> Checked {
     let name = path.display().to_string();
     match std::fs::read_to_string(path) {
-        Ok(text) => check_source_at(&name, &text, path.parent().map(Path::to_path_buf), dialect_of(path), opts),
+        Ok(text) => check_source_at(
+            &name,
+            &text,
+            path.parent().map(Path::to_path_buf),
+            dialect_of(path),
+            opts,
+        ),
         Err(e) => {
             let mut sources = SourceMap::new();
             sources.add(SourceFile::new(name.clone(), ""));
@@ -91,7 +109,10 @@ pub fn check(path: &Path, opts: &Options) -> Checked {
                 sources,
                 dialect: opts.dialect.unwrap_or(dialect_of(path)),
                 program: None,
-                diagnostics: vec![Diagnostic::error("E0001", format!("cannot read `{name}`: {e}"))],
+                diagnostics: vec![Diagnostic::error(
+                    "E0001",
+                    format!("cannot read `{name}`: {e}"),
+                )],
             }
         }
     }
@@ -100,7 +121,13 @@ pub fn check(path: &Path, opts: &Options) -> Checked {
 /// Checks source text; includes resolve relative to the directory of `name`.
 pub fn check_source(name: &str, text: &str, opts: &Options) -> Checked {
     let p = Path::new(name);
-    check_source_at(name, text, p.parent().map(Path::to_path_buf), dialect_of(p), opts)
+    check_source_at(
+        name,
+        text,
+        p.parent().map(Path::to_path_buf),
+        dialect_of(p),
+        opts,
+    )
 }
 
 /// Compiles a file to the IR, or returns its errors (warnings are dropped).
@@ -125,7 +152,11 @@ impl Loader {
     /// Parses a loaded file and, depth first, the files it includes. `stack` holds the
     /// canonical paths of the files being loaded (an include of one of them is a cycle).
     fn load(&mut self, id: FileId, dir: Option<PathBuf>, stack: &mut Vec<PathBuf>) {
-        let text = self.sources.get(id).map(|f| f.text.clone()).unwrap_or_default();
+        let text = self
+            .sources
+            .get(id)
+            .map(|f| f.text.clone())
+            .unwrap_or_default();
         let (file, diags) = parse(id, &text, self.dialect);
         self.diags.extend(diags);
         let incs: Vec<(String, Span)> = file
@@ -147,7 +178,9 @@ impl Loader {
                 self.diags.push(
                     Diagnostic::error("E0304", format!("including `{rel}` makes a cycle"))
                         .with_primary(sp, "this file is already being included")
-                        .with_note("a file may not include itself, directly or through other files"),
+                        .with_note(
+                            "a file may not include itself, directly or through other files",
+                        ),
                 );
                 continue;
             }
@@ -157,7 +190,9 @@ impl Loader {
             }
             match std::fs::read_to_string(&path) {
                 Ok(text) => {
-                    let fid = self.sources.add(SourceFile::new(path.display().to_string(), text));
+                    let fid = self
+                        .sources
+                        .add(SourceFile::new(path.display().to_string(), text));
                     self.by_path.insert(canon.clone(), fid);
                     self.includes.insert(sp, fid);
                     stack.push(canon);
@@ -174,7 +209,13 @@ impl Loader {
     }
 }
 
-fn check_source_at(name: &str, text: &str, dir: Option<PathBuf>, ext_dialect: Dialect, opts: &Options) -> Checked {
+fn check_source_at(
+    name: &str,
+    text: &str,
+    dir: Option<PathBuf>,
+    ext_dialect: Dialect,
+    opts: &Options,
+) -> Checked {
     let dialect = opts.dialect.unwrap_or(ext_dialect);
     let mut l = Loader {
         sources: SourceMap::new(),
@@ -185,7 +226,9 @@ fn check_source_at(name: &str, text: &str, dir: Option<PathBuf>, ext_dialect: Di
         by_path: HashMap::new(),
     };
     let root = l.sources.add(SourceFile::new(name, text));
-    let root_path = dir.as_ref().map(|d| d.join(Path::new(name).file_name().unwrap_or_default()));
+    let root_path = dir
+        .as_ref()
+        .map(|d| d.join(Path::new(name).file_name().unwrap_or_default()));
     let mut stack = Vec::new();
     if let Some(rp) = root_path {
         let canon = std::fs::canonicalize(&rp).unwrap_or(rp);
@@ -212,12 +255,16 @@ fn check_source_at(name: &str, text: &str, dir: Option<PathBuf>, ext_dialect: Di
     let header_span = |want: &str| {
         root_ast.and_then(|f| {
             f.stmts.iter().find_map(|s| match (&s.kind, want) {
-                (StmtKind::Target(..), "target") | (StmtKind::Type(..), "type") | (StmtKind::Name(..), "name") => Some(s.span),
+                (StmtKind::Target(..), "target")
+                | (StmtKind::Type(..), "type")
+                | (StmtKind::Name(..), "name") => Some(s.span),
                 _ => None,
             })
         })
     };
-    let first_span = root_ast.and_then(|f| f.stmts.first().map(|s| s.span)).unwrap_or(Span::new(root, 0, 0));
+    let first_span = root_ast
+        .and_then(|f| f.stmts.first().map(|s| s.span))
+        .unwrap_or(Span::new(root, 0, 0));
     let errors = syntax_errors || low.has_errors;
     if !errors {
         let tspan = header_span("target").unwrap_or(first_span);

@@ -105,7 +105,11 @@ fn main() -> anyhow::Result<()> {
                 warnings |= c.has_warnings();
                 if let (Format::Human, Some(s)) = (format, c.summary()) {
                     let nw = c.diagnostics.len();
-                    let w = if nw == 0 { String::new() } else { format!(" ({nw} warning{})", if nw == 1 { "" } else { "s" }) };
+                    let w = if nw == 0 {
+                        String::new()
+                    } else {
+                        format!(" ({nw} warning{})", if nw == 1 { "" } else { "s" })
+                    };
                     println!("{}: ok{w}: {s}", f.display());
                 }
             }
@@ -132,7 +136,10 @@ fn main() -> anyhow::Result<()> {
             match &c.program {
                 Some(p) => {
                     match format {
-                        Format::Json => println!("{}", serde_json::to_string_pretty(&cvc::ir::lower::program_json(p))?),
+                        Format::Json => println!(
+                            "{}",
+                            serde_json::to_string_pretty(&cvc::ir::lower::program_json(p))?
+                        ),
                         Format::Human => print!("{}", cvc::ir::lower::program_text(p)),
                     }
                     Ok(())

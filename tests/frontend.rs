@@ -29,7 +29,9 @@ fn eval_ast(e: &cvc::syntax::ast::Expr, bind: &HashMap<String, f64>) -> f64 {
         ExprKind::Int(i) => *i as f64,
         ExprKind::Float(f) => *f,
         ExprKind::Name(n) if n == "pi" => std::f64::consts::PI,
-        ExprKind::Name(n) | ExprKind::Free(n) => *bind.get(n).unwrap_or_else(|| panic!("unbound `{n}`")),
+        ExprKind::Name(n) | ExprKind::Free(n) => {
+            *bind.get(n).unwrap_or_else(|| panic!("unbound `{n}`"))
+        }
         ExprKind::Neg(a) => -eval_ast(a, bind),
         ExprKind::Pos(a) => eval_ast(a, bind),
         ExprKind::Binary(op, a, b) => {
@@ -95,26 +97,46 @@ fn cmp_value(v: &Value, j: &J, vars: &J, ctx: &str) {
     match (v, j) {
         (Value::Int(a), J::Number(n)) if n.is_i64() => assert_eq!(Some(*a), n.as_i64(), "{ctx}"),
         (Value::Float(a), J::Number(n)) if !n.is_i64() && !n.is_u64() => {
-            assert!(close(*a, n.as_f64().unwrap_or(f64::NAN)), "{ctx}: {a} vs {n}")
+            assert!(
+                close(*a, n.as_f64().unwrap_or(f64::NAN)),
+                "{ctx}: {a} vs {n}"
+            )
         }
         (Value::Bool(a), J::Bool(b)) => assert_eq!(a, b, "{ctx}"),
         (Value::Str(a), J::String(b)) => assert_eq!(a, b, "{ctx}"),
         // a quoted number Blackbird kept as a string: we read it as its value
-        (Value::Float(a), J::String(s)) => assert!(close(*a, eval_text(s, &HashMap::new())), "{ctx}: {a} vs \"{s}\""),
-        (Value::Int(a), J::String(s)) => assert!(close(*a as f64, eval_text(s, &HashMap::new())), "{ctx}: {a} vs \"{s}\""),
+        (Value::Float(a), J::String(s)) => assert!(
+            close(*a, eval_text(s, &HashMap::new())),
+            "{ctx}: {a} vs \"{s}\""
+        ),
+        (Value::Int(a), J::String(s)) => assert!(
+            close(*a as f64, eval_text(s, &HashMap::new())),
+            "{ctx}: {a} vs \"{s}\""
+        ),
         // a TDM program's `p0` array: Blackbird returns its name
         (Value::Array(_), J::String(s)) => {
-            let var = vars.get(s).unwrap_or_else(|| panic!("{ctx}: no variable {s}"));
+            let var = vars
+                .get(s)
+                .unwrap_or_else(|| panic!("{ctx}: no variable {s}"));
             cmp_value(v, var, vars, ctx)
         }
         (Value::Complex(c), J::Object(o)) if o.contains_key("complex") => {
             let re = num(&o["complex"][0]).unwrap_or(f64::NAN);
             let im = num(&o["complex"][1]).unwrap_or(f64::NAN);
-            assert!(close(c.re, re) && close(c.im, im), "{ctx}: {c} vs {re}+{im}j");
+            assert!(
+                close(c.re, re) && close(c.im, im),
+                "{ctx}: {c} vs {re}+{im}j"
+            );
         }
         (Value::Array(a), J::Object(o)) if o.contains_key("array") => {
             let arr = &o["array"];
-            let shape: Vec<usize> = arr["shape"].as_array().into_iter().flatten().filter_map(|x| x.as_u64()).map(|x| x as usize).collect();
+            let shape: Vec<usize> = arr["shape"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .filter_map(|x| x.as_u64())
+                .map(|x| x as usize)
+                .collect();
             assert_eq!(a.shape, shape, "{ctx}: shape");
             let data = arr["data"].as_array().cloned().unwrap_or_default();
             assert_eq!(a.data.len(), data.len(), "{ctx}: data length");
@@ -136,7 +158,10 @@ fn cmp_value(v: &Value, j: &J, vars: &J, ctx: &str) {
         (Value::Array(a), J::Array(items)) => {
             assert_eq!(a.shape, vec![items.len()], "{ctx}: list length");
             for (x, y) in a.data.iter().zip(items) {
-                assert!(close(x.re, num(y).unwrap_or(f64::NAN)) && x.im == 0.0, "{ctx}: {x} vs {y}");
+                assert!(
+                    close(x.re, num(y).unwrap_or(f64::NAN)) && x.im == 0.0,
+                    "{ctx}: {x} vs {y}"
+                );
             }
         }
         (v, j) => panic!("{ctx}: ours {v:?}, Blackbird {j}"),
@@ -150,11 +175,22 @@ fn cmp_arg(a: &Arg, j: &J, vars: &J, ctx: &str) {
             let (text, names): (String, Vec<String>) = match j {
                 J::Object(o) if o.contains_key("symbolic") => (
                     o["symbolic"].as_str().unwrap_or("").to_string(),
-                    o["free"].as_array().into_iter().flatten().filter_map(|x| x.as_str().map(String::from)).collect(),
+                    o["free"]
+                        .as_array()
+                        .into_iter()
+                        .flatten()
+                        .filter_map(|x| x.as_str().map(String::from))
+                        .collect(),
                 ),
                 J::Object(o) if o.contains_key("regref_transform") => (
                     o["regref_transform"].as_str().unwrap_or("").to_string(),
-                    o["regrefs"].as_array().into_iter().flatten().filter_map(|x| x.as_u64()).map(|m| format!("q{m}")).collect(),
+                    o["regrefs"]
+                        .as_array()
+                        .into_iter()
+                        .flatten()
+                        .filter_map(|x| x.as_u64())
+                        .map(|m| format!("q{m}"))
+                        .collect(),
                 ),
                 // a quoted expression of free parameters, kept as a string by Blackbird
                 J::String(s) => {
@@ -176,7 +212,10 @@ fn cmp_arg(a: &Arg, j: &J, vars: &J, ctx: &str) {
             for b in bindings(&names) {
                 let want = eval_text(&text, &b);
                 let got = eval_ours(e, &b);
-                assert!(close(got, want), "{ctx}: {text} at {b:?}: ours {got}, Blackbird {want}");
+                assert!(
+                    close(got, want),
+                    "{ctx}: {text} at {b:?}: ours {got}, Blackbird {want}"
+                );
             }
         }
     }
@@ -189,7 +228,13 @@ fn cmp_program(p: &Program, rec: &J, file: &str) {
     for (k, (op, j)) in p.ops.iter().zip(&ops).enumerate() {
         let ctx = format!("{file} op {k} ({})", op.name);
         assert_eq!(op.name, j["op"].as_str().unwrap_or(""), "{ctx}: name");
-        let modes: Vec<usize> = j["modes"].as_array().into_iter().flatten().filter_map(|m| m.as_u64()).map(|m| m as usize).collect();
+        let modes: Vec<usize> = j["modes"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(|m| m.as_u64())
+            .map(|m| m as usize)
+            .collect();
         assert_eq!(op.modes, modes, "{ctx}: modes");
         assert_eq!(op.has_parens, j.get("args").is_some(), "{ctx}: parentheses");
         if let Some(args) = j.get("args").and_then(|a| a.as_array()) {
@@ -198,15 +243,30 @@ fn cmp_program(p: &Program, rec: &J, file: &str) {
                 cmp_arg(a, ja, &vars, &format!("{ctx} arg {i}"));
             }
         }
-        let kw = j.get("kwargs").and_then(|k| k.as_object()).cloned().unwrap_or_default();
+        let kw = j
+            .get("kwargs")
+            .and_then(|k| k.as_object())
+            .cloned()
+            .unwrap_or_default();
         assert_eq!(op.kwargs.len(), kw.len(), "{ctx}: number of kwargs");
         for (name, a) in &op.kwargs {
-            let ja = kw.get(name).unwrap_or_else(|| panic!("{ctx}: Blackbird has no kwarg {name}"));
+            let ja = kw
+                .get(name)
+                .unwrap_or_else(|| panic!("{ctx}: Blackbird has no kwarg {name}"));
             cmp_arg(a, ja, &vars, &format!("{ctx} kwarg {name}"));
         }
     }
-    let max = rec["modes"].as_array().into_iter().flatten().filter_map(|m| m.as_u64()).max();
-    assert_eq!(p.modes, max.map_or(0, |m| m as usize + 1), "{file}: modes = max mode + 1");
+    let max = rec["modes"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|m| m.as_u64())
+        .max();
+    assert_eq!(
+        p.modes,
+        max.map_or(0, |m| m as usize + 1),
+        "{file}: modes = max mode + 1"
+    );
 }
 
 #[test]
@@ -225,7 +285,11 @@ fn blackbird_corpus_lowers_to_blackbirds_op_lists() {
                 .filter(|d| d.is_error())
                 .map(|d| render::render(d, &c.sources, false))
                 .collect();
-            assert!(errors.is_empty(), "{file} has errors:\n{}", errors.join("\n"));
+            assert!(
+                errors.is_empty(),
+                "{file} has errors:\n{}",
+                errors.join("\n")
+            );
             let p = c.program.as_ref().expect("a program");
             cmp_program(p, &rec, &file);
             compared += 1;
@@ -253,10 +317,16 @@ fn error_fixtures() -> Vec<PathBuf> {
 fn expectation(path: &Path) -> (String, usize, usize) {
     let text = std::fs::read_to_string(path).expect("fixture");
     let first = text.lines().next().unwrap_or("");
-    let rest = first.strip_prefix("# expect: ").unwrap_or_else(|| panic!("{}: no expect line", path.display()));
+    let rest = first
+        .strip_prefix("# expect: ")
+        .unwrap_or_else(|| panic!("{}: no expect line", path.display()));
     let (code, at) = rest.split_once(" at ").expect("CODE at L:C");
     let (l, c) = at.split_once(':').expect("L:C");
-    (code.to_string(), l.trim().parse().expect("line"), c.trim().parse().expect("col"))
+    (
+        code.to_string(),
+        l.trim().parse().expect("line"),
+        c.trim().parse().expect("col"),
+    )
 }
 
 #[test]
@@ -266,16 +336,37 @@ fn every_fixture_reports_its_code_at_its_place() {
     for path in fixtures {
         let (code, line, col) = expectation(&path);
         let c = check(&path, &Options::default());
-        let file_name = path.file_name().and_then(|s| s.to_str()).unwrap_or("").to_string();
-        assert!(file_name.starts_with(&code), "{file_name}: fixture name starts with its code");
-        let first = c.diagnostics.first().unwrap_or_else(|| panic!("{file_name}: no diagnostic"));
+        let file_name = path
+            .file_name()
+            .and_then(|s| s.to_str())
+            .unwrap_or("")
+            .to_string();
+        assert!(
+            file_name.starts_with(&code),
+            "{file_name}: fixture name starts with its code"
+        );
+        let first = c
+            .diagnostics
+            .first()
+            .unwrap_or_else(|| panic!("{file_name}: no diagnostic"));
         let json: J = serde_json::from_str(&render::render_json(first, &c.sources)).expect("json");
         assert_eq!(json["code"], J::from(code.clone()), "{file_name}: {json}");
         assert_eq!(json["line"], J::from(line), "{file_name}: {json}");
         assert_eq!(json["column"], J::from(col), "{file_name}: {json}");
-        assert_eq!(c.has_errors(), code.starts_with('E'), "{file_name}: error iff E code");
-        let rendered: String = c.diagnostics.iter().map(|d| render::render(d, &c.sources, false)).collect();
-        assert!(!rendered.contains('\u{1b}'), "no colour codes when colour is off");
+        assert_eq!(
+            c.has_errors(),
+            code.starts_with('E'),
+            "{file_name}: error iff E code"
+        );
+        let rendered: String = c
+            .diagnostics
+            .iter()
+            .map(|d| render::render(d, &c.sources, false))
+            .collect();
+        assert!(
+            !rendered.contains('\u{1b}'),
+            "no colour codes when colour is off"
+        );
         let mut settings = insta::Settings::clone_current();
         settings.set_snapshot_path("snapshots");
         settings.set_prepend_module_to_snapshot(false);
@@ -288,7 +379,10 @@ fn docs_list_every_code_and_fixtures_cover_them() {
     let docs = std::fs::read_to_string("docs/diagnostics.md").expect("docs/diagnostics.md");
     for path in error_fixtures() {
         let (code, _, _) = expectation(&path);
-        assert!(docs.contains(&format!("## {code}")), "docs/diagnostics.md lacks {code}");
+        assert!(
+            docs.contains(&format!("## {code}")),
+            "docs/diagnostics.md lacks {code}"
+        );
     }
 }
 
@@ -296,13 +390,22 @@ fn docs_list_every_code_and_fixtures_cover_them() {
 
 fn lower_src(name: &str, src: &str) -> Program {
     let c = check_source(name, src, &Options::default());
-    let errs: Vec<String> = c.diagnostics.iter().filter(|d| d.is_error()).map(|d| render::render(d, &c.sources, false)).collect();
+    let errs: Vec<String> = c
+        .diagnostics
+        .iter()
+        .filter(|d| d.is_error())
+        .map(|d| render::render(d, &c.sources, false))
+        .collect();
     assert!(errs.is_empty(), "{}", errs.join("\n"));
     c.program.expect("program")
 }
 
 fn codes(name: &str, src: &str) -> Vec<&'static str> {
-    check_source(name, src, &Options::default()).diagnostics.iter().map(|d| d.code).collect()
+    check_source(name, src, &Options::default())
+        .diagnostics
+        .iter()
+        .map(|d| d.code)
+        .collect()
 }
 
 fn f(a: &Arg) -> f64 {
@@ -324,7 +427,10 @@ fn nested_loops_unroll_with_groups_and_scoped_variables() {
     assert_eq!(p.ops[0].groups.len(), 2);
     assert_eq!(p.ops[0].groups[0].label, "for a = 0");
     assert_eq!(p.ops[2].groups[1].label, "for b = 1");
-    assert_ne!(p.ops[0].groups[1].id, p.ops[1].groups[1].id, "each iteration is its own group");
+    assert_ne!(
+        p.ops[0].groups[1].id, p.ops[1].groups[1].id,
+        "each iteration is its own group"
+    );
     assert!(p.ops[4].groups.is_empty());
     assert_eq!(p.modes, 2);
 }
@@ -337,7 +443,10 @@ fn defs_expand_with_params_and_modes() {
     );
     assert_eq!(p.ops.len(), 2);
     assert_eq!(p.ops[0].modes, vec![1, 0]);
-    assert_eq!(p.ops[0].args[0], Arg::Expr(Expr::Input { input: 0, index: 0 }));
+    assert_eq!(
+        p.ops[0].args[0],
+        Arg::Expr(Expr::Input { input: 0, index: 0 })
+    );
     assert_eq!(p.ops[1].modes, vec![0]);
     assert_eq!(p.ops[1].groups[0].label, "layer(s[0], 0.5) | [1, 0]");
 }
@@ -348,7 +457,9 @@ fn lets_inline_and_constants_fold() {
         "l.cv",
         "name l\nversion 1.0\ninput s[2]\nparam th[2, 2] ~ normal(0.0, 0.1)\nlet x = 2 * s + 1\nRgate(x[1] * th[1, 0]) | 0\nRgate(sqrt(4) * pi) | 0\noutput o = [mean(X(0)), var(P(0))]\n",
     );
-    let Arg::Expr(e) = &p.ops[0].args[0] else { panic!("symbolic") };
+    let Arg::Expr(e) = &p.ops[0].args[0] else {
+        panic!("symbolic")
+    };
     let v = eval_expr(e, &mut |l| match l {
         Expr::Input { input: 0, index: 1 } => 0.25,
         Expr::Param { param: 0, index: 2 } => 3.0,
@@ -367,12 +478,25 @@ fn dialects_differ_where_the_brief_says() {
     assert_eq!(f(&x.ops[0].args[0]), 4.0, "(-x)**2 in .xbb");
     assert_eq!(f(&x.ops[1].args[0]), 2.0, "int truncation in .xbb");
     let c = check_source("p.cv", src, &Options::default());
-    assert!(c.diagnostics.iter().any(|d| d.code == "E0205"), ".cv refuses int n = 5/2");
-    let cv = lower_src("p.cv", "name p\nversion 1.0\nfloat x = 2.0\nRgate(-x**2) | 0\n");
+    assert!(
+        c.diagnostics.iter().any(|d| d.code == "E0205"),
+        ".cv refuses int n = 5/2"
+    );
+    let cv = lower_src(
+        "p.cv",
+        "name p\nversion 1.0\nfloat x = 2.0\nRgate(-x**2) | 0\n",
+    );
     assert_eq!(f(&cv.ops[0].args[0]), -4.0, "-(x**2) in .cv");
     // --dialect overrides the extension
-    let opts = Options { dialect: Some(Dialect::Xbb), ..Options::default() };
-    let o = check_source("p.cv", "name p\nversion 1.0\nfloat x = 2.0\nRgate(-x**2) | 0\n", &opts);
+    let opts = Options {
+        dialect: Some(Dialect::Xbb),
+        ..Options::default()
+    };
+    let o = check_source(
+        "p.cv",
+        "name p\nversion 1.0\nfloat x = 2.0\nRgate(-x**2) | 0\n",
+        &opts,
+    );
     assert_eq!(f(&o.program.expect("program").ops[0].args[0]), 4.0);
     // linear indexing in .xbb, 2-D in .cv
     let arr = "name a\nversion 1.0\nfloat array A =\n    1.0, 2.0\n    3.0, 4.0\nRgate(A[2]) | 0\n";
@@ -383,30 +507,59 @@ fn dialects_differ_where_the_brief_says() {
 
 #[test]
 fn complex_literals_keep_their_sign_and_relaxations_parse() {
-    let p = lower_src("c.xbb", "name c\nversion 1.0\nMeasureHeterodyne(select=-0.43e-4+0.912j) | 0\nSgate(.5,0.1,) | 0\n");
-    let Arg::Value(Value::Complex(z)) = &p.ops[0].kwargs[0].1 else { panic!("complex") };
+    let p = lower_src(
+        "c.xbb",
+        "name c\nversion 1.0\nMeasureHeterodyne(select=-0.43e-4+0.912j) | 0\nSgate(.5,0.1,) | 0\n",
+    );
+    let Arg::Value(Value::Complex(z)) = &p.ops[0].kwargs[0].1 else {
+        panic!("complex")
+    };
     assert_eq!((z.re, z.im), (-0.43e-4, 0.912));
     assert_eq!(f(&p.ops[1].args[0]), 0.5);
 }
 
 #[test]
 fn quoted_values_read_as_what_they_mean() {
-    let p = lower_src("q.xbb", "name q\nversion 1.0\nSgate(\"9.97e-7\", 0) | 0\nDgate(\"{alpha}\", 0.0) | 0\n");
+    let p = lower_src(
+        "q.xbb",
+        "name q\nversion 1.0\nSgate(\"9.97e-7\", 0) | 0\nDgate(\"{alpha}\", 0.0) | 0\n",
+    );
     assert_eq!(f(&p.ops[0].args[0]), 9.97e-7);
     assert_eq!(p.ops[1].args[0], Arg::Expr(Expr::Free("alpha".into())));
     assert_eq!(p.free_params, vec!["alpha".to_string()]);
     // a genuine string parameter stays a string
-    let p = lower_src("k.xbb", "name k\nversion 1.0\nCatstate(0.1, 0, 0, \"real\") | 0\n");
-    assert!(p.ops[0].args.iter().any(|a| *a == Arg::Value(Value::Str("real".into()))));
+    let p = lower_src(
+        "k.xbb",
+        "name k\nversion 1.0\nCatstate(0.1, 0, 0, \"real\") | 0\n",
+    );
+    assert!(p.ops[0]
+        .args
+        .iter()
+        .any(|a| *a == Arg::Value(Value::Str("real".into()))));
 }
 
 #[test]
 fn includes_resolve_relative_and_cycles_are_errors() {
-    let p = cvc::compile(&Path::new(FIX).join("include/sub/main.xbb"), &Options::default()).expect("compiles");
-    assert_eq!(p.ops.iter().map(|o| o.name.as_str()).collect::<Vec<_>>(), vec!["Rgate", "Dgate"]);
-    assert_eq!(f(&p.ops[1].args[0]), 0.25, "the included variable is visible");
+    let p = cvc::compile(
+        &Path::new(FIX).join("include/sub/main.xbb"),
+        &Options::default(),
+    )
+    .expect("compiles");
+    assert_eq!(
+        p.ops.iter().map(|o| o.name.as_str()).collect::<Vec<_>>(),
+        vec!["Rgate", "Dgate"]
+    );
+    assert_eq!(
+        f(&p.ops[1].args[0]),
+        0.25,
+        "the included variable is visible"
+    );
     let c = check(&Path::new(FIX).join("include/a.xbb"), &Options::default());
-    let cyc = c.diagnostics.iter().find(|d| d.code == "E0304").expect("cycle error");
+    let cyc = c
+        .diagnostics
+        .iter()
+        .find(|d| d.code == "E0304")
+        .expect("cycle error");
     let sp = cyc.primary_span().expect("span");
     let file = c.sources.get(sp.file).expect("file");
     assert!(file.name.ends_with("b.xbb"), "the cycle closes in b.xbb");
@@ -418,10 +571,17 @@ fn one_run_reports_every_error_and_keeps_the_rest() {
     let src = "name m\nversion 1.0\nSgate(0.5 | 0\nRgate(0.1) | 0\nDgate(,) | 0\nBSgat(0.1, 0) | [0, 1]\nfoo bar\n";
     let cs = codes("m.cv", src);
     assert_eq!(cs.iter().filter(|c| **c == "E0101").count(), 3, "{cs:?}");
-    assert!(cs.contains(&"E0229"), "checks still run after syntax errors: {cs:?}");
+    assert!(
+        cs.contains(&"E0229"),
+        "checks still run after syntax errors: {cs:?}"
+    );
     // the suggestion comes from the gate table
     let c = check_source("m.cv", src, &Options::default());
-    let d = c.diagnostics.iter().find(|d| d.code == "E0229").expect("E0229");
+    let d = c
+        .diagnostics
+        .iter()
+        .find(|d| d.code == "E0229")
+        .expect("E0229");
     assert_eq!(d.help.as_deref(), Some("did you mean `BSgate`?"));
 }
 
@@ -429,9 +589,18 @@ fn one_run_reports_every_error_and_keeps_the_rest() {
 fn memory_guard_follows_the_limit() {
     let src = "name g\nversion 1.0\ntarget fock (cutoff_dim=10)\nfor int i in 0:4\n    Sgate(0.1, 0) | i\n";
     // 10^4 * 16 = 160000 bytes
-    let small = Options { max_state_bytes: 159_999, ..Options::default() };
-    assert!(check_source("g.cv", src, &small).diagnostics.iter().any(|d| d.code == "E0270"));
-    let enough = Options { max_state_bytes: 160_000, ..Options::default() };
+    let small = Options {
+        max_state_bytes: 159_999,
+        ..Options::default()
+    };
+    assert!(check_source("g.cv", src, &small)
+        .diagnostics
+        .iter()
+        .any(|d| d.code == "E0270"));
+    let enough = Options {
+        max_state_bytes: 160_000,
+        ..Options::default()
+    };
     assert!(check_source("g.cv", src, &enough).program.is_some());
 }
 
@@ -444,11 +613,29 @@ fn paper_circuits_check_clean() {
             continue;
         }
         let c = check(&path, &Options::default());
-        let all: Vec<String> = c.diagnostics.iter().map(|d| render::render(d, &c.sources, false)).collect();
-        assert!(c.diagnostics.is_empty(), "{}:\n{}", path.display(), all.join("\n"));
+        let all: Vec<String> = c
+            .diagnostics
+            .iter()
+            .map(|d| render::render(d, &c.sources, false))
+            .collect();
+        assert!(
+            c.diagnostics.is_empty(),
+            "{}:\n{}",
+            path.display(),
+            all.join("\n")
+        );
         n += 1;
-        if path.file_name().and_then(|s| s.to_str()).is_some_and(|s| s.starts_with("cartpole")) {
-            assert_eq!(c.program.expect("program").param_count(), 42, "{}: the paper's 42 parameters", path.display());
+        if path
+            .file_name()
+            .and_then(|s| s.to_str())
+            .is_some_and(|s| s.starts_with("cartpole"))
+        {
+            assert_eq!(
+                c.program.expect("program").param_count(),
+                42,
+                "{}: the paper's 42 parameters",
+                path.display()
+            );
         }
     }
     assert!(n >= 2);
@@ -474,16 +661,24 @@ fn cli_exit_codes_json_and_summary() {
     let clean = format!("{FIX}/blackbird/serializer/147_policy_circuit_policy_L1.xbb");
     let (rc, out, _) = cvc(&["check", &clean]);
     assert_eq!(rc, 0);
-    assert!(out.contains("2 modes, cutoff none, 16 ops after unrolling, 0 trainable parameters"), "{out}");
+    assert!(
+        out.contains("2 modes, cutoff none, 16 ops after unrolling, 0 trainable parameters"),
+        "{out}"
+    );
     let warn = format!("{FIX}/errors/W0002_unused.cv");
     assert_eq!(cvc(&["check", &warn]).0, 0);
     assert_eq!(cvc(&["check", "--deny-warnings", &warn]).0, 2);
     let bad = format!("{FIX}/errors/E0101_two_errors.cv");
     let (rc, out, _) = cvc(&["check", "--format", "json", &bad]);
     assert_eq!(rc, 1);
-    let lines: Vec<J> = out.lines().map(|l| serde_json::from_str(l).expect("one JSON object per line")).collect();
+    let lines: Vec<J> = out
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("one JSON object per line"))
+        .collect();
     assert_eq!(lines.len(), 2);
-    for key in ["code", "severity", "message", "file", "line", "column", "end"] {
+    for key in [
+        "code", "severity", "message", "file", "line", "column", "end",
+    ] {
         assert!(lines[0].get(key).is_some(), "missing {key}");
     }
     assert_eq!(lines[0]["end"]["line"], J::from(6));
@@ -491,7 +686,10 @@ fn cli_exit_codes_json_and_summary() {
     assert_eq!(cvc(&["check", "--deny-warnings", &clean, &bad]).0, 1);
     let (rc, _, err) = cvc(&["check", &bad]);
     assert_eq!(rc, 1);
-    assert!(err.contains("E0101_two_errors.cv:6:12") && !err.contains('\u{1b}'), "{err}");
+    assert!(
+        err.contains("E0101_two_errors.cv:6:12") && !err.contains('\u{1b}'),
+        "{err}"
+    );
 }
 
 #[test]
@@ -499,17 +697,29 @@ fn cli_lower_json_shape() {
     let (rc, out, _) = cvc(&["lower", "--format", "json", "circuits/cartpole_reupload.cv"]);
     assert_eq!(rc, 0);
     let j: J = serde_json::from_str(&out).expect("json");
-    for key in ["name", "modes", "cutoff", "inputs", "params", "outputs", "ops"] {
+    for key in [
+        "name", "modes", "cutoff", "inputs", "params", "outputs", "ops",
+    ] {
         assert!(j.get(key).is_some(), "missing {key}");
     }
     assert_eq!(j["cutoff"], J::from(16));
     let ops = j["ops"].as_array().expect("ops");
-    assert!(ops.iter().any(|o| o["args"].as_array().is_some_and(|a| a.iter().any(|x| x.get("expr").is_some()))));
-    let (rc, out, _) = cvc(&["lower", "--format", "json", &format!("{FIX}/blackbird/serializer/037_random_any_random_any_00.xbb")]);
+    assert!(ops.iter().any(|o| o["args"]
+        .as_array()
+        .is_some_and(|a| a.iter().any(|x| x.get("expr").is_some()))));
+    let (rc, out, _) = cvc(&[
+        "lower",
+        "--format",
+        "json",
+        &format!("{FIX}/blackbird/serializer/037_random_any_random_any_00.xbb"),
+    ]);
     assert_eq!(rc, 0);
     let j: J = serde_json::from_str(&out).expect("json");
     let last = &j["ops"].as_array().expect("ops")[12];
-    assert_eq!(last["kwargs"]["select"], serde_json::json!({"complex": [-0.185, -0.12]}));
+    assert_eq!(
+        last["kwargs"]["select"],
+        serde_json::json!({"complex": [-0.185, -0.12]})
+    );
     let (rc, text, _) = cvc(&["lower", "circuits/cartpole_reupload.cv"]);
     assert_eq!(rc, 0);
     assert!(text.contains("BSgate("), "{text}");
@@ -546,12 +756,54 @@ mod fuzz {
     }
 
     const PIECES: &[&str] = &[
-        "(", ")", "[", "]", "{", "}", ",", "|", "=", ":", "~", "-", "**", "*", "/", "+", "\n", "    ", "\t", "for int i in 0:3\n", "def f(a) | m\n", "0.5+1j", "1e309", "99999999999999999999", "\"", "\"{x}\"", "q0", "pi", "Sgate", "MeasureFock", "input s[2]\n", "param t ~ zeros\n", "output y = mean(X(0))\n", "include \"x.xbb\"\n", "let z = ", "A[1, 2]", "-x**2", "# c\n", "é", "\0",
+        "(",
+        ")",
+        "[",
+        "]",
+        "{",
+        "}",
+        ",",
+        "|",
+        "=",
+        ":",
+        "~",
+        "-",
+        "**",
+        "*",
+        "/",
+        "+",
+        "\n",
+        "    ",
+        "\t",
+        "for int i in 0:3\n",
+        "def f(a) | m\n",
+        "0.5+1j",
+        "1e309",
+        "99999999999999999999",
+        "\"",
+        "\"{x}\"",
+        "q0",
+        "pi",
+        "Sgate",
+        "MeasureFock",
+        "input s[2]\n",
+        "param t ~ zeros\n",
+        "output y = mean(X(0))\n",
+        "include \"x.xbb\"\n",
+        "let z = ",
+        "A[1, 2]",
+        "-x**2",
+        "# c\n",
+        "é",
+        "\0",
     ];
 
     fn run(text: &str, name: &str) {
         for dialect in [Dialect::Xbb, Dialect::Cv] {
-            let opts = Options { dialect: Some(dialect), ..Options::default() };
+            let opts = Options {
+                dialect: Some(dialect),
+                ..Options::default()
+            };
             let c = check_source(name, text, &opts);
             // rendering must not panic either
             for d in c.diagnostics.iter().take(5) {

@@ -29,7 +29,12 @@ pub fn render(d: &Diagnostic, sources: &SourceMap, color: bool) -> String {
         }
         return s;
     };
-    let name = |id: crate::source::FileId| sources.get(id).map(|f| f.name.clone()).unwrap_or_else(|| "<unknown>".into());
+    let name = |id: crate::source::FileId| {
+        sources
+            .get(id)
+            .map(|f| f.name.clone())
+            .unwrap_or_else(|| "<unknown>".into())
+    };
     let clamp = |sp: crate::source::Span| {
         let len = sources.get(sp.file).map(|f| f.text.len()).unwrap_or(0);
         let a = (sp.start as usize).min(len);
@@ -66,7 +71,12 @@ pub fn render(d: &Diagnostic, sources: &SourceMap, color: bool) -> String {
     if let Some(h) = &d.help {
         rep = rep.with_help(h);
     }
-    let cache = ariadne::sources(sources.files().map(|(_, f)| (f.name.clone(), f.text.clone())).collect::<Vec<_>>());
+    let cache = ariadne::sources(
+        sources
+            .files()
+            .map(|(_, f)| (f.name.clone(), f.text.clone()))
+            .collect::<Vec<_>>(),
+    );
     let mut out = Vec::new();
     if rep.finish().write(cache, &mut out).is_err() {
         return format!("{}[{}]: {}\n", sev_word(d.severity), d.code, d.message);
@@ -88,7 +98,10 @@ pub fn render_json(d: &Diagnostic, sources: &SourceMap) -> String {
     obj.insert("code".into(), d.code.into());
     obj.insert("severity".into(), sev_word(d.severity).into());
     obj.insert("message".into(), d.message.clone().into());
-    match d.primary_span().and_then(|s| sources.get(s.file).map(|f| (s, f))) {
+    match d
+        .primary_span()
+        .and_then(|s| sources.get(s.file).map(|f| (s, f)))
+    {
         Some((s, f)) => {
             let (l, c) = f.line_col(s.start as usize);
             let (el, ec) = f.line_col(s.end as usize);

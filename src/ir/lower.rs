@@ -8,7 +8,9 @@ use super::program::*;
 use crate::diag::Diagnostic;
 use crate::sema::gates::{self, GateSpec, ModeCount, OpKind, ParamKind};
 use crate::source::{FileId, SourceMap, Span};
-use crate::syntax::ast::{self, BinOp as AstBin, DeclValue, ExprKind, LoopIter, OpArg, Stmt, StmtKind, TypeName};
+use crate::syntax::ast::{
+    self, BinOp as AstBin, DeclValue, ExprKind, LoopIter, OpArg, Stmt, StmtKind, TypeName,
+};
 use crate::syntax::{parse_expr_text, Dialect};
 use num_complex::Complex64;
 use std::collections::{HashMap, HashSet};
@@ -75,7 +77,10 @@ impl Val {
 
 #[derive(Clone)]
 enum Bind {
-    Val { val: Val, decl: Span },
+    Val {
+        val: Val,
+        decl: Span,
+    },
     Def(Rc<DefInfo>),
     /// A name whose declaration had an error: uses stay silent (no cascade of E0201).
     Poison,
@@ -200,12 +205,14 @@ fn func_of(name: &str, dialect: Dialect) -> Option<(Func, usize)> {
 
 /// Names of every function callable in expressions (for suggestions and docs).
 pub const FUNCTION_NAMES: &[&str] = &[
-    "sqrt", "exp", "log", "sin", "cos", "tan", "arcsin", "arccos", "arctan", "sinh", "cosh", "tanh", "arcsinh",
-    "arccosh", "arctanh", "atan", "atan2", "abs", "sign", "pow", "min", "max", "clip",
+    "sqrt", "exp", "log", "sin", "cos", "tan", "arcsin", "arccos", "arctan", "sinh", "cosh",
+    "tanh", "arcsinh", "arccosh", "arctanh", "atan", "atan2", "abs", "sign", "pow", "min", "max",
+    "clip",
 ];
 
 /// The `.cv`-only functions (not in Blackbird 0.5).
-pub const CV_ONLY_FUNCTIONS: &[&str] = &["atan", "atan2", "abs", "sign", "pow", "min", "max", "clip"];
+pub const CV_ONLY_FUNCTIONS: &[&str] =
+    &["atan", "atan2", "abs", "sign", "pow", "min", "max", "clip"];
 
 pub fn func_name(f: Func) -> &'static str {
     match f {
@@ -392,7 +399,11 @@ pub fn expr_to_string(e: &Expr, prog: &Program) -> String {
                 BinaryOp::Div => ("/", 2),
                 BinaryOp::Pow => ("**", 4),
             };
-            let (lmin, rmin) = if *op == BinaryOp::Pow { (5, 4) } else { (p, p + 1) };
+            let (lmin, rmin) = if *op == BinaryOp::Pow {
+                (5, 4)
+            } else {
+                (p, p + 1)
+            };
             if *op == BinaryOp::Pow || *op == BinaryOp::Mul || *op == BinaryOp::Div {
                 format!("{}{sym}{}", wrap(a, lmin, prog), wrap(b, rmin, prog))
             } else {
@@ -429,7 +440,10 @@ pub fn format_f64(x: f64) -> String {
 
 fn c_bin(op: BinaryOp, a: Expr, b: Expr) -> Expr {
     if let (Expr::Const(x), Expr::Const(y)) = (&a, &b) {
-        let v = eval_expr(&Expr::Binary(op, Box::new(Expr::Const(*x)), Box::new(Expr::Const(*y))), &mut |_| f64::NAN);
+        let v = eval_expr(
+            &Expr::Binary(op, Box::new(Expr::Const(*x)), Box::new(Expr::Const(*y))),
+            &mut |_| f64::NAN,
+        );
         return Expr::Const(v);
     }
     Expr::Binary(op, Box::new(a), Box::new(b))
@@ -455,9 +469,12 @@ fn c_call(f: Func, args: Vec<Expr>) -> Expr {
 }
 
 impl<'a> L<'a> {
-
     fn push(&mut self, d: Diagnostic) {
-        let key = (d.code, d.primary_span().unwrap_or_default(), d.message.clone());
+        let key = (
+            d.code,
+            d.primary_span().unwrap_or_default(),
+            d.message.clone(),
+        );
         if self.seen.insert(key) {
             if d.is_error() {
                 self.has_errors = true;
@@ -466,7 +483,13 @@ impl<'a> L<'a> {
         }
     }
 
-    fn err(&mut self, code: &'static str, span: Span, msg: impl Into<String>, label: impl Into<String>) {
+    fn err(
+        &mut self,
+        code: &'static str,
+        span: Span,
+        msg: impl Into<String>,
+        label: impl Into<String>,
+    ) {
         self.push(Diagnostic::error(code, msg).with_primary(span, label));
     }
 
@@ -505,7 +528,10 @@ impl<'a> L<'a> {
         if id.name.starts_with('q') && what != "loop variable" {
             self.push(
                 Diagnostic::warning("W0007", format!("name `{}` starts with `q`", id.name))
-                    .with_primary(id.span, "Strawberry Fields reads `q` names as measured values")
+                    .with_primary(
+                        id.span,
+                        "Strawberry Fields reads `q` names as measured values",
+                    )
                     .with_help("rename it so it does not start with `q`"),
             );
         }
@@ -563,9 +589,8 @@ impl<'a> L<'a> {
                 let mut options = Vec::new();
                 for (k, v) in opts {
                     if let Some(val) = self.eval(v) {
-                        match self.to_value(val, v.span) {
-                            Some(value) => options.push((k.name.clone(), value)),
-                            None => {}
+                        if let Some(value) = self.value_of(val, v.span) {
+                            options.push((k.name.clone(), value));
                         }
                     }
                 }
@@ -575,8 +600,17 @@ impl<'a> L<'a> {
                             match v {
                                 Value::Int(n) if *n >= 1 => self.prog.cutoff = Some(*n as usize),
                                 _ => {
-                                    let sp = opts.iter().find(|(kk, _)| kk.name == "cutoff_dim").map(|(_, e)| e.span).unwrap_or(s.span);
-                                    self.err("E0271", sp, "`cutoff_dim` must be a positive integer", "not a positive integer");
+                                    let sp = opts
+                                        .iter()
+                                        .find(|(kk, _)| kk.name == "cutoff_dim")
+                                        .map(|(_, e)| e.span)
+                                        .unwrap_or(s.span);
+                                    self.err(
+                                        "E0271",
+                                        sp,
+                                        "`cutoff_dim` must be a positive integer",
+                                        "not a positive integer",
+                                    );
                                 }
                             }
                         }
@@ -603,7 +637,12 @@ impl<'a> L<'a> {
                 value,
             } => self.decl(*ty, *array, name, shape.as_deref(), value),
             StmtKind::Op { name, args, modes } => self.op(s, name, args.as_deref(), modes),
-            StmtKind::For { ty, var, iter, body } => self.for_loop(s, *ty, var, iter, body),
+            StmtKind::For {
+                ty,
+                var,
+                iter,
+                body,
+            } => self.for_loop(s, *ty, var, iter, body),
             StmtKind::Input { name, shape } => {
                 self.not_in_block(top, s.span, "input");
                 let Some(shape) = self.shape(shape) else {
@@ -612,11 +651,25 @@ impl<'a> L<'a> {
                 };
                 let idx = self.prog.inputs.len();
                 let n: usize = shape.iter().product();
-                let data: Vec<Val> = (0..n).map(|i| Val::Sym(Expr::Input { input: idx, index: i })).collect();
+                let data: Vec<Val> = (0..n)
+                    .map(|i| {
+                        Val::Sym(Expr::Input {
+                            input: idx,
+                            index: i,
+                        })
+                    })
+                    .collect();
                 let val = if shape.is_empty() {
-                    Val::Sym(Expr::Input { input: idx, index: 0 })
+                    Val::Sym(Expr::Input {
+                        input: idx,
+                        index: 0,
+                    })
                 } else {
-                    Val::Arr(Arr { dtype: Some(ScalarType::Float), shape: shape.clone(), data })
+                    Val::Arr(Arr {
+                        dtype: Some(ScalarType::Float),
+                        shape: shape.clone(),
+                        data,
+                    })
                 };
                 self.prog.inputs.push(InputDecl {
                     name: name.name.clone(),
@@ -633,11 +686,25 @@ impl<'a> L<'a> {
                 };
                 let idx = self.prog.params.len();
                 let n: usize = shape.iter().product();
-                let data: Vec<Val> = (0..n).map(|i| Val::Sym(Expr::Param { param: idx, index: i })).collect();
+                let data: Vec<Val> = (0..n)
+                    .map(|i| {
+                        Val::Sym(Expr::Param {
+                            param: idx,
+                            index: i,
+                        })
+                    })
+                    .collect();
                 let val = if shape.is_empty() {
-                    Val::Sym(Expr::Param { param: idx, index: 0 })
+                    Val::Sym(Expr::Param {
+                        param: idx,
+                        index: 0,
+                    })
                 } else {
-                    Val::Arr(Arr { dtype: Some(ScalarType::Float), shape: shape.clone(), data })
+                    Val::Arr(Arr {
+                        dtype: Some(ScalarType::Float),
+                        shape: shape.clone(),
+                        data,
+                    })
                 };
                 self.prog.params.push(ParamDecl {
                     name: name.name.clone(),
@@ -647,12 +714,10 @@ impl<'a> L<'a> {
                 });
                 self.declare(name, val, "param");
             }
-            StmtKind::Let { name, value } => {
-                match self.eval(value) {
-                    Some(v) => self.declare(name, v, "let"),
-                    None => self.bind(&name.name, Bind::Poison),
-                }
-            }
+            StmtKind::Let { name, value } => match self.eval(value) {
+                Some(v) => self.declare(name, v, "let"),
+                None => self.bind(&name.name, Bind::Poison),
+            },
             StmtKind::Output { name, value } => {
                 self.not_in_block(top, s.span, "output");
                 self.in_output = true;
@@ -665,7 +730,7 @@ impl<'a> L<'a> {
                 };
                 let mut elements = Vec::new();
                 for x in vals {
-                    match self.to_expr(&x, value.span) {
+                    match self.expr_of(&x, value.span) {
                         Some(e) => elements.push(e),
                         None => return,
                     }
@@ -674,7 +739,12 @@ impl<'a> L<'a> {
                     self.note_free(e);
                 }
                 if self.prog.outputs.iter().any(|o| o.name == name.name) {
-                    self.err("E0202", name.span, format!("output `{}` is declared twice", name.name), "declared again here");
+                    self.err(
+                        "E0202",
+                        name.span,
+                        format!("output `{}` is declared twice", name.name),
+                        "declared again here",
+                    );
                 }
                 self.prog.outputs.push(OutputDecl {
                     name: name.name.clone(),
@@ -694,7 +764,10 @@ impl<'a> L<'a> {
                     self.err(
                         "E0232",
                         name.span,
-                        format!("`def {}` would shadow the operation of that name", name.name),
+                        format!(
+                            "`def {}` would shadow the operation of that name",
+                            name.name
+                        ),
                         "an operation already has this name",
                     );
                     return;
@@ -713,13 +786,23 @@ impl<'a> L<'a> {
 
     fn header_order(&mut self, span: Span, what: &str) {
         if self.header_done {
-            self.err("E0107", span, format!("`{what}` must come before the program's statements"), "header line out of place");
+            self.err(
+                "E0107",
+                span,
+                format!("`{what}` must come before the program's statements"),
+                "header line out of place",
+            );
         }
     }
 
     fn not_in_block(&mut self, top: bool, span: Span, what: &str) {
         if !top {
-            self.err("E0108", span, format!("`{what}` is only allowed at the top level"), "inside a loop or def");
+            self.err(
+                "E0108",
+                span,
+                format!("`{what}` is only allowed at the top level"),
+                "inside a loop or def",
+            );
         }
     }
 
@@ -729,10 +812,17 @@ impl<'a> L<'a> {
             return;
         };
         if self.include_stack.contains(&fid) {
-            self.err("E0304", sp, format!("`{path}` includes itself (an include cycle)"), "cycle closes here");
+            self.err(
+                "E0304",
+                sp,
+                format!("`{path}` includes itself (an include cycle)"),
+                "cycle closes here",
+            );
             return;
         }
-        let Some(file) = self.inp.asts.get(&fid) else { return };
+        let Some(file) = self.inp.asts.get(&fid) else {
+            return;
+        };
         self.include_stack.push(fid);
         let was = self.header_done;
         self.stmts(&file.stmts, true);
@@ -746,13 +836,26 @@ impl<'a> L<'a> {
             match self.eval(d)? {
                 Val::Int(n) if n >= 1 && n <= MAX_UNROLLED as i64 => out.push(n as usize),
                 _ => {
-                    self.err("E0212", d.span, "a shape must be positive integers", "not a positive integer");
+                    self.err(
+                        "E0212",
+                        d.span,
+                        "a shape must be positive integers",
+                        "not a positive integer",
+                    );
                     return None;
                 }
             }
         }
-        if out.iter().try_fold(1usize, |a, &b| a.checked_mul(b)).map(|n| n > MAX_UNROLLED).unwrap_or(true) {
-            let sp = dims.first().map(|d| d.span.join(dims[dims.len() - 1].span)).unwrap_or_default();
+        if out
+            .iter()
+            .try_fold(1usize, |a, &b| a.checked_mul(b))
+            .map(|n| n > MAX_UNROLLED)
+            .unwrap_or(true)
+        {
+            let sp = dims
+                .first()
+                .map(|d| d.span.join(dims[dims.len() - 1].span))
+                .unwrap_or_default();
             self.err("E0212", sp, "this shape is too large", "too many elements");
             return None;
         }
@@ -766,7 +869,12 @@ impl<'a> L<'a> {
             match self.real_const(&v) {
                 Some(x) => args.push(x),
                 None => {
-                    self.err("E0251", a.span, "initialiser arguments must be real constants", "not a real constant");
+                    self.err(
+                        "E0251",
+                        a.span,
+                        "initialiser arguments must be real constants",
+                        "not a real constant",
+                    );
                     return None;
                 }
             }
@@ -778,7 +886,9 @@ impl<'a> L<'a> {
             other => {
                 let mut d = Diagnostic::error("E0250", format!("unknown initialiser `{other}`"))
                     .with_primary(init.name.span, "not an initialiser")
-                    .with_help("use one of `zeros`, `const(v)`, `normal(mu, sigma)`, `uniform(lo, hi)`");
+                    .with_help(
+                        "use one of `zeros`, `const(v)`, `normal(mu, sigma)`, `uniform(lo, hi)`",
+                    );
                 if let Some(s) = nearest(other, &["zeros", "const", "normal", "uniform"]) {
                     d = d.with_note(format!("did you mean `{s}`?"));
                 }
@@ -790,7 +900,12 @@ impl<'a> L<'a> {
             self.err(
                 "E0251",
                 init.span,
-                format!("`{}` takes {want} argument{}, found {}", init.name.name, if want == 1 { "" } else { "s" }, args.len()),
+                format!(
+                    "`{}` takes {want} argument{}, found {}",
+                    init.name.name,
+                    if want == 1 { "" } else { "s" },
+                    args.len()
+                ),
                 "wrong number of arguments",
             );
             return None;
@@ -800,17 +915,28 @@ impl<'a> L<'a> {
             "const" => ParamInit::Const(args[0]),
             "normal" => {
                 if args[1] < 0.0 {
-                    self.err("E0251", init.span, "`normal` needs sigma >= 0", "negative sigma");
+                    self.err(
+                        "E0251",
+                        init.span,
+                        "`normal` needs sigma >= 0",
+                        "negative sigma",
+                    );
                     return None;
                 }
-                ParamInit::Normal { mean: args[0], std: args[1] }
+                ParamInit::Normal {
+                    mean: args[0],
+                    std: args[1],
+                }
             }
             _ => {
                 if args[0] > args[1] {
                     self.err("E0251", init.span, "`uniform` needs lo <= hi", "lo > hi");
                     return None;
                 }
-                ParamInit::Uniform { low: args[0], high: args[1] }
+                ParamInit::Uniform {
+                    low: args[0],
+                    high: args[1],
+                }
             }
         })
     }
@@ -823,14 +949,28 @@ impl<'a> L<'a> {
         }
     }
 
-    fn decl(&mut self, ty: TypeName, array: bool, name: &ast::Ident, shape: Option<&[ast::Expr]>, value: &DeclValue) {
+    fn decl(
+        &mut self,
+        ty: TypeName,
+        array: bool,
+        name: &ast::Ident,
+        shape: Option<&[ast::Expr]>,
+        value: &DeclValue,
+    ) {
         if !self.decl_inner(ty, array, name, shape, value) {
             self.bind(&name.name, Bind::Poison);
         }
     }
 
     /// False when the declaration had an error.
-    fn decl_inner(&mut self, ty: TypeName, array: bool, name: &ast::Ident, shape: Option<&[ast::Expr]>, value: &DeclValue) -> bool {
+    fn decl_inner(
+        &mut self,
+        ty: TypeName,
+        array: bool,
+        name: &ast::Ident,
+        shape: Option<&[ast::Expr]>,
+        value: &DeclValue,
+    ) -> bool {
         let dtype = scalar_type(ty);
         let val = match value {
             DeclValue::Rows(rows) => {
@@ -839,7 +979,12 @@ impl<'a> L<'a> {
                 for (row, sp) in rows {
                     if let Some(c) = cols {
                         if c != row.len() {
-                            self.err("E0206", *sp, format!("this row has {} values, the first row {c}", row.len()), "row of a different length");
+                            self.err(
+                                "E0206",
+                                *sp,
+                                format!("this row has {} values, the first row {c}", row.len()),
+                                "row of a different length",
+                            );
                             return false;
                         }
                     }
@@ -847,12 +992,18 @@ impl<'a> L<'a> {
                     for e in row {
                         let v = self.eval(e);
                         let Some(v) = v else { return false };
-                        let Some(v) = self.convert(v, ty, e.span) else { return false };
+                        let Some(v) = self.convert(v, ty, e.span) else {
+                            return false;
+                        };
                         data.push(v);
                     }
                 }
                 let shp = vec![rows.len(), cols.unwrap_or(0)];
-                Val::Arr(Arr { dtype: Some(dtype), shape: shp, data })
+                Val::Arr(Arr {
+                    dtype: Some(dtype),
+                    shape: shp,
+                    data,
+                })
             }
             DeclValue::Expr(e) => {
                 let Some(v) = self.eval(e) else { return false };
@@ -860,14 +1011,26 @@ impl<'a> L<'a> {
                     Val::Arr(a) => {
                         let mut data = Vec::new();
                         for x in a.data {
-                            let Some(x) = self.convert(x, ty, e.span) else { return false };
+                            let Some(x) = self.convert(x, ty, e.span) else {
+                                return false;
+                            };
                             data.push(x);
                         }
-                        Val::Arr(Arr { dtype: Some(dtype), shape: a.shape, data })
+                        Val::Arr(Arr {
+                            dtype: Some(dtype),
+                            shape: a.shape,
+                            data,
+                        })
                     }
                     other if array => {
-                        let Some(x) = self.convert(other, ty, e.span) else { return false };
-                        Val::Arr(Arr { dtype: Some(dtype), shape: vec![1, 1], data: vec![x] })
+                        let Some(x) = self.convert(other, ty, e.span) else {
+                            return false;
+                        };
+                        Val::Arr(Arr {
+                            dtype: Some(dtype),
+                            shape: vec![1, 1],
+                            data: vec![x],
+                        })
                     }
                     other => match self.convert(other, ty, e.span) {
                         Some(x) => x,
@@ -880,22 +1043,35 @@ impl<'a> L<'a> {
             self.err(
                 "E0205",
                 name.span,
-                format!("`{}` is declared `{}` but its value is an array", name.name, ty.as_str()),
+                format!(
+                    "`{}` is declared `{}` but its value is an array",
+                    name.name,
+                    ty.as_str()
+                ),
                 "write `array` after the type",
             );
             let _ = a;
             return false;
         }
         if let Some(sh) = shape {
-            let Some(declared) = self.shape(sh) else { return false };
+            let Some(declared) = self.shape(sh) else {
+                return false;
+            };
             if let Val::Arr(a) = &val {
                 let n: usize = a.shape.iter().product();
                 let m: usize = declared.iter().product();
-                if n != m || (declared.len() == a.shape.len() && declared != a.shape && !(declared.len() == 1)) {
+                if n != m
+                    || (declared.len() == a.shape.len()
+                        && declared != a.shape
+                        && declared.len() != 1)
+                {
                     self.err(
                         "E0207",
                         name.span,
-                        format!("`{}` is declared with shape {:?} but its value has shape {:?}", name.name, declared, a.shape),
+                        format!(
+                            "`{}` is declared with shape {:?} but its value has shape {:?}",
+                            name.name, declared, a.shape
+                        ),
                         "shape mismatch",
                     );
                     return false;
@@ -913,7 +1089,11 @@ impl<'a> L<'a> {
             l.err(
                 "E0205",
                 span,
-                format!("expected a value of type `{}`, found `{}`", ty.as_str(), v.type_name()),
+                format!(
+                    "expected a value of type `{}`, found `{}`",
+                    ty.as_str(),
+                    v.type_name()
+                ),
                 "wrong type",
             );
             None
@@ -945,15 +1125,28 @@ impl<'a> L<'a> {
         }
     }
 
-    fn for_loop(&mut self, s: &Stmt, ty: Option<TypeName>, var: &ast::Ident, iter: &LoopIter, body: &[Stmt]) {
+    fn for_loop(
+        &mut self,
+        s: &Stmt,
+        ty: Option<TypeName>,
+        var: &ast::Ident,
+        iter: &LoopIter,
+        body: &[Stmt],
+    ) {
         let values: Vec<Val> = match iter {
-            LoopIter::Range(a, b, c) => {
+            LoopIter::Range(r) => {
+                let (a, b, c) = &**r;
                 let mut ints = Vec::new();
                 for e in [Some(a), Some(b), c.as_ref()].into_iter().flatten() {
                     match self.eval(e) {
                         Some(Val::Int(i)) => ints.push(i),
                         Some(v) => {
-                            self.err("E0240", e.span, format!("a loop range needs integers, found `{}`", v.type_name()), "not an integer");
+                            self.err(
+                                "E0240",
+                                e.span,
+                                format!("a loop range needs integers, found `{}`", v.type_name()),
+                                "not an integer",
+                            );
                             return;
                         }
                         None => return,
@@ -969,7 +1162,10 @@ impl<'a> L<'a> {
                 let count = if step > 0 {
                     (stop.saturating_sub(start)).max(0).saturating_add(step - 1) / step
                 } else {
-                    (start.saturating_sub(stop)).max(0).saturating_add(-step - 1) / -step
+                    (start.saturating_sub(stop))
+                        .max(0)
+                        .saturating_add(-step - 1)
+                        / -step
                 };
                 if count as u64 > self.budget as u64 {
                     self.aborted = true;
@@ -1010,7 +1206,13 @@ impl<'a> L<'a> {
             self.next_group += 1;
             self.groups.push(Group { id, label });
             self.scopes.push(HashMap::new());
-            self.bind(&var.name, Bind::Val { val: v, decl: var.span });
+            self.bind(
+                &var.name,
+                Bind::Val {
+                    val: v,
+                    decl: var.span,
+                },
+            );
             self.stmts(body, false);
             self.scopes.pop();
             self.groups.pop();
@@ -1025,7 +1227,13 @@ impl<'a> L<'a> {
             Val::Int(i) => i.to_string(),
             Val::Float(f) => format_f64(*f),
             Val::Complex(c) => format!("{}{:+}j", c.re, c.im),
-            Val::Bool(b) => if *b { "True".into() } else { "False".into() },
+            Val::Bool(b) => {
+                if *b {
+                    "True".into()
+                } else {
+                    "False".into()
+                }
+            }
             Val::Str(s) => format!("\"{s}\""),
             Val::Sym(e) => expr_to_string(e, &self.prog),
             Val::Arr(a) => format!("array{:?}", a.shape),
@@ -1037,8 +1245,11 @@ impl<'a> L<'a> {
         let mut ok = true;
         for m in modes {
             match self.eval(m) {
-                Some(Val::Int(i)) if i >= 0 && i < 1_000_000 => out.push((i as usize, m.span)),
-                Some(Val::Arr(a)) if a.shape.len() == 1 && a.data.iter().all(|x| matches!(x, Val::Int(i) if *i >= 0)) => {
+                Some(Val::Int(i)) if (0..1_000_000).contains(&i) => out.push((i as usize, m.span)),
+                Some(Val::Arr(a))
+                    if a.shape.len() == 1
+                        && a.data.iter().all(|x| matches!(x, Val::Int(i) if *i >= 0)) =>
+                {
                     for x in a.data {
                         if let Val::Int(i) = x {
                             out.push((i as usize, m.span));
@@ -1046,11 +1257,24 @@ impl<'a> L<'a> {
                     }
                 }
                 Some(Val::Int(i)) => {
-                    self.err("E0227", m.span, format!("mode {i} is out of range"), "modes are integers from 0");
+                    self.err(
+                        "E0227",
+                        m.span,
+                        format!("mode {i} is out of range"),
+                        "modes are integers from 0",
+                    );
                     ok = false;
                 }
                 Some(v) => {
-                    self.err("E0227", m.span, format!("a mode must be a non-negative integer, found `{}`", v.type_name()), "not a mode");
+                    self.err(
+                        "E0227",
+                        m.span,
+                        format!(
+                            "a mode must be a non-negative integer, found `{}`",
+                            v.type_name()
+                        ),
+                        "not a mode",
+                    );
                     ok = false;
                 }
                 None => ok = false,
@@ -1116,11 +1340,18 @@ impl<'a> L<'a> {
                 ModeCount::Exactly(k) => format!("{k}"),
                 ModeCount::AtLeast(k) => format!("at least {k}"),
             };
-            let sp = modes.first().map(|m| m.span.join(modes[modes.len() - 1].span)).unwrap_or(s.span);
+            let sp = modes
+                .first()
+                .map(|m| m.span.join(modes[modes.len() - 1].span))
+                .unwrap_or(s.span);
             self.err(
                 "E0226",
                 sp,
-                format!("`{}` acts on {want} mode{}, found {n}", name.name, if want == "1" { "" } else { "s" }),
+                format!(
+                    "`{}` acts on {want} mode{}, found {n}",
+                    name.name,
+                    if want == "1" { "" } else { "s" }
+                ),
                 format!("{n} mode{}", if n == 1 { "" } else { "s" }),
             );
             return;
@@ -1129,13 +1360,21 @@ impl<'a> L<'a> {
         let Some(args_v) = ok_args else { return };
         let Some(kwargs) = kwargs else { return };
         let modes: Vec<usize> = mode_list.iter().map(|(m, _)| *m).collect();
-        if matches!(spec.kind, OpKind::Gate | OpKind::Channel | OpKind::Decomposition) {
+        if matches!(
+            spec.kind,
+            OpKind::Gate | OpKind::Channel | OpKind::Decomposition
+        ) {
             if let Some(m) = modes.iter().find(|m| self.measured.contains(m)) {
                 let m = *m;
                 self.push(
-                    Diagnostic::warning("W0005", format!("`{}` acts on mode {m} after it was measured", name.name))
-                        .with_primary(s.span, "after a measurement")
-                        .with_note("a measured mode holds the post-measurement state; prepare it again first"),
+                    Diagnostic::warning(
+                        "W0005",
+                        format!("`{}` acts on mode {m} after it was measured", name.name),
+                    )
+                    .with_primary(s.span, "after a measurement")
+                    .with_note(
+                        "a measured mode holds the post-measurement state; prepare it again first",
+                    ),
                 );
             }
         }
@@ -1187,9 +1426,12 @@ impl<'a> L<'a> {
         if !ok {
             let tn = t.name.clone();
             self.push(
-                Diagnostic::error("E0230", format!("`{}` is not supported by the `{tn}` backend", name.name))
-                    .with_primary(name.span, format!("not available on `{tn}`"))
-                    .with_note("the `target` line picks the backend"),
+                Diagnostic::error(
+                    "E0230",
+                    format!("`{}` is not supported by the `{tn}` backend", name.name),
+                )
+                .with_primary(name.span, format!("not available on `{tn}`"))
+                .with_note("the `target` line picks the backend"),
             );
         }
     }
@@ -1219,12 +1461,23 @@ impl<'a> L<'a> {
     ) -> (Option<Vec<Arg>>, Option<Vec<(String, Arg)>>) {
         let Some(args) = args else {
             if !spec.allows_no_parens() {
-                let req: Vec<&str> = spec.params.iter().filter(|p| p.default.is_none()).map(|p| p.name).collect();
+                let req: Vec<&str> = spec
+                    .params
+                    .iter()
+                    .filter(|p| p.default.is_none())
+                    .map(|p| p.name)
+                    .collect();
                 self.push(
                     Diagnostic::error("E0225", format!("`{}` needs arguments", name.name))
                         .with_primary(name.span, "written without parentheses")
-                        .with_help(format!("give its required parameters: `{}({})`", name.name, req.join(", ")))
-                        .with_note("only operations whose parameters all have defaults may omit `( )`"),
+                        .with_help(format!(
+                            "give its required parameters: `{}({})`",
+                            name.name,
+                            req.join(", ")
+                        ))
+                        .with_note(
+                            "only operations whose parameters all have defaults may omit `( )`",
+                        ),
                 );
                 return (None, None);
             }
@@ -1240,7 +1493,12 @@ impl<'a> L<'a> {
                 OpArg::Positional(e) => {
                     if seen_kw {
                         if ok {
-                            self.err("E0223", e.span, "a positional argument after a keyword argument", "move it before the keywords");
+                            self.err(
+                                "E0223",
+                                e.span,
+                                "a positional argument after a keyword argument",
+                                "move it before the keywords",
+                            );
                         }
                         ok = false;
                         continue;
@@ -1263,7 +1521,10 @@ impl<'a> L<'a> {
                     }
                     if i >= spec.params.len() {
                         let extra = match (args.get(spec.max_positional()), args.last()) {
-                            (Some(OpArg::Positional(a) | OpArg::Keyword(_, a)), Some(OpArg::Positional(b) | OpArg::Keyword(_, b))) => a.span.join(b.span),
+                            (
+                                Some(OpArg::Positional(a) | OpArg::Keyword(_, a)),
+                                Some(OpArg::Positional(b) | OpArg::Keyword(_, b)),
+                            ) => a.span.join(b.span),
                             _ => e.span,
                         };
                         ok = false;
@@ -1273,7 +1534,13 @@ impl<'a> L<'a> {
                         self.push(
                             Diagnostic::error(
                                 "E0220",
-                                format!("`{}` takes at most {} argument{}, found {}", name.name, spec.params.len(), if spec.params.len() == 1 { "" } else { "s" }, args.len()),
+                                format!(
+                                    "`{}` takes at most {} argument{}, found {}",
+                                    name.name,
+                                    spec.params.len(),
+                                    if spec.params.len() == 1 { "" } else { "s" },
+                                    args.len()
+                                ),
                             )
                             .with_primary(extra, "extra arguments")
                             .with_note(signature(spec)),
@@ -1290,9 +1557,12 @@ impl<'a> L<'a> {
                     seen_kw = true;
                     let Some(pi) = spec.params.iter().position(|p| p.name == k.name) else {
                         let names: Vec<&str> = spec.params.iter().map(|p| p.name).collect();
-                        let mut d = Diagnostic::error("E0222", format!("`{}` has no parameter `{}`", name.name, k.name))
-                            .with_primary(k.span, "unknown keyword")
-                            .with_note(signature(spec));
+                        let mut d = Diagnostic::error(
+                            "E0222",
+                            format!("`{}` has no parameter `{}`", name.name, k.name),
+                        )
+                        .with_primary(k.span, "unknown keyword")
+                        .with_note(signature(spec));
                         if let Some(s) = nearest(&k.name, &names) {
                             d = d.with_help(format!("did you mean `{s}`?"));
                         }
@@ -1302,9 +1572,12 @@ impl<'a> L<'a> {
                     };
                     if let Some(prev) = given[pi] {
                         self.push(
-                            Diagnostic::error("E0223", format!("parameter `{}` is given twice", k.name))
-                                .with_primary(k.span, "given again here")
-                                .with_secondary(prev, "first given here"),
+                            Diagnostic::error(
+                                "E0223",
+                                format!("parameter `{}` is given twice", k.name),
+                            )
+                            .with_primary(k.span, "given again here")
+                            .with_secondary(prev, "first given here"),
                         );
                         ok = false;
                         continue;
@@ -1328,7 +1601,12 @@ impl<'a> L<'a> {
             self.push(
                 Diagnostic::error(
                     "E0221",
-                    format!("`{}` is missing required argument{} `{}`", name.name, if missing.len() == 1 { "" } else { "s" }, missing.join("`, `")),
+                    format!(
+                        "`{}` is missing required argument{} `{}`",
+                        name.name,
+                        if missing.len() == 1 { "" } else { "s" },
+                        missing.join("`, `")
+                    ),
                 )
                 .with_primary(span, "missing arguments")
                 .with_note(signature(spec)),
@@ -1351,22 +1629,35 @@ impl<'a> L<'a> {
             }
         }
         let bad = |l: &mut Self, what: &str, v: &Val| {
-            l.err("E0224", e.span, format!("expected {what}, found `{}`", v.type_name()), "wrong type of argument");
+            l.err(
+                "E0224",
+                e.span,
+                format!("expected {what}, found `{}`", v.type_name()),
+                "wrong type of argument",
+            );
             None
         };
         match (kind, &v) {
             (Some(ParamKind::Str), Val::Str(_)) | (None, _) => {}
             (Some(ParamKind::Str), other) => return bad(self, "a string", other),
             (Some(ParamKind::Array), Val::Arr(_)) => {}
-            (Some(ParamKind::Array), other @ (Val::Str(_) | Val::Bool(_))) => return bad(self, "an array", other),
-            (Some(ParamKind::Real | ParamKind::Complex | ParamKind::Int), other @ Val::Str(_)) => return bad(self, "a number", other),
-            (Some(ParamKind::Real), other @ Val::Complex(_)) => return bad(self, "a real number", other),
-            (Some(ParamKind::Bool), other @ (Val::Str(_) | Val::Arr(_))) => return bad(self, "`True` or `False`", other),
+            (Some(ParamKind::Array), other @ (Val::Str(_) | Val::Bool(_))) => {
+                return bad(self, "an array", other)
+            }
+            (Some(ParamKind::Real | ParamKind::Complex | ParamKind::Int), other @ Val::Str(_)) => {
+                return bad(self, "a number", other)
+            }
+            (Some(ParamKind::Real), other @ Val::Complex(_)) => {
+                return bad(self, "a real number", other)
+            }
+            (Some(ParamKind::Bool), other @ (Val::Str(_) | Val::Arr(_))) => {
+                return bad(self, "`True` or `False`", other)
+            }
             _ => {}
         }
         match v {
             Val::Sym(x) => Some(Arg::Expr(x)),
-            other => self.to_value(other, e.span).map(Arg::Value),
+            other => self.value_of(other, e.span).map(Arg::Value),
         }
     }
 
@@ -1381,14 +1672,17 @@ impl<'a> L<'a> {
         let v = self.eval(&e)?;
         let clean = s.trim();
         self.push(
-            Diagnostic::warning("W0001", format!("quoted value `\"{s}\"` is read as `{clean}`"))
-                .with_primary(span, "a number or expression in quotes")
-                .with_help(format!("write `{clean}` without quotes")),
+            Diagnostic::warning(
+                "W0001",
+                format!("quoted value `\"{s}\"` is read as `{clean}`"),
+            )
+            .with_primary(span, "a number or expression in quotes")
+            .with_help(format!("write `{clean}` without quotes")),
         );
         Some(v)
     }
 
-    fn to_value(&mut self, v: Val, span: Span) -> Option<Value> {
+    fn value_of(&mut self, v: Val, span: Span) -> Option<Value> {
         Some(match v {
             Val::Int(i) => Value::Int(i),
             Val::Float(f) => Value::Float(f),
@@ -1413,7 +1707,12 @@ impl<'a> L<'a> {
                         }
                         Val::Bool(b) => Complex64::new(if *b { 1.0 } else { 0.0 }, 0.0),
                         _ => {
-                            self.err("E0224", span, "an array argument must hold numbers known at compile time", "symbolic or nested array");
+                            self.err(
+                                "E0224",
+                                span,
+                                "an array argument must hold numbers known at compile time",
+                                "symbolic or nested array",
+                            );
                             return None;
                         }
                     };
@@ -1426,13 +1725,18 @@ impl<'a> L<'a> {
                 })
             }
             Val::Sym(_) => {
-                self.err("E0213", span, "this value must be known at compile time", "depends on inputs or params");
+                self.err(
+                    "E0213",
+                    span,
+                    "this value must be known at compile time",
+                    "depends on inputs or params",
+                );
                 return None;
             }
         })
     }
 
-    fn to_expr(&mut self, v: &Val, span: Span) -> Option<Expr> {
+    fn expr_of(&mut self, v: &Val, span: Span) -> Option<Expr> {
         match v {
             Val::Int(i) => Some(Expr::Const(*i as f64)),
             Val::Float(f) => Some(Expr::Const(*f)),
@@ -1441,18 +1745,32 @@ impl<'a> L<'a> {
             Val::Complex(c) if c.im == 0.0 => Some(Expr::Const(c.re)),
             other => {
                 let t = other.type_name();
-                self.err("E0204", span, format!("expected a real number, found `{t}`"), format!("`{t}` here"));
+                self.err(
+                    "E0204",
+                    span,
+                    format!("expected a real number, found `{t}`"),
+                    format!("`{t}` here"),
+                );
                 None
             }
         }
     }
 
-    fn expand_def(&mut self, s: &Stmt, def: &Rc<DefInfo>, args: Option<&[OpArg]>, modes: &[ast::Expr]) {
+    fn expand_def(
+        &mut self,
+        s: &Stmt,
+        def: &Rc<DefInfo>,
+        args: Option<&[OpArg]>,
+        modes: &[ast::Expr],
+    ) {
         if self.def_depth >= MAX_DEF_DEPTH {
             self.push(
-                Diagnostic::error("E0301", format!("`{}` expands itself without end", def.name))
-                    .with_primary(s.span, "recursive use")
-                    .with_secondary(def.span, "defined here"),
+                Diagnostic::error(
+                    "E0301",
+                    format!("`{}` expands itself without end", def.name),
+                )
+                .with_primary(s.span, "recursive use")
+                .with_secondary(def.span, "defined here"),
             );
             self.aborted = true;
             return;
@@ -1466,26 +1784,53 @@ impl<'a> L<'a> {
                     None => return,
                 },
                 OpArg::Keyword(k, _) => {
-                    self.err("E0222", k.span, format!("`{}` takes no keyword arguments", def.name), "keyword argument");
+                    self.err(
+                        "E0222",
+                        k.span,
+                        format!("`{}` takes no keyword arguments", def.name),
+                        "keyword argument",
+                    );
                     return;
                 }
             }
         }
         if vals.len() != def.params.len() {
             self.push(
-                Diagnostic::error("E0231", format!("`{}` takes {} argument{}, found {}", def.name, def.params.len(), if def.params.len() == 1 { "" } else { "s" }, vals.len()))
-                    .with_primary(s.span, "wrong number of arguments")
-                    .with_secondary(def.span, "defined here"),
+                Diagnostic::error(
+                    "E0231",
+                    format!(
+                        "`{}` takes {} argument{}, found {}",
+                        def.name,
+                        def.params.len(),
+                        if def.params.len() == 1 { "" } else { "s" },
+                        vals.len()
+                    ),
+                )
+                .with_primary(s.span, "wrong number of arguments")
+                .with_secondary(def.span, "defined here"),
             );
             return;
         }
-        let Some(ml) = self.mode_list(modes) else { return };
+        let Some(ml) = self.mode_list(modes) else {
+            return;
+        };
         if ml.len() != def.modes.len() {
-            let sp = modes.first().map(|m| m.span.join(modes[modes.len() - 1].span)).unwrap_or(s.span);
+            let sp = modes
+                .first()
+                .map(|m| m.span.join(modes[modes.len() - 1].span))
+                .unwrap_or(s.span);
             self.push(
-                Diagnostic::error("E0226", format!("`{}` acts on {} modes, found {}", def.name, def.modes.len(), ml.len()))
-                    .with_primary(sp, "wrong number of modes")
-                    .with_secondary(def.span, "defined here"),
+                Diagnostic::error(
+                    "E0226",
+                    format!(
+                        "`{}` acts on {} modes, found {}",
+                        def.name,
+                        def.modes.len(),
+                        ml.len()
+                    ),
+                )
+                .with_primary(sp, "wrong number of modes")
+                .with_secondary(def.span, "defined here"),
             );
             return;
         }
@@ -1497,10 +1842,22 @@ impl<'a> L<'a> {
         let saved: Vec<HashMap<String, Bind>> = self.scopes.drain(1..).collect();
         self.scopes.push(HashMap::new());
         for (p, v) in def.params.iter().zip(vals) {
-            self.bind(&p.name, Bind::Val { val: v, decl: p.span });
+            self.bind(
+                &p.name,
+                Bind::Val {
+                    val: v,
+                    decl: p.span,
+                },
+            );
         }
         for (m, (k, _)) in def.modes.iter().zip(&ml) {
-            self.bind(&m.name, Bind::Val { val: Val::Int(*k as i64), decl: m.span });
+            self.bind(
+                &m.name,
+                Bind::Val {
+                    val: Val::Int(*k as i64),
+                    decl: m.span,
+                },
+            );
         }
         self.def_depth += 1;
         let body = def.body.clone();
@@ -1523,7 +1880,10 @@ impl<'a> L<'a> {
                 visit_leaves(e, &mut |x| {
                     if let Expr::Observable(ob) = x {
                         let m = match ob.kind {
-                            ObservableKind::X(m) | ObservableKind::P(m) | ObservableKind::N(m) | ObservableKind::Quad(m, _) => Some(m),
+                            ObservableKind::X(m)
+                            | ObservableKind::P(m)
+                            | ObservableKind::N(m)
+                            | ObservableKind::Quad(m, _) => Some(m),
                             ObservableKind::Norm => None,
                         };
                         if let Some(m) = m {
@@ -1580,21 +1940,36 @@ impl<'a> L<'a> {
                     let mut cols = None;
                     for d in data {
                         match d {
-                            Val::Arr(a) if a.shape.len() == 1 && cols.is_none_or(|c| c == a.shape[0]) => {
+                            Val::Arr(a)
+                                if a.shape.len() == 1 && cols.is_none_or(|c| c == a.shape[0]) =>
+                            {
                                 cols = Some(a.shape[0]);
                                 rows.extend(a.data);
                             }
                             _ => {
-                                self.err("E0206", e.span, "nested lists must be rows of equal length", "ragged list");
+                                self.err(
+                                    "E0206",
+                                    e.span,
+                                    "nested lists must be rows of equal length",
+                                    "ragged list",
+                                );
                                 return None;
                             }
                         }
                     }
                     let c = cols.unwrap_or(0);
-                    let r = if c == 0 { 0 } else { rows.len() / c };
-                    return Some(Val::Arr(Arr { dtype: None, shape: vec![r, c], data: rows }));
+                    let r = rows.len().checked_div(c).unwrap_or(0);
+                    return Some(Val::Arr(Arr {
+                        dtype: None,
+                        shape: vec![r, c],
+                        data: rows,
+                    }));
                 }
-                Some(Val::Arr(Arr { dtype: None, shape: vec![data.len()], data }))
+                Some(Val::Arr(Arr {
+                    dtype: None,
+                    shape: vec![data.len()],
+                    data,
+                }))
             }
             ExprKind::Index(base, ix) => {
                 let b = self.eval(base)?;
@@ -1603,7 +1978,12 @@ impl<'a> L<'a> {
                     match self.eval(i)? {
                         Val::Int(k) => idx.push((k, i.span)),
                         v => {
-                            self.err("E0209", i.span, format!("an index must be an integer, found `{}`", v.type_name()), "not an integer");
+                            self.err(
+                                "E0209",
+                                i.span,
+                                format!("an index must be an integer, found `{}`", v.type_name()),
+                                "not an integer",
+                            );
                             return None;
                         }
                     }
@@ -1622,7 +2002,12 @@ impl<'a> L<'a> {
                     Some(val)
                 }
                 Bind::Def(_) => {
-                    self.err("E0203", span, format!("`{n}` is a def, not a value"), "used as a value");
+                    self.err(
+                        "E0203",
+                        span,
+                        format!("`{n}` is a def, not a value"),
+                        "used as a value",
+                    );
                     None
                 }
                 Bind::Poison => None,
@@ -1641,7 +2026,8 @@ impl<'a> L<'a> {
             candidates.extend(sc.keys().cloned());
         }
         let refs: Vec<&str> = candidates.iter().map(|s| s.as_str()).collect();
-        let mut d = Diagnostic::error("E0201", format!("unknown name `{n}`")).with_primary(span, "not declared");
+        let mut d = Diagnostic::error("E0201", format!("unknown name `{n}`"))
+            .with_primary(span, "not declared");
         if let Some(s) = nearest(n, &refs) {
             d = d.with_help(format!("did you mean `{s}`?"));
         } else if n == "e" {
@@ -1655,7 +2041,12 @@ impl<'a> L<'a> {
         match v {
             Val::Str(_) | Val::Bool(_) => {
                 let t = v.type_name();
-                self.err("E0204", span, format!("arithmetic on a `{t}`"), format!("`{t}` here"));
+                self.err(
+                    "E0204",
+                    span,
+                    format!("arithmetic on a `{t}`"),
+                    format!("`{t}` here"),
+                );
                 None
             }
             _ => Some(()),
@@ -1689,28 +2080,45 @@ impl<'a> L<'a> {
         match (x, y) {
             (Val::Arr(a), Val::Arr(b)) => {
                 if a.shape != b.shape {
-                    self.err("E0206", span, format!("shapes {:?} and {:?} do not match", a.shape, b.shape), "mismatched shapes");
+                    self.err(
+                        "E0206",
+                        span,
+                        format!("shapes {:?} and {:?} do not match", a.shape, b.shape),
+                        "mismatched shapes",
+                    );
                     return None;
                 }
                 let mut data = Vec::new();
                 for (p, q) in a.data.into_iter().zip(b.data) {
                     data.push(self.binary(op, p, q, span)?);
                 }
-                Some(Val::Arr(Arr { dtype: None, shape: a.shape, data }))
+                Some(Val::Arr(Arr {
+                    dtype: None,
+                    shape: a.shape,
+                    data,
+                }))
             }
             (Val::Arr(a), s) => {
                 let mut data = Vec::new();
                 for p in a.data {
                     data.push(self.binary(op, p, s.clone(), span)?);
                 }
-                Some(Val::Arr(Arr { dtype: None, shape: a.shape, data }))
+                Some(Val::Arr(Arr {
+                    dtype: None,
+                    shape: a.shape,
+                    data,
+                }))
             }
             (s, Val::Arr(b)) => {
                 let mut data = Vec::new();
                 for q in b.data {
                     data.push(self.binary(op, s.clone(), q, span)?);
                 }
-                Some(Val::Arr(Arr { dtype: None, shape: b.shape, data }))
+                Some(Val::Arr(Arr {
+                    dtype: None,
+                    shape: b.shape,
+                    data,
+                }))
             }
             (x, y) => self.scalar_binary(op, x, y, span),
         }
@@ -1720,8 +2128,8 @@ impl<'a> L<'a> {
         self.numeric(&x, span)?;
         self.numeric(&y, span)?;
         if matches!(x, Val::Sym(_)) || matches!(y, Val::Sym(_)) {
-            let a = self.to_expr(&x, span)?;
-            let b = self.to_expr(&y, span)?;
+            let a = self.expr_of(&x, span)?;
+            let b = self.expr_of(&y, span)?;
             return Some(Val::Sym(c_bin(op, a, b)));
         }
         if let (Val::Int(a), Val::Int(b)) = (&x, &y) {
@@ -1751,13 +2159,23 @@ impl<'a> L<'a> {
         }
         let a = as_complex(&x).re;
         let b = as_complex(&y).re;
-        let r = eval_expr(&Expr::Binary(op, Box::new(Expr::Const(a)), Box::new(Expr::Const(b))), &mut |_| f64::NAN);
+        let r = eval_expr(
+            &Expr::Binary(op, Box::new(Expr::Const(a)), Box::new(Expr::Const(b))),
+            &mut |_| f64::NAN,
+        );
         if r.is_nan() && !a.is_nan() && !b.is_nan() {
             if op == BinaryOp::Pow {
                 // a negative base to a fractional power: Blackbird (numpy) gives a complex value
-                return Some(Val::Complex(Complex64::new(a, 0.0).powc(Complex64::new(b, 0.0))));
+                return Some(Val::Complex(
+                    Complex64::new(a, 0.0).powc(Complex64::new(b, 0.0)),
+                ));
             }
-            self.err("E0211", span, "this arithmetic has no defined value", "undefined (e.g. 0/0)");
+            self.err(
+                "E0211",
+                span,
+                "this arithmetic has no defined value",
+                "undefined (e.g. 0/0)",
+            );
             return None;
         }
         Some(Val::Float(r))
@@ -1766,7 +2184,12 @@ impl<'a> L<'a> {
     fn index(&mut self, b: Val, idx: &[(i64, Span)], span: Span, base_span: Span) -> Option<Val> {
         let Val::Arr(a) = b else {
             let t = b.type_name();
-            self.err("E0209", base_span, format!("a `{t}` cannot be indexed"), "not an array");
+            self.err(
+                "E0209",
+                base_span,
+                format!("a `{t}` cannot be indexed"),
+                "not an array",
+            );
             return None;
         };
         let nd = a.shape.len();
@@ -1774,9 +2197,12 @@ impl<'a> L<'a> {
         let check = |l: &mut Self, k: i64, n: usize, sp: Span| -> Option<usize> {
             if k < 0 || k as u64 >= n as u64 {
                 l.push(
-                    Diagnostic::error("E0208", format!("index {k} is out of bounds for length {n}"))
-                        .with_primary(sp, format!("valid indices are 0..{}", n.saturating_sub(1)))
-                        .with_note(format!("the array has shape {:?}", a.shape)),
+                    Diagnostic::error(
+                        "E0208",
+                        format!("index {k} is out of bounds for length {n}"),
+                    )
+                    .with_primary(sp, format!("valid indices are 0..{}", n.saturating_sub(1)))
+                    .with_note(format!("the array has shape {:?}", a.shape)),
                 );
                 return None;
             }
@@ -1815,7 +2241,15 @@ impl<'a> L<'a> {
                 Some(a.data[flat].clone())
             }
             n => {
-                self.err("E0209", span, format!("{n} indices for an array of {nd} dimension{}", if nd == 1 { "" } else { "s" }), "wrong number of indices");
+                self.err(
+                    "E0209",
+                    span,
+                    format!(
+                        "{n} indices for an array of {nd} dimension{}",
+                        if nd == 1 { "" } else { "s" }
+                    ),
+                    "wrong number of indices",
+                );
                 None
             }
         }
@@ -1830,11 +2264,14 @@ impl<'a> L<'a> {
             _ => {}
         }
         let Some((func, arity)) = func_of(name, self.inp.dialect) else {
-            let mut d = Diagnostic::error("E0210", format!("unknown function `{name}`")).with_primary(f.span, "not a function");
+            let mut d = Diagnostic::error("E0210", format!("unknown function `{name}`"))
+                .with_primary(f.span, "not a function");
             if let Some(s) = nearest(name, FUNCTION_NAMES) {
                 d = d.with_help(format!("did you mean `{s}`?"));
             } else if gates::lookup(name).is_some() {
-                d = d.with_note(format!("`{name}` is an operation: write `{name}(...) | modes` on its own line"));
+                d = d.with_note(format!(
+                    "`{name}` is an operation: write `{name}(...) | modes` on its own line"
+                ));
             }
             self.push(d);
             return None;
@@ -1843,7 +2280,11 @@ impl<'a> L<'a> {
             self.err(
                 "E0210",
                 span,
-                format!("`{name}` takes {arity} argument{}, found {}", if arity == 1 { "" } else { "s" }, args.len()),
+                format!(
+                    "`{name}` takes {arity} argument{}, found {}",
+                    if arity == 1 { "" } else { "s" },
+                    args.len()
+                ),
                 "wrong number of arguments",
             );
             return None;
@@ -1857,7 +2298,13 @@ impl<'a> L<'a> {
 
     fn apply(&mut self, func: Func, vals: Vec<Val>, span: Span) -> Option<Val> {
         // elementwise over arrays (broadcasting scalars)
-        if let Some(shape) = vals.iter().find_map(|v| if let Val::Arr(a) = v { Some(a.shape.clone()) } else { None }) {
+        if let Some(shape) = vals.iter().find_map(|v| {
+            if let Val::Arr(a) = v {
+                Some(a.shape.clone())
+            } else {
+                None
+            }
+        }) {
             let n: usize = shape.iter().product();
             let mut data = Vec::new();
             for k in 0..n {
@@ -1866,7 +2313,12 @@ impl<'a> L<'a> {
                     match v {
                         Val::Arr(a) if a.shape == shape => row.push(a.data[k].clone()),
                         Val::Arr(a) => {
-                            self.err("E0206", span, format!("shapes {:?} and {:?} do not match", shape, a.shape), "mismatched shapes");
+                            self.err(
+                                "E0206",
+                                span,
+                                format!("shapes {:?} and {:?} do not match", shape, a.shape),
+                                "mismatched shapes",
+                            );
                             return None;
                         }
                         s => row.push(s.clone()),
@@ -1874,7 +2326,11 @@ impl<'a> L<'a> {
                 }
                 data.push(self.apply(func, row, span)?);
             }
-            return Some(Val::Arr(Arr { dtype: None, shape, data }));
+            return Some(Val::Arr(Arr {
+                dtype: None,
+                shape,
+                data,
+            }));
         }
         for v in &vals {
             self.numeric(v, span)?;
@@ -1882,7 +2338,7 @@ impl<'a> L<'a> {
         if vals.iter().any(|v| matches!(v, Val::Sym(_))) {
             let mut es = Vec::new();
             for v in &vals {
-                es.push(self.to_expr(v, span)?);
+                es.push(self.expr_of(v, span)?);
             }
             return Some(Val::Sym(c_call(func, es)));
         }
@@ -1892,7 +2348,12 @@ impl<'a> L<'a> {
                     return Some(Val::Complex(z));
                 }
             }
-            self.err("E0204", span, format!("`{}` takes real arguments", func_name(func)), "complex argument");
+            self.err(
+                "E0204",
+                span,
+                format!("`{}` takes real arguments", func_name(func)),
+                "complex argument",
+            );
             return None;
         }
         let xs: Vec<f64> = vals.iter().map(|v| as_complex(v).re).collect();
@@ -1905,10 +2366,18 @@ impl<'a> L<'a> {
                     return Some(Val::Complex(z));
                 }
             }
-            self.err("E0211", span, format!("`{}` is undefined here", func_name(func)), "outside the function's domain");
+            self.err(
+                "E0211",
+                span,
+                format!("`{}` is undefined here", func_name(func)),
+                "outside the function's domain",
+            );
             return None;
         }
-        if func == Func::Sign || matches!(func, Func::Min | Func::Max | Func::Clip | Func::Abs) && vals.iter().all(|v| matches!(v, Val::Int(_))) {
+        if func == Func::Sign
+            || matches!(func, Func::Min | Func::Max | Func::Clip | Func::Abs)
+                && vals.iter().all(|v| matches!(v, Val::Int(_)))
+        {
             return Some(Val::Int(r as i64));
         }
         Some(Val::Float(r))
@@ -1917,26 +2386,49 @@ impl<'a> L<'a> {
     fn observable(&mut self, f: &ast::Ident, args: &[ast::Expr], span: Span) -> Option<Val> {
         if !self.in_output {
             self.push(
-                Diagnostic::error("E0214", format!("`{}(...)` is an observable: only outputs may use it", f.name))
-                    .with_primary(span, "outside an `output`")
-                    .with_help("write it in an `output NAME = ...` line"),
+                Diagnostic::error(
+                    "E0214",
+                    format!(
+                        "`{}(...)` is an observable: only outputs may use it",
+                        f.name
+                    ),
+                )
+                .with_primary(span, "outside an `output`")
+                .with_help("write it in an `output NAME = ...` line"),
             );
             return None;
         }
         match f.name.as_str() {
             "norm" => {
                 if !args.is_empty() {
-                    self.err("E0214", span, "`norm()` takes no arguments", "arguments given");
+                    self.err(
+                        "E0214",
+                        span,
+                        "`norm()` takes no arguments",
+                        "arguments given",
+                    );
                     return None;
                 }
-                Some(Val::Sym(Expr::Observable(Observable { stat: Stat::Mean, kind: ObservableKind::Norm })))
+                Some(Val::Sym(Expr::Observable(Observable {
+                    stat: Stat::Mean,
+                    kind: ObservableKind::Norm,
+                })))
             }
             "mean" | "var" => {
-                let stat = if f.name == "mean" { Stat::Mean } else { Stat::Var };
+                let stat = if f.name == "mean" {
+                    Stat::Mean
+                } else {
+                    Stat::Var
+                };
                 let inner = match args {
                     [a] => a,
                     _ => {
-                        self.err("E0214", span, format!("`{}` takes one observable", f.name), "expected one argument");
+                        self.err(
+                            "E0214",
+                            span,
+                            format!("`{}` takes one observable", f.name),
+                            "expected one argument",
+                        );
                         return None;
                     }
                 };
@@ -1958,7 +2450,15 @@ impl<'a> L<'a> {
                 let m = match self.eval(&gargs[0])? {
                     Val::Int(m) if (0..1_000_000).contains(&m) => m as usize,
                     v => {
-                        self.err("E0227", gargs[0].span, format!("a mode must be a non-negative integer, found `{}`", v.type_name()), "not a mode");
+                        self.err(
+                            "E0227",
+                            gargs[0].span,
+                            format!(
+                                "a mode must be a non-negative integer, found `{}`",
+                                v.type_name()
+                            ),
+                            "not a mode",
+                        );
                         return None;
                     }
                 };
@@ -1971,7 +2471,12 @@ impl<'a> L<'a> {
                         match self.real_const(&v) {
                             Some(phi) => ObservableKind::Quad(m, phi),
                             None => {
-                                self.err("E0213", gargs[1].span, "the angle of `Quad` must be a real constant", "not a constant");
+                                self.err(
+                                    "E0213",
+                                    gargs[1].span,
+                                    "the angle of `Quad` must be a real constant",
+                                    "not a constant",
+                                );
                                 return None;
                             }
                         }
@@ -1981,9 +2486,12 @@ impl<'a> L<'a> {
             }
             other => {
                 self.push(
-                    Diagnostic::error("E0214", format!("`{other}(...)` must be inside `mean(...)` or `var(...)`"))
-                        .with_primary(span, "bare observable")
-                        .with_help(format!("write `mean({})`", self.text(span))),
+                    Diagnostic::error(
+                        "E0214",
+                        format!("`{other}(...)` must be inside `mean(...)` or `var(...)`"),
+                    )
+                    .with_primary(span, "bare observable")
+                    .with_help(format!("write `mean({})`", self.text(span))),
                 );
                 None
             }
@@ -2017,8 +2525,14 @@ fn only_constant_names(e: &ast::Expr) -> bool {
         ExprKind::Name(n) => n == "pi" || is_measured_name(n).is_some(),
         ExprKind::Neg(a) | ExprKind::Pos(a) => only_constant_names(a),
         ExprKind::Binary(_, a, b) => only_constant_names(a) && only_constant_names(b),
-        ExprKind::Call(f, args) => FUNCTION_NAMES.contains(&f.name.as_str()) && args.iter().all(only_constant_names),
-        ExprKind::Index(..) | ExprKind::List(_) | ExprKind::Str(_) | ExprKind::Bool(_) | ExprKind::Error => false,
+        ExprKind::Call(f, args) => {
+            FUNCTION_NAMES.contains(&f.name.as_str()) && args.iter().all(only_constant_names)
+        }
+        ExprKind::Index(..)
+        | ExprKind::List(_)
+        | ExprKind::Str(_)
+        | ExprKind::Bool(_)
+        | ExprKind::Error => false,
         _ => true,
     }
 }
@@ -2040,7 +2554,13 @@ fn default_text(d: gates::DefaultValue) -> String {
     match d {
         gates::DefaultValue::Real(x) => format_f64(x),
         gates::DefaultValue::Int(i) => i.to_string(),
-        gates::DefaultValue::Bool(b) => if b { "True".into() } else { "False".into() },
+        gates::DefaultValue::Bool(b) => {
+            if b {
+                "True".into()
+            } else {
+                "False".into()
+            }
+        }
         gates::DefaultValue::Str(s) => format!("\"{s}\""),
         gates::DefaultValue::None => "None".into(),
     }
@@ -2143,14 +2663,26 @@ pub fn program_json(prog: &Program) -> serde_json::Value {
             let mut o = serde_json::Map::new();
             o.insert("op".into(), json!(op.name));
             if op.has_parens {
-                o.insert("args".into(), op.args.iter().map(|a| arg_json(a, prog)).collect());
-                let kw: serde_json::Map<String, serde_json::Value> =
-                    op.kwargs.iter().map(|(k, a)| (k.clone(), arg_json(a, prog))).collect();
+                o.insert(
+                    "args".into(),
+                    op.args.iter().map(|a| arg_json(a, prog)).collect(),
+                );
+                let kw: serde_json::Map<String, serde_json::Value> = op
+                    .kwargs
+                    .iter()
+                    .map(|(k, a)| (k.clone(), arg_json(a, prog)))
+                    .collect();
                 o.insert("kwargs".into(), serde_json::Value::Object(kw));
             }
             o.insert("modes".into(), json!(op.modes));
             if !op.groups.is_empty() {
-                o.insert("groups".into(), op.groups.iter().map(|g| json!({"id": g.id, "label": g.label})).collect());
+                o.insert(
+                    "groups".into(),
+                    op.groups
+                        .iter()
+                        .map(|g| json!({"id": g.id, "label": g.label}))
+                        .collect(),
+                );
             }
             serde_json::Value::Object(o)
         })
@@ -2174,16 +2706,35 @@ fn value_text(v: &Value) -> String {
     match v {
         Value::Int(i) => i.to_string(),
         Value::Float(f) => format_f64(*f),
-        Value::Complex(c) => format!("{}{}{}j", format_f64(c.re), if c.im < 0.0 || (c.im == 0.0 && c.im.is_sign_negative()) { "-" } else { "+" }, format_f64(c.im.abs())),
-        Value::Bool(b) => if *b { "True".into() } else { "False".into() },
+        Value::Complex(c) => format!(
+            "{}{}{}j",
+            format_f64(c.re),
+            if c.im < 0.0 || (c.im == 0.0 && c.im.is_sign_negative()) {
+                "-"
+            } else {
+                "+"
+            },
+            format_f64(c.im.abs())
+        ),
+        Value::Bool(b) => {
+            if *b {
+                "True".into()
+            } else {
+                "False".into()
+            }
+        }
         Value::Str(s) => format!("\"{s}\""),
-        Value::Array(a) => format!("<{} array {:?}>", match a.dtype {
-            ScalarType::Int => "int",
-            ScalarType::Float => "float",
-            ScalarType::Complex => "complex",
-            ScalarType::Bool => "bool",
-            ScalarType::Str => "str",
-        }, a.shape),
+        Value::Array(a) => format!(
+            "<{} array {:?}>",
+            match a.dtype {
+                ScalarType::Int => "int",
+                ScalarType::Float => "float",
+                ScalarType::Complex => "complex",
+                ScalarType::Bool => "bool",
+                ScalarType::Str => "str",
+            },
+            a.shape
+        ),
     }
 }
 
@@ -2192,7 +2743,14 @@ pub fn program_text(prog: &Program) -> String {
     use std::fmt::Write as _;
     let mut s = String::new();
     let _ = writeln!(s, "name {}", prog.name);
-    let _ = writeln!(s, "modes {}  cutoff {}", prog.modes, prog.cutoff.map(|c| c.to_string()).unwrap_or_else(|| "none".into()));
+    let _ = writeln!(
+        s,
+        "modes {}  cutoff {}",
+        prog.modes,
+        prog.cutoff
+            .map(|c| c.to_string())
+            .unwrap_or_else(|| "none".into())
+    );
     for i in &prog.inputs {
         let _ = writeln!(s, "input {} {:?}", i.name, i.shape);
     }
@@ -2219,15 +2777,27 @@ pub fn program_text(prog: &Program) -> String {
                 Arg::Expr(e) => expr_to_string(e, prog),
             })
             .chain(op.kwargs.iter().map(|(kk, a)| {
-                format!("{kk}={}", match a {
-                    Arg::Value(v) => value_text(v),
-                    Arg::Expr(e) => expr_to_string(e, prog),
-                })
+                format!(
+                    "{kk}={}",
+                    match a {
+                        Arg::Value(v) => value_text(v),
+                        Arg::Expr(e) => expr_to_string(e, prog),
+                    }
+                )
             }))
             .collect();
         let modes: Vec<String> = op.modes.iter().map(|m| m.to_string()).collect();
-        let call = if op.has_parens { format!("{}({})", op.name, args.join(", ")) } else { op.name.clone() };
-        let _ = writeln!(s, "{}{k:4}  {call} | [{}]", "  ".repeat(op.groups.len()), modes.join(", "));
+        let call = if op.has_parens {
+            format!("{}({})", op.name, args.join(", "))
+        } else {
+            op.name.clone()
+        };
+        let _ = writeln!(
+            s,
+            "{}{k:4}  {call} | [{}]",
+            "  ".repeat(op.groups.len()),
+            modes.join(", ")
+        );
     }
     for o in &prog.outputs {
         let el: Vec<String> = o.elements.iter().map(|e| expr_to_string(e, prog)).collect();

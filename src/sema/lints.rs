@@ -7,7 +7,9 @@ use crate::diag::Diagnostic;
 use crate::ir::lower::{visit_leaves, CV_ONLY_FUNCTIONS};
 use crate::ir::program::{Arg, Expr, ObservableKind, Program};
 use crate::source::{SourceFile, Span};
-use crate::syntax::ast::{BinOp, DeclValue, Expr as AExpr, ExprKind, File, LoopIter, OpArg, Stmt, StmtKind};
+use crate::syntax::ast::{
+    BinOp, DeclValue, Expr as AExpr, ExprKind, File, LoopIter, OpArg, Stmt, StmtKind,
+};
 use crate::syntax::Dialect;
 use std::collections::HashSet;
 
@@ -16,14 +18,18 @@ pub const DEFAULT_MAX_STATE_BYTES: u64 = 4 << 30;
 
 fn exprs_of(s: &Stmt, out: &mut Vec<AExpr>) {
     match &s.kind {
-        StmtKind::Target(_, o) | StmtKind::Type(_, o) => out.extend(o.iter().map(|(_, e)| e.clone())),
+        StmtKind::Target(_, o) | StmtKind::Type(_, o) => {
+            out.extend(o.iter().map(|(_, e)| e.clone()))
+        }
         StmtKind::Decl { shape, value, .. } => {
             if let Some(sh) = shape {
                 out.extend(sh.iter().cloned());
             }
             match value {
                 DeclValue::Expr(e) => out.push(e.clone()),
-                DeclValue::Rows(rows) => rows.iter().for_each(|(r, _)| out.extend(r.iter().cloned())),
+                DeclValue::Rows(rows) => {
+                    rows.iter().for_each(|(r, _)| out.extend(r.iter().cloned()))
+                }
             }
         }
         StmtKind::Op { args, modes, .. } => {
@@ -36,7 +42,8 @@ fn exprs_of(s: &Stmt, out: &mut Vec<AExpr>) {
         }
         StmtKind::For { iter, body, .. } => {
             match iter {
-                LoopIter::Range(a, b, c) => {
+                LoopIter::Range(r) => {
+                    let (a, b, c) = &**r;
                     out.push(a.clone());
                     out.push(b.clone());
                     if let Some(c) = c {
@@ -92,25 +99,36 @@ pub fn ast_lints(file: &File, src: &SourceFile, dialect: Dialect) -> Vec<Diagnos
                 (ExprKind::Neg(inner), Dialect::Cv) => match &inner.kind {
                     ExprKind::Binary(BinOp::Pow, ..) => {
                         text.as_bytes().get(x.span.start as usize) == Some(&b'-')
-                            && first_nonblank_after(x.span.start as usize + 1) == inner.span.start as usize
+                            && first_nonblank_after(x.span.start as usize + 1)
+                                == inner.span.start as usize
                     }
                     _ => false,
                 },
                 (ExprKind::Binary(BinOp::Pow, base, _), Dialect::Xbb) => {
-                    matches!(base.kind, ExprKind::Neg(_)) && text.as_bytes().get(x.span.start as usize) == Some(&b'-')
+                    matches!(base.kind, ExprKind::Neg(_))
+                        && text.as_bytes().get(x.span.start as usize) == Some(&b'-')
                 }
                 _ => false,
             };
             if trap {
                 let (this, other) = match dialect {
-                    Dialect::Xbb => ("`(-x)**y` here (Blackbird's reading)", "`-(x**y)` in a `.cv` file"),
-                    Dialect::Cv => ("`-(x**y)` here (Python's reading)", "`(-x)**y` in a `.xbb` file"),
+                    Dialect::Xbb => (
+                        "`(-x)**y` here (Blackbird's reading)",
+                        "`-(x**y)` in a `.cv` file",
+                    ),
+                    Dialect::Cv => (
+                        "`-(x**y)` here (Python's reading)",
+                        "`(-x)**y` in a `.xbb` file",
+                    ),
                 };
                 out.push(
-                    Diagnostic::warning("W0006", "unary minus before `**` reads differently in `.xbb` and `.cv`")
-                        .with_primary(x.span, format!("this is {this}"))
-                        .with_note(format!("the same text means {other}"))
-                        .with_help("add parentheses to say which you mean"),
+                    Diagnostic::warning(
+                        "W0006",
+                        "unary minus before `**` reads differently in `.xbb` and `.cv`",
+                    )
+                    .with_primary(x.span, format!("this is {this}"))
+                    .with_note(format!("the same text means {other}"))
+                    .with_help("add parentheses to say which you mean"),
                 );
             }
         });
@@ -123,7 +141,11 @@ pub fn ast_lints(file: &File, src: &SourceFile, dialect: Dialect) -> Vec<Diagnos
 
 fn has_cv_statements(stmts: &[Stmt]) -> bool {
     stmts.iter().any(|s| match &s.kind {
-        StmtKind::Input { .. } | StmtKind::Param { .. } | StmtKind::Let { .. } | StmtKind::Output { .. } | StmtKind::Def { .. } => true,
+        StmtKind::Input { .. }
+        | StmtKind::Param { .. }
+        | StmtKind::Let { .. }
+        | StmtKind::Output { .. }
+        | StmtKind::Def { .. } => true,
         StmtKind::For { body, .. } => has_cv_statements(body),
         _ => false,
     })
@@ -155,8 +177,12 @@ fn portability(file: &File, exprs: &[AExpr], text: &str) -> Vec<Diagnostic> {
             ExprKind::Call(f, _) if CV_ONLY_FUNCTIONS.contains(&f.name.as_str()) => {
                 spots.push((f.span, format!("`{}` is a `.cv` function", f.name)))
             }
-            ExprKind::Name(n) if n == "e" => spots.push((x.span, "the constant `e` is `.cv` only".into())),
-            ExprKind::Index(_, ix) if ix.len() > 1 => spots.push((x.span, "`A[i, j]` indexing is `.cv` only".into())),
+            ExprKind::Name(n) if n == "e" => {
+                spots.push((x.span, "the constant `e` is `.cv` only".into()))
+            }
+            ExprKind::Index(_, ix) if ix.len() > 1 => {
+                spots.push((x.span, "`A[i, j]` indexing is `.cv` only".into()))
+            }
             ExprKind::Float(_) => {
                 let t = text.get(x.span.range()).unwrap_or("");
                 if t.starts_with('.') || t.ends_with('.') {
@@ -184,13 +210,19 @@ fn portability(file: &File, exprs: &[AExpr], text: &str) -> Vec<Diagnostic> {
 }
 
 /// Lints on the lowered program.
-pub fn program_lints(prog: &Program, unused: &[(String, Span, &'static str)], root_span: Span) -> Vec<Diagnostic> {
+pub fn program_lints(
+    prog: &Program,
+    unused: &[(String, Span, &'static str)],
+    root_span: Span,
+) -> Vec<Diagnostic> {
     let mut out = Vec::new();
     for (name, span, what) in unused {
         out.push(
             Diagnostic::warning("W0002", format!("{what} `{name}` is never used"))
                 .with_primary(*span, "declared here")
-                .with_help(format!("remove it, or prefix the use you meant; `{name}` is not read anywhere")),
+                .with_help(format!(
+                    "remove it, or prefix the use you meant; `{name}` is not read anywhere"
+                )),
         );
     }
     // params whose value reaches no output: walk the ops backwards from the observed modes
@@ -211,7 +243,10 @@ pub fn program_lints(prog: &Program, unused: &[(String, Span, &'static str)], ro
                             reached.insert((*param, *index));
                         }
                         Expr::Observable(ob) => match ob.kind {
-                            ObservableKind::X(m) | ObservableKind::P(m) | ObservableKind::N(m) | ObservableKind::Quad(m, _) => {
+                            ObservableKind::X(m)
+                            | ObservableKind::P(m)
+                            | ObservableKind::N(m)
+                            | ObservableKind::Quad(m, _) => {
                                 live.insert(m);
                             }
                             ObservableKind::Norm => live.extend(0..prog.modes),
@@ -235,7 +270,10 @@ pub fn program_lints(prog: &Program, unused: &[(String, Span, &'static str)], ro
                 }
             }
             for (pi, p) in prog.params.iter().enumerate() {
-                if unused.iter().any(|(_, s, _)| *s == p.span || s.start >= p.span.start && s.end <= p.span.end) {
+                if unused
+                    .iter()
+                    .any(|(_, s, _)| *s == p.span || s.start >= p.span.start && s.end <= p.span.end)
+                {
                     continue;
                 }
                 let n: usize = p.shape.iter().product();
@@ -246,7 +284,11 @@ pub fn program_lints(prog: &Program, unused: &[(String, Span, &'static str)], ro
                     } else if missing.len() == n {
                         " (all elements)".to_string()
                     } else {
-                        format!(" ({} of {n} elements, first flat index {})", missing.len(), missing[0])
+                        format!(
+                            " ({} of {n} elements, first flat index {})",
+                            missing.len(),
+                            missing[0]
+                        )
                     };
                     out.push(
                         Diagnostic::warning("W0003", format!("param `{}`{which} reaches no output", p.name))
@@ -271,17 +313,23 @@ pub fn program_lints(prog: &Program, unused: &[(String, Span, &'static str)], ro
     }
     if let Some(sp) = feed {
         out.push(
-            Diagnostic::warning("W0021", "feed-forward (`qN` measured values) is not supported by the simulator yet")
-                .with_primary(sp, "uses a measured value")
-                .with_note("`cvc check` accepts the program; running it will refuse"),
+            Diagnostic::warning(
+                "W0021",
+                "feed-forward (`qN` measured values) is not supported by the simulator yet",
+            )
+            .with_primary(sp, "uses a measured value")
+            .with_note("`cvc check` accepts the program; running it will refuse"),
         );
     }
     if let Some(t) = &prog.program_type {
         if t.name == "tdm" {
             out.push(
-                Diagnostic::warning("W0020", "time-domain (`type tdm`) programs are not supported by the simulator yet")
-                    .with_primary(root_span, "a TDM program")
-                    .with_note("`cvc check` accepts the program; running it will refuse"),
+                Diagnostic::warning(
+                    "W0020",
+                    "time-domain (`type tdm`) programs are not supported by the simulator yet",
+                )
+                .with_primary(root_span, "a TDM program")
+                .with_note("`cvc check` accepts the program; running it will refuse"),
             );
         }
     }
@@ -312,7 +360,9 @@ pub fn memory_guard(prog: &Program, limit: u64, span: Span) -> Option<Diagnostic
                 ),
             )
             .with_primary(span, "cutoff set here")
-            .with_help("lower `cutoff_dim`, use fewer modes, or raise the limit with `--max-state-bytes`")
+            .with_help(
+                "lower `cutoff_dim`, use fewer modes, or raise the limit with `--max-state-bytes`",
+            )
             .with_note("a pure state holds cutoff^modes complex amplitudes of 16 bytes"),
         )
     } else {

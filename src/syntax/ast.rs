@@ -63,7 +63,11 @@ pub enum ExprKind {
     Float(f64),
     /// A complex literal `re+imj`; `pair` when written with a real part (Blackbird's COMPLEX
     /// token carries its sign: `-re+imj` negates only `re`).
-    Complex { re: f64, im: f64, pair: bool },
+    Complex {
+        re: f64,
+        im: f64,
+        pair: bool,
+    },
     Str(String),
     Bool(bool),
     Name(String),
@@ -100,7 +104,7 @@ pub enum DeclValue {
 #[derive(Clone, Debug, PartialEq)]
 pub enum LoopIter {
     /// `start:stop` or `start:stop:step` (stop exclusive, as Python's `range`).
-    Range(Expr, Expr, Option<Expr>),
+    Range(Box<(Expr, Expr, Option<Expr>)>),
     List(Vec<Expr>),
 }
 

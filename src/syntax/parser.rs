@@ -76,7 +76,13 @@ pub fn parse_expr_text(file: FileId, text: &str, offset: usize, dialect: Dialect
     if toks.is_empty() {
         return None;
     }
-    let ts: Vec<T> = toks.iter().map(|t| T { tok: t.tok, text: t.text }).collect();
+    let ts: Vec<T> = toks
+        .iter()
+        .map(|t| T {
+            tok: t.tok,
+            text: t.text,
+        })
+        .collect();
     let parser = expr_parser(dialect).then_ignore(end());
     let out = parser.parse(&ts[..]).into_result().ok()?;
     let p = P {
@@ -154,7 +160,9 @@ fn parse_complex(text: &str) -> Option<(f64, f64, bool)> {
     }
 }
 
-fn expr_parser<'a, 's: 'a>(dialect: Dialect) -> impl Parser<'a, In<'a, 's>, RawExpr, Err<'a, 's>> + Clone {
+fn expr_parser<'a, 's: 'a>(
+    dialect: Dialect,
+) -> impl Parser<'a, In<'a, 's>, RawExpr, Err<'a, 's>> + Clone {
     use chumsky::pratt::*;
     recursive(move |expr| {
         let list = expr
@@ -163,7 +171,12 @@ fn expr_parser<'a, 's: 'a>(dialect: Dialect) -> impl Parser<'a, In<'a, 's>, RawE
             .allow_trailing()
             .collect::<Vec<_>>();
         let literal = any()
-            .filter(|t: &T| matches!(t.tok, Tok::Int | Tok::Float | Tok::Complex | Tok::Str | Tok::Free))
+            .filter(|t: &T| {
+                matches!(
+                    t.tok,
+                    Tok::Int | Tok::Float | Tok::Complex | Tok::Str | Tok::Free
+                )
+            })
             .try_map(|t: T, span| {
                 let bad = || Rich::custom(span, format!("`{}` is not a valid number", t.text));
                 let kind = match t.tok {
@@ -178,10 +191,13 @@ fn expr_parser<'a, 's: 'a>(dialect: Dialect) -> impl Parser<'a, In<'a, 's>, RawE
                         ExprKind::Complex { re, im, pair }
                     }
                     Tok::Str => ExprKind::Str(t.text[1..t.text.len() - 1].to_string()),
-                    Tok::Free => ExprKind::Free(
-                        t.text[1..t.text.len() - 1].trim().to_string(),
-                    ),
-                    _ => return Err(Rich::custom(span, format!("expected a value, found `{}`", t.text))),
+                    Tok::Free => ExprKind::Free(t.text[1..t.text.len() - 1].trim().to_string()),
+                    _ => {
+                        return Err(Rich::custom(
+                            span,
+                            format!("expected a value, found `{}`", t.text),
+                        ))
+                    }
                 };
                 Ok(kind)
             })
@@ -220,13 +236,16 @@ fn expr_parser<'a, 's: 'a>(dialect: Dialect) -> impl Parser<'a, In<'a, 's>, RawE
             .collect::<Vec<_>>()
             .delimited_by(tok(Tok::LBracket), tok(Tok::RBracket))
             .map_with(|ix, e| (ix, e.span()));
-        let indexed = atom.foldl(index.repeated(), |base: Expr, (ix, s): (Vec<Expr>, SimpleSpan)| {
-            let span = Span::new(FileId(u32::MAX), base.span.start as usize, s.end);
-            Expr {
-                kind: ExprKind::Index(Box::new(base), ix),
-                span,
-            }
-        });
+        let indexed = atom.foldl(
+            index.repeated(),
+            |base: Expr, (ix, s): (Vec<Expr>, SimpleSpan)| {
+                let span = Span::new(FileId(u32::MAX), base.span.start as usize, s.end);
+                Expr {
+                    kind: ExprKind::Index(Box::new(base), ix),
+                    span,
+                }
+            },
+        );
         let neg_power = match dialect {
             // Blackbird: unary minus binds tighter than `**`
             Dialect::Xbb => 5,
@@ -234,7 +253,10 @@ fn expr_parser<'a, 's: 'a>(dialect: Dialect) -> impl Parser<'a, In<'a, 's>, RawE
             Dialect::Cv => 3,
         };
         let bin = |op: BinOp| {
-            move |l: Expr, _, r: Expr, e: &mut chumsky::input::MapExtra<'a, '_, In<'a, 's>, Err<'a, 's>>| {
+            move |l: Expr,
+                  _,
+                  r: Expr,
+                  e: &mut chumsky::input::MapExtra<'a, '_, In<'a, 's>, Err<'a, 's>>| {
                 mk(ExprKind::Binary(op, Box::new(l), Box::new(r)), e.span())
             }
         };
@@ -314,7 +336,10 @@ impl<'s> P<'s> {
                 Tok::BadStr => {
                     self.diags.push(
                         Diagnostic::error("E0102", "unterminated string")
-                            .with_primary(self.span(t.start, t.end), "this string has no closing `\"`")
+                            .with_primary(
+                                self.span(t.start, t.end),
+                                "this string has no closing `\"`",
+                            )
                             .with_help("strings end on the same line with `\"`"),
                     );
                     bad = true;
@@ -334,7 +359,11 @@ impl<'s> P<'s> {
         let first = toks[0].start;
         let line_start = self.src[..first].rfind('\n').map(|i| i + 1).unwrap_or(0);
         let indent = &self.src[line_start..first];
-        Line { indent, toks, lex_error }
+        Line {
+            indent,
+            toks,
+            lex_error,
+        }
     }
 
     fn line_span(&self, l: &Line) -> Span {
@@ -358,12 +387,17 @@ impl<'s> P<'s> {
             if line.indent != indent {
                 if line.indent.len() < indent.len() || !line.indent.starts_with(indent) {
                     // end of this block (the caller checks that the dedent matches a level)
-                    if !indent.starts_with(line.indent) || !self.levels.iter().any(|l| l == line.indent) {
+                    if !indent.starts_with(line.indent)
+                        || !self.levels.iter().any(|l| l == line.indent)
+                    {
                         let sp = self.line_span(line);
                         self.diags.push(
-                            Diagnostic::error("E0103", "indentation does not match any outer block")
-                                .with_primary(sp, "this line's indentation")
-                                .with_help("use the same blanks as the lines of the enclosing block"),
+                            Diagnostic::error(
+                                "E0103",
+                                "indentation does not match any outer block",
+                            )
+                            .with_primary(sp, "this line's indentation")
+                            .with_help("use the same blanks as the lines of the enclosing block"),
                         );
                         // treat it as part of this block to keep going
                         *idx += 1;
@@ -421,18 +455,33 @@ impl<'s> P<'s> {
         }
     }
 
-    fn statement(&mut self, lines: &[Line<'s>], idx: &mut usize, line: &Line<'s>, indent: &str) -> Option<Stmt> {
+    fn statement(
+        &mut self,
+        lines: &[Line<'s>],
+        idx: &mut usize,
+        line: &Line<'s>,
+        indent: &str,
+    ) -> Option<Stmt> {
         let toks = &line.toks;
         if line.lex_error || toks.is_empty() {
             // skip an indented body too, so its lines do not count as unexpected indentation
-            while *idx < lines.len() && lines[*idx].indent.len() > indent.len() && lines[*idx].indent.starts_with(indent) {
+            while *idx < lines.len()
+                && lines[*idx].indent.len() > indent.len()
+                && lines[*idx].indent.starts_with(indent)
+            {
                 *idx += 1;
             }
             return None;
         }
         let form = self.classify(toks);
         let span = self.line_span(line);
-        let ts: Vec<T<'s>> = toks.iter().map(|t| T { tok: t.tok, text: t.text }).collect();
+        let ts: Vec<T<'s>> = toks
+            .iter()
+            .map(|t| T {
+                tok: t.tok,
+                text: t.text,
+            })
+            .collect();
         let d = self.dialect;
         let kind = match form {
             Form::Name | Form::Version => {
@@ -453,7 +502,10 @@ impl<'s> P<'s> {
                     self.unexpected_trailing(&toks[2], "after the included file's name");
                 }
                 let t = &toks[1];
-                StmtKind::Include(t.text[1..t.text.len() - 1].to_string(), self.span(t.start, t.end))
+                StmtKind::Include(
+                    t.text[1..t.text.len() - 1].to_string(),
+                    self.span(t.start, t.end),
+                )
             }
             Form::Target | Form::Type => {
                 let opt = ident()
@@ -536,12 +588,14 @@ impl<'s> P<'s> {
                 let ((ty, var), iter) = self.run(p, &ts, toks)?;
                 let var = self.fix_ident(var, toks);
                 let iter = match iter {
-                    (Some((a, b, c)), _) => LoopIter::Range(
+                    (Some((a, b, c)), _) => LoopIter::Range(Box::new((
                         self.fix_expr(a, toks),
                         self.fix_expr(b, toks),
                         c.map(|c| self.fix_expr(c, toks)),
-                    ),
-                    (_, Some(v)) => LoopIter::List(v.into_iter().map(|e| self.fix_expr(e, toks)).collect()),
+                    ))),
+                    (_, Some(v)) => {
+                        LoopIter::List(v.into_iter().map(|e| self.fix_expr(e, toks)).collect())
+                    }
                     _ => LoopIter::List(Vec::new()),
                 };
                 let body = self.body(lines, idx, indent, span, "for loop");
@@ -623,9 +677,16 @@ impl<'s> P<'s> {
                     .allow_trailing()
                     .collect::<Vec<_>>();
                 let modes = choice((
-                    names.clone().delimited_by(tok(Tok::LBracket), tok(Tok::RBracket)),
-                    names.clone().delimited_by(tok(Tok::LParen), tok(Tok::RParen)),
-                    ident().separated_by(tok(Tok::Comma)).at_least(1).collect::<Vec<_>>(),
+                    names
+                        .clone()
+                        .delimited_by(tok(Tok::LBracket), tok(Tok::RBracket)),
+                    names
+                        .clone()
+                        .delimited_by(tok(Tok::LParen), tok(Tok::RParen)),
+                    ident()
+                        .separated_by(tok(Tok::Comma))
+                        .at_least(1)
+                        .collect::<Vec<_>>(),
                 ));
                 let p = any()
                     .ignore_then(ident())
@@ -637,7 +698,10 @@ impl<'s> P<'s> {
                 let body = self.body(lines, idx, indent, span, "def");
                 StmtKind::Def {
                     name: self.fix_ident(name, toks),
-                    params: params.into_iter().map(|i| self.fix_ident(i, toks)).collect(),
+                    params: params
+                        .into_iter()
+                        .map(|i| self.fix_ident(i, toks))
+                        .collect(),
                     modes: modes.into_iter().map(|i| self.fix_ident(i, toks)).collect(),
                     body,
                 }
@@ -660,9 +724,17 @@ impl<'s> P<'s> {
                     .allow_trailing()
                     .collect::<Vec<_>>();
                 let modes = choice((
-                    list.clone().delimited_by(tok(Tok::LBracket), tok(Tok::RBracket)).then_ignore(end()),
-                    list.clone().delimited_by(tok(Tok::LParen), tok(Tok::RParen)).then_ignore(end()),
-                    e.clone().separated_by(tok(Tok::Comma)).at_least(1).collect::<Vec<_>>().then_ignore(end()),
+                    list.clone()
+                        .delimited_by(tok(Tok::LBracket), tok(Tok::RBracket))
+                        .then_ignore(end()),
+                    list.clone()
+                        .delimited_by(tok(Tok::LParen), tok(Tok::RParen))
+                        .then_ignore(end()),
+                    e.clone()
+                        .separated_by(tok(Tok::Comma))
+                        .at_least(1)
+                        .collect::<Vec<_>>()
+                        .then_ignore(end()),
                 ))
                 .labelled("modes");
                 let p = ident()
@@ -677,7 +749,9 @@ impl<'s> P<'s> {
                         v.into_iter()
                             .map(|a| match a {
                                 OpArg::Positional(e) => OpArg::Positional(self.fix_expr(e, toks)),
-                                OpArg::Keyword(k, e) => OpArg::Keyword(self.fix_ident(k, toks), self.fix_expr(e, toks)),
+                                OpArg::Keyword(k, e) => {
+                                    OpArg::Keyword(self.fix_ident(k, toks), self.fix_expr(e, toks))
+                                }
                             })
                             .collect()
                     }),
@@ -690,13 +764,23 @@ impl<'s> P<'s> {
 
     fn unexpected_trailing(&mut self, t: &Token, what: &str) {
         self.diags.push(
-            Diagnostic::error("E0101", format!("unexpected {} {what}", Tok::describe(&t.tok)))
-                .with_primary(self.span(t.start, t.end), "unexpected here"),
+            Diagnostic::error(
+                "E0101",
+                format!("unexpected {} {what}", Tok::describe(&t.tok)),
+            )
+            .with_primary(self.span(t.start, t.end), "unexpected here"),
         );
     }
 
     /// The indented body of a `for` / `def`; skips it with an error when empty.
-    fn body(&mut self, lines: &[Line<'s>], idx: &mut usize, indent: &str, span: Span, what: &str) -> Vec<Stmt> {
+    fn body(
+        &mut self,
+        lines: &[Line<'s>],
+        idx: &mut usize,
+        indent: &str,
+        span: Span,
+        what: &str,
+    ) -> Vec<Stmt> {
         match self.body_indent(lines, *idx, indent) {
             Some(bi) => self.block(lines, idx, bi),
             None => {
@@ -711,20 +795,39 @@ impl<'s> P<'s> {
     }
 
     /// The indented rows of an array declaration `float array A =`.
-    fn rows(&mut self, lines: &[Line<'s>], idx: &mut usize, indent: &str, span: Span) -> Vec<(Vec<Expr>, Span)> {
+    fn rows(
+        &mut self,
+        lines: &[Line<'s>],
+        idx: &mut usize,
+        indent: &str,
+        span: Span,
+    ) -> Vec<(Vec<Expr>, Span)> {
         let Some(bi) = self.body_indent(lines, *idx, indent) else {
             self.diags.push(
                 Diagnostic::error("E0105", "this declaration has no value")
-                    .with_primary(span, "expected a value after `=` or indented array rows below")
+                    .with_primary(
+                        span,
+                        "expected a value after `=` or indented array rows below",
+                    )
                     .with_help("write `= value`, or the array's rows indented on the lines below"),
             );
             return Vec::new();
         };
         let mut rows = Vec::new();
-        while *idx < lines.len() && lines[*idx].indent.starts_with(bi) && lines[*idx].indent.len() >= bi.len() {
+        while *idx < lines.len()
+            && lines[*idx].indent.starts_with(bi)
+            && lines[*idx].indent.len() >= bi.len()
+        {
             let line = &lines[*idx];
             *idx += 1;
-            let ts: Vec<T<'s>> = line.toks.iter().map(|t| T { tok: t.tok, text: t.text }).collect();
+            let ts: Vec<T<'s>> = line
+                .toks
+                .iter()
+                .map(|t| T {
+                    tok: t.tok,
+                    text: t.text,
+                })
+                .collect();
             let p = expr_parser(self.dialect)
                 .separated_by(tok(Tok::Comma))
                 .at_least(1)
@@ -733,7 +836,10 @@ impl<'s> P<'s> {
                 .then_ignore(end());
             if let Some(v) = self.run(p, &ts, &line.toks) {
                 let sp = self.line_span(line);
-                let row = v.into_iter().map(|e| self.fix_expr(e, &line.toks)).collect();
+                let row = v
+                    .into_iter()
+                    .map(|e| self.fix_expr(e, &line.toks))
+                    .collect();
                 rows.push((row, sp));
             }
         }
@@ -741,7 +847,12 @@ impl<'s> P<'s> {
     }
 
     /// Runs a line parser; on failure records a diagnostic and returns `None`.
-    fn run<'a, O>(&mut self, p: impl Parser<'a, In<'a, 's>, O, Err<'a, 's>>, ts: &'a [T<'s>], toks: &[Token<'s>]) -> Option<O>
+    fn run<'a, O>(
+        &mut self,
+        p: impl Parser<'a, In<'a, 's>, O, Err<'a, 's>>,
+        ts: &'a [T<'s>],
+        toks: &[Token<'s>],
+    ) -> Option<O>
     where
         's: 'a,
     {
@@ -793,15 +904,30 @@ impl<'s> P<'s> {
             }
         };
         let mut d = Diagnostic::error("E0101", format!("syntax error: unexpected {found}"))
-            .with_primary(span, if exp.is_empty() { "unexpected here".to_string() } else { exp });
+            .with_primary(
+                span,
+                if exp.is_empty() {
+                    "unexpected here".to_string()
+                } else {
+                    exp
+                },
+            );
         if e.found().is_none() && toks.iter().any(|t| t.tok == Tok::LParen) {
-            let opens = toks.iter().filter(|t| matches!(t.tok, Tok::LParen | Tok::LBracket)).count();
-            let closes = toks.iter().filter(|t| matches!(t.tok, Tok::RParen | Tok::RBracket)).count();
+            let opens = toks
+                .iter()
+                .filter(|t| matches!(t.tok, Tok::LParen | Tok::LBracket))
+                .count();
+            let closes = toks
+                .iter()
+                .filter(|t| matches!(t.tok, Tok::RParen | Tok::RBracket))
+                .count();
             if opens > closes {
                 d = d.with_help("a bracket opened on this line is never closed");
             }
         }
-        if matches!(e.found(), Some(t) if t.tok == Tok::Comma) && toks.iter().all(|t| t.tok != Tok::Pipe) {
+        if matches!(e.found(), Some(t) if t.tok == Tok::Comma)
+            && toks.iter().all(|t| t.tok != Tok::Pipe)
+        {
             d = d.with_note("an operation is written `Name(args) | modes`");
         }
         d
@@ -828,9 +954,11 @@ impl<'s> P<'s> {
         e.kind = match e.kind {
             ExprKind::Neg(a) => ExprKind::Neg(Box::new(self.fix_expr(*a, toks))),
             ExprKind::Pos(a) => ExprKind::Pos(Box::new(self.fix_expr(*a, toks))),
-            ExprKind::Binary(op, a, b) => {
-                ExprKind::Binary(op, Box::new(self.fix_expr(*a, toks)), Box::new(self.fix_expr(*b, toks)))
-            }
+            ExprKind::Binary(op, a, b) => ExprKind::Binary(
+                op,
+                Box::new(self.fix_expr(*a, toks)),
+                Box::new(self.fix_expr(*b, toks)),
+            ),
             ExprKind::Call(id, args) => ExprKind::Call(
                 self.fix_ident(id, toks),
                 args.into_iter().map(|a| self.fix_expr(a, toks)).collect(),
@@ -839,14 +967,18 @@ impl<'s> P<'s> {
                 Box::new(self.fix_expr(*b, toks)),
                 ix.into_iter().map(|a| self.fix_expr(a, toks)).collect(),
             ),
-            ExprKind::List(v) => ExprKind::List(v.into_iter().map(|a| self.fix_expr(a, toks)).collect()),
+            ExprKind::List(v) => {
+                ExprKind::List(v.into_iter().map(|a| self.fix_expr(a, toks)).collect())
+            }
             k => k,
         };
         e
     }
 }
 
-fn shape_parser<'a, 's: 'a>(d: Dialect) -> impl Parser<'a, In<'a, 's>, Vec<Expr>, Err<'a, 's>> + Clone {
+fn shape_parser<'a, 's: 'a>(
+    d: Dialect,
+) -> impl Parser<'a, In<'a, 's>, Vec<Expr>, Err<'a, 's>> + Clone {
     expr_parser(d)
         .separated_by(tok(Tok::Comma))
         .allow_trailing()

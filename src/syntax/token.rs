@@ -138,14 +138,23 @@ mod tests {
 
     #[test]
     fn numbers_and_complex() {
-        assert_eq!(kinds("1 1.0 .5 5. 1e-07"), vec![Tok::Int, Tok::Float, Tok::Float, Tok::Float, Tok::Float]);
+        assert_eq!(
+            kinds("1 1.0 .5 5. 1e-07"),
+            vec![Tok::Int, Tok::Float, Tok::Float, Tok::Float, Tok::Float]
+        );
         assert_eq!(kinds("0.5+0.1j"), vec![Tok::Complex]);
         assert_eq!(kinds("-0.43e-4+0.912j"), vec![Tok::Minus, Tok::Complex]);
         assert_eq!(kinds("2j"), vec![Tok::Complex]);
         assert_eq!(kinds("1+x"), vec![Tok::Int, Tok::Plus, Tok::Ident]);
         assert_eq!(kinds("1+2"), vec![Tok::Int, Tok::Plus, Tok::Int]);
-        assert_eq!(kinds("2*{a}-1"), vec![Tok::Int, Tok::Star, Tok::Free, Tok::Minus, Tok::Int]);
-        assert_eq!(kinds("x**2 # c\n"), vec![Tok::Ident, Tok::StarStar, Tok::Int, Tok::Newline]);
+        assert_eq!(
+            kinds("2*{a}-1"),
+            vec![Tok::Int, Tok::Star, Tok::Free, Tok::Minus, Tok::Int]
+        );
+        assert_eq!(
+            kinds("x**2 # c\n"),
+            vec![Tok::Ident, Tok::StarStar, Tok::Int, Tok::Newline]
+        );
         assert_eq!(kinds("\"a b\" $"), vec![Tok::Str, Tok::Error]);
     }
 }
