@@ -727,6 +727,59 @@ fn cli_lower_json_shape() {
 
 // ---------------------------------------------------------------- fuzz
 
+/// Hand-made adversarial inputs: deep nesting, long lines, runaway loops, exponential lets.
+/// Each must end quickly with a coded error instead of a crash, hang or huge allocation.
+#[test]
+fn adversarial_inputs_end_quickly_with_a_code() {
+    let mut cases: Vec<(String, &str)> = Vec::new();
+    cases.push((
+        format!("name x\nversion 1.0\nRgate({}1) | 0\n", "-".repeat(20_000)),
+        "E0109",
+    ));
+    cases.push((
+        format!(
+            "name x\nversion 1.0\nRgate({}1{}) | 0\n",
+            "(".repeat(5_000),
+            ")".repeat(5_000)
+        ),
+        "E0109",
+    ));
+    let mut nest = String::from("name x\nversion 1.0\n");
+    for i in 0..40 {
+        nest += &format!("{}for int i{i} in 0:2\n", "  ".repeat(i));
+    }
+    nest += &format!("{}Rgate(0.1) | 0\n", "  ".repeat(40));
+    cases.push((nest, "E0302"));
+    cases.push((
+        "name x\nversion 1.0\nfor int i in 0:9000000000000\n    Rgate(0.1) | 0\n".into(),
+        "E0302",
+    ));
+    let mut blow = String::from("name x\nversion 1.0\ninput s\nlet x0 = s\n");
+    for i in 1..60 {
+        blow += &format!("let x{i} = x{} * x{}\n", i - 1, i - 1);
+    }
+    blow += "Rgate(x59) | 0\noutput y = mean(X(0))\n";
+    cases.push((blow, "E0215"));
+    cases.push((
+        "name x\nversion 1.0\ndef f(a) | m\n    f(a) | m\nf(1) | 0\n".into(),
+        "E0301",
+    ));
+    for (src, code) in cases {
+        let t = std::time::Instant::now();
+        let c = check_source("adv.cv", &src, &Options::default());
+        assert!(
+            c.diagnostics.iter().any(|d| d.code == code),
+            "expected {code}, got {:?}",
+            c.diagnostics.iter().map(|d| d.code).collect::<Vec<_>>()
+        );
+        assert!(
+            t.elapsed().as_secs_f64() < 2.0,
+            "{code} case took {:?}",
+            t.elapsed()
+        );
+    }
+}
+
 mod fuzz {
     use super::*;
     use proptest::prelude::*;

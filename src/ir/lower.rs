@@ -17,9 +17,12 @@ use std::collections::{HashMap, HashSet};
 use std::rc::Rc;
 
 /// Most ops plus loop iterations one program may unroll to (a guard against runaway loops).
-pub const MAX_UNROLLED: usize = 1_000_000;
-/// Deepest `def` expansion (a `def` calling itself is an error, found here).
-pub const MAX_DEF_DEPTH: usize = 64;
+pub const MAX_UNROLLED: usize = 100_000;
+/// Deepest nesting of loop bodies and `def` expansions together.
+pub const MAX_NESTING: usize = 16;
+/// Largest expression (in nodes) a `let` or declaration may hold after inlining: inlined lets
+/// can double in size per line, so this bounds the work (and memory) of adversarial files.
+pub const MAX_EXPR_NODES: usize = 10_000;
 
 /// Everything lowering needs: parsed files and where each `include` resolved to.
 pub struct LowerInput<'a> {
@@ -107,7 +110,8 @@ struct L<'a> {
     used: HashSet<Span>,
     decls: Vec<(String, Span, &'static str)>,
     in_output: bool,
-    def_depth: usize,
+    /// Names of the defs being expanded (a repeat is recursion).
+    def_stack: Vec<String>,
     include_stack: Vec<FileId>,
     measured: HashSet<usize>,
     has_errors: bool,
@@ -141,7 +145,7 @@ pub fn lower(inp: &LowerInput) -> Lowered {
         used: HashSet::new(),
         decls: Vec::new(),
         in_output: false,
-        def_depth: 0,
+        def_stack: Vec::new(),
         include_stack: vec![inp.root],
         measured: HashSet::new(),
         has_errors: false,
@@ -513,6 +517,20 @@ impl<'a> L<'a> {
     }
 
     fn declare(&mut self, id: &ast::Ident, val: Val, what: &'static str) {
+        if val_nodes(&val) > MAX_EXPR_NODES {
+            self.aborted = true;
+            self.err(
+                "E0215",
+                id.span,
+                format!(
+                    "`{}` is an expression of more than {MAX_EXPR_NODES} terms after inlining",
+                    id.name
+                ),
+                "too large",
+            );
+            self.bind(&id.name, Bind::Poison);
+            return;
+        }
         if self.lookup(&id.name).is_some() && self.scopes.len() == 1 && what != "loop variable" {
             if let Some(Bind::Val { decl, .. }) = self.scopes[0].get(&id.name) {
                 if *decl != id.span {
@@ -1190,6 +1208,16 @@ impl<'a> L<'a> {
                 v
             }
         };
+        if self.groups.len() >= MAX_NESTING {
+            self.aborted = true;
+            self.err(
+                "E0302",
+                s.span,
+                format!("loops and defs are nested more than {MAX_NESTING} deep"),
+                "too deeply nested",
+            );
+            return;
+        }
         for v in values {
             if !self.spend(s.span) {
                 return;
@@ -1763,16 +1791,31 @@ impl<'a> L<'a> {
         args: Option<&[OpArg]>,
         modes: &[ast::Expr],
     ) {
-        if self.def_depth >= MAX_DEF_DEPTH {
+        if self.def_stack.contains(&def.name) {
             self.push(
                 Diagnostic::error(
                     "E0301",
                     format!("`{}` expands itself without end", def.name),
                 )
-                .with_primary(s.span, "recursive use")
-                .with_secondary(def.span, "defined here"),
+                .with_primary(s.span, "uses itself here")
+                .with_secondary(def.span, "defined here")
+                .with_note(format!(
+                    "expanding: {} -> {}",
+                    self.def_stack.join(" -> "),
+                    def.name
+                )),
             );
             self.aborted = true;
+            return;
+        }
+        if self.groups.len() >= MAX_NESTING {
+            self.aborted = true;
+            self.err(
+                "E0302",
+                s.span,
+                format!("loops and defs are nested more than {MAX_NESTING} deep"),
+                "too deeply nested",
+            );
             return;
         }
         let args = args.unwrap_or(&[]);
@@ -1859,10 +1902,10 @@ impl<'a> L<'a> {
                 },
             );
         }
-        self.def_depth += 1;
+        self.def_stack.push(def.name.clone());
         let body = def.body.clone();
         self.stmts(&body, false);
-        self.def_depth -= 1;
+        self.def_stack.pop();
         self.scopes.truncate(1);
         self.scopes.extend(saved);
         self.groups.pop();
@@ -2497,6 +2540,41 @@ impl<'a> L<'a> {
             }
         }
     }
+}
+
+/// Node count of a value's expressions, stopping early past the limit.
+fn val_nodes(v: &Val) -> usize {
+    fn count(e: &Expr, n: &mut usize) {
+        if *n > MAX_EXPR_NODES {
+            return;
+        }
+        *n += 1;
+        match e {
+            Expr::Neg(a) => count(a, n),
+            Expr::Binary(_, a, b) => {
+                count(a, n);
+                count(b, n);
+            }
+            Expr::Call(_, args) => args.iter().for_each(|a| count(a, n)),
+            _ => {}
+        }
+    }
+    let mut n = 0;
+    match v {
+        Val::Sym(e) => count(e, &mut n),
+        Val::Arr(a) => {
+            for x in &a.data {
+                if let Val::Sym(e) = x {
+                    count(e, &mut n);
+                }
+                if n > MAX_EXPR_NODES {
+                    break;
+                }
+            }
+        }
+        _ => {}
+    }
+    n
 }
 
 fn as_complex(v: &Val) -> Complex64 {

@@ -17,6 +17,9 @@ pub enum Dialect {
     Cv,
 }
 
+/// Most tokens one line may hold (bounds the parser's and checker's recursion depth).
+pub const MAX_LINE_TOKENS: usize = 4000;
+
 /// A token as chumsky sees it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct T<'s> {
@@ -463,7 +466,15 @@ impl<'s> P<'s> {
         indent: &str,
     ) -> Option<Stmt> {
         let toks = &line.toks;
-        if line.lex_error || toks.is_empty() {
+        if toks.len() > MAX_LINE_TOKENS {
+            let sp = self.line_span(line);
+            self.diags.push(
+                Diagnostic::error("E0109", format!("this line has {} tokens, more than the {MAX_LINE_TOKENS} one statement may have", toks.len()))
+                    .with_primary(sp, "too long")
+                    .with_help("split the expression with `let` or a declaration"),
+            );
+        }
+        if line.lex_error || toks.is_empty() || toks.len() > MAX_LINE_TOKENS {
             // skip an indented body too, so its lines do not count as unexpected indentation
             while *idx < lines.len()
                 && lines[*idx].indent.len() > indent.len()
