@@ -6,9 +6,14 @@ two modes; Sgate(0.5, 0) on each; Dgate(x_k, pi/2) on mode k (once, or before ev
 three layers of BSgate, Dgate(r, 0) x2, Rgate x2, BSgate, Sgate(r, 0) x2, Rgate x2, Kgate x2
 (42 trainable parameters, th[l, 0..13] per layer in that order); logits = (<P_0>, <P_1>) / tau.
 
-Measured, each as median / 10th / 90th percentile over repeated runs, in microseconds:
-  fock_forward_us       numpy Fock backend: run the program with bound parameters and inputs,
-                        read both <P_k> (what one environment step of a rollout costs)
+Measured, each as median / 10th / 90th percentile of wall time over repeated runs and the
+median of this process's CPU time, in microseconds:
+  fock_forward_us       numpy Fock backend: build the program with this step's numbers, run
+                        it, read both <P_k> (what one environment step of a rollout costs)
+  fock_forward_templated_us   the same with one program of 44 free parameters bound per step
+                        through `args` (SF's templating; slower: sympy binding)
+  fock_backend_only_us  the same gates called directly on the Fock backend object: SF's
+                        simulation cost without the Program/Engine layer
   tf_forward_us         TensorFlow backend, the same forward pass
   tf_grad_us            TF forward + tf.GradientTape gradient of log pi(a | s) (a scalar,
                         what one PPO sample needs) w.r.t. all 42 parameters
@@ -45,6 +50,12 @@ def parse_args():
         default="complex64",
         help="TF backend precision (complex64 is SF's default)",
     )
+    ap.add_argument(
+        "--tf-templated",
+        action="store_true",
+        help="TF: one program with free parameters bound through args (default: a fresh "
+        "program per call whose arguments are the tensors)",
+    )
     ap.add_argument("--out", help="also write the JSON here")
     return ap.parse_args()
 
@@ -71,11 +82,13 @@ def encode(s):
     return np.sign(s) * (4 / np.pi) * np.abs(np.arctan(s)) ** (1 / 3)
 
 
-def build_program(reupload):
-    """The policy circuit with free parameters th_i (i < 42) and x_0, x_1."""
+def build_program(reupload, theta=None, x=None):
+    """The policy circuit: with numbers when `theta` and `x` are given, else with free
+    parameters th_i (i < 42) and x_0, x_1 bound at run time."""
     prog = sf.Program(2)
-    th = [prog.params(f"th_{i}") for i in range(NPARAMS)]
-    x = [prog.params("x_0"), prog.params("x_1")]
+    if theta is None:
+        theta = [prog.params(f"th_{i}") for i in range(NPARAMS)]
+        x = [prog.params("x_0"), prog.params("x_1")]
     with prog.context as q:
         ops.Sgate(0.5, 0) | q[0]
         ops.Sgate(0.5, 0) | q[1]
@@ -83,7 +96,7 @@ def build_program(reupload):
             if reupload or layer == 0:
                 ops.Dgate(x[0], HALF_PI) | q[0]
                 ops.Dgate(x[1], HALF_PI) | q[1]
-            t = th[layer * PER_LAYER : (layer + 1) * PER_LAYER]
+            t = theta[layer * PER_LAYER : (layer + 1) * PER_LAYER]
             ops.BSgate(t[0], t[1]) | (q[0], q[1])
             ops.Dgate(t[2], 0) | q[0]
             ops.Dgate(t[3], 0) | q[1]
@@ -99,13 +112,46 @@ def build_program(reupload):
     return prog
 
 
-def stats(samples_s):
-    us = np.asarray(samples_s) * 1e6
+def run_on_backend(backend, reupload, theta, x):
+    """The same circuit as direct calls on an SF Fock backend object: SF's simulation cost
+    without the Program/Engine layer (compilation, parameter binding)."""
+    b = backend
+    b.reset(cutoff_dim=ARGS.cutoff)
+    b.squeeze(0.5, 0, 0)
+    b.squeeze(0.5, 0, 1)
+    for layer in range(LAYERS):
+        if reupload or layer == 0:
+            b.displacement(x[0], HALF_PI, 0)
+            b.displacement(x[1], HALF_PI, 1)
+        t = theta[layer * PER_LAYER : (layer + 1) * PER_LAYER]
+        b.beamsplitter(t[0], t[1], 0, 1)
+        b.displacement(t[2], 0, 0)
+        b.displacement(t[3], 0, 1)
+        b.rotation(t[4], 0)
+        b.rotation(t[5], 1)
+        b.beamsplitter(t[6], t[7], 0, 1)
+        b.squeeze(t[8], 0, 0)
+        b.squeeze(t[9], 0, 1)
+        b.rotation(t[10], 0)
+        b.rotation(t[11], 1)
+        b.kerr_interaction(t[12], 0)
+        b.kerr_interaction(t[13], 1)
+    st = b.state()
+    return [st.quad_expectation(k, HALF_PI)[0] / ARGS.tau for k in (0, 1)]
+
+
+def stats(samples):
+    """Median and spread of (wall, cpu) second pairs, in microseconds. `cpu_median` is this
+    process's CPU time (time.process_time), less sensitive than wall time to other processes
+    sharing the cores; with one thread it is close to the wall time of a quiet machine."""
+    wall = np.asarray([w for w, _ in samples]) * 1e6
+    cpu = np.asarray([c for _, c in samples]) * 1e6
     return {
-        "median": float(np.median(us)),
-        "p10": float(np.percentile(us, 10)),
-        "p90": float(np.percentile(us, 90)),
-        "n": int(us.size),
+        "median": float(np.median(wall)),
+        "p10": float(np.percentile(wall, 10)),
+        "p90": float(np.percentile(wall, 90)),
+        "cpu_median": float(np.median(cpu)),
+        "n": int(wall.size),
     }
 
 
@@ -114,29 +160,58 @@ def timed(fn, repeats, warmup=2):
         fn()
     out = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        out.append(time.perf_counter() - t0)
+        out.append((time.perf_counter() - t0, time.process_time() - c0))
     return out
 
 
-def bench_fock(prog, theta, inputs):
+def bench_fock(prog, reupload, theta, inputs):
     eng = sf.Engine("fock", backend_options={"cutoff_dim": ARGS.cutoff})
     it = iter(range(10**9))
 
-    def step():
-        x = encode(inputs[next(it) % len(inputs)])
+    def next_x():
+        return encode(inputs[next(it) % len(inputs)])
+
+    def numeric():
+        # A fresh numeric program per step, as an SF user writes a rollout.
+        p = build_program(reupload, theta, next_x())
+        if eng.run_progs:
+            eng.reset()
+        st = eng.run(p).state
+        return [st.quad_expectation(k, HALF_PI)[0] / ARGS.tau for k in (0, 1)]
+
+    def templated():
+        # One program with free parameters, bound per step through `args`.
+        x = next_x()
         args = {f"th_{i}": theta[i] for i in range(NPARAMS)}
         args.update(x_0=x[0], x_1=x[1])
         if eng.run_progs:
             eng.reset()
         st = eng.run(prog, args=args).state
-        _ = [st.quad_expectation(k, HALF_PI)[0] / ARGS.tau for k in (0, 1)]
+        return [st.quad_expectation(k, HALF_PI)[0] / ARGS.tau for k in (0, 1)]
 
-    return stats(timed(step, ARGS.repeats))
+    backend = sf.backends.load_backend("fock")
+    backend.begin_circuit(2, cutoff_dim=ARGS.cutoff)
+
+    def direct():
+        return run_on_backend(backend, reupload, theta, next_x())
+
+    # The three give the same logits for the same input.
+    x0 = encode(inputs[0])
+    ref = run_on_backend(backend, reupload, theta, x0)
+    eng2 = sf.Engine("fock", backend_options={"cutoff_dim": ARGS.cutoff})
+    st = eng2.run(build_program(reupload, theta, x0)).state
+    alt = [st.quad_expectation(k, HALF_PI)[0] / ARGS.tau for k in (0, 1)]
+    assert max(abs(a - b) for a, b in zip(ref, alt)) < 1e-12, (ref, alt)
+    return {
+        "fock_forward_us": stats(timed(numeric, ARGS.repeats)),
+        "fock_forward_templated_us": stats(timed(templated, ARGS.repeats)),
+        "fock_backend_only_us": stats(timed(direct, ARGS.repeats)),
+    }
 
 
-def bench_tf(prog, theta, inputs):
+def bench_tf(prog, reupload, theta, inputs):
     import tensorflow as tf
 
     # SF's quad_expectation casts a real-valued complex tensor to real, which TF warns about
@@ -150,11 +225,17 @@ def bench_tf(prog, theta, inputs):
     res = {}
 
     def run(eng, x0, x1):
-        args = {f"th_{i}": tf_theta[i] for i in range(NPARAMS)}
-        args.update(x_0=tf.cast(x0, real), x_1=tf.cast(x1, real))
+        x0, x1 = tf.cast(x0, real), tf.cast(x1, real)
         if eng.run_progs:
             eng.reset()
-        st = eng.run(prog, args=args).state
+        if ARGS.tf_templated:
+            args = {f"th_{i}": tf_theta[i] for i in range(NPARAMS)}
+            args.update(x_0=x0, x_1=x1)
+            st = eng.run(prog, args=args).state
+        else:
+            # A fresh program whose arguments are the tensors themselves (no sympy binding).
+            p = build_program(reupload, [tf_theta[i] for i in range(NPARAMS)], [x0, x1])
+            st = eng.run(p).state
         return tf.stack([st.quad_expectation(k, HALF_PI)[0] for k in (0, 1)], axis=-1) / ARGS.tau
 
     eng = sf.Engine("tf", backend_options=opts)
@@ -216,7 +297,12 @@ def machine():
                     break
     except OSError:
         pass
-    return {"nproc": os.cpu_count(), "cpu": model, "python": platform.python_version()}
+    return {
+        "nproc": os.cpu_count(),
+        "cpu": model,
+        "python": platform.python_version(),
+        "loadavg_start": list(os.getloadavg()),
+    }
 
 
 def versions():
@@ -244,21 +330,22 @@ def main():
             "threads": ARGS.threads,
             "seed": ARGS.seed,
             "tf_dtype": ARGS.tf_dtype,
+            "tf_templated": ARGS.tf_templated,
             "command": " ".join([os.path.basename(sys.executable)] + sys.argv),
         },
         "results": {},
     }
     for name, reupload in (("cartpole_single", False), ("cartpole_reupload", True)):
         prog = build_program(reupload)
-        fock = bench_fock(prog, theta, inputs)
-        row = {"fock_forward_us": fock}
+        row = bench_fock(prog, reupload, theta, inputs)
         if not ARGS.no_tf:
-            tfres = bench_tf(prog, theta, inputs)
+            tfres = bench_tf(prog, reupload, theta, inputs)
             row.update({k: v for k, v in tfres.items() if k.endswith("_us")})
         # Sanity: both backends give the same logits for one input.
         row["check"] = cross_check(prog, theta, inputs[0])
         report["results"][name] = row
         print(f"{name}: done", file=sys.stderr)
+    report["machine"]["loadavg_end"] = list(os.getloadavg())
     text = json.dumps(report, indent=1)
     print(text)
     if ARGS.out:
