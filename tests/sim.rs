@@ -2,11 +2,10 @@
 //! tests/fixtures/sim (gate matrices and derivatives, random circuits, the paper circuit).
 
 use cvc::ir::program::{Observable, ObservableKind, Stat};
-use cvc::sim::apply::{contract_1mode, contract_2mode, contract_diag, re_dot, Which};
+use cvc::sim::apply::{re_dot, Which};
 use cvc::sim::gates::{bsgate, dgate, kgate, mzgate, rgate, s2gate, sgate, vgate};
 use cvc::sim::gates::{SectorKind, SectorTable};
 use cvc::sim::observe::{self, ObsScratch};
-use cvc::sim::run::Structure;
 use cvc::sim::{run_ops, Gate, Ket, OpSpec, Simulator};
 use num_complex::Complex64 as C;
 use serde_json::Value;
@@ -386,34 +385,9 @@ fn paper_circuit_adjoint_gradients_match_sf() {
                 for (i, (gate, o)) in gates.iter().zip(&ops).enumerate().rev() {
                     let psi_in = &states[i];
                     let st = gate.structure();
-                    let n = match st {
-                        Structure::Diagonal => 16,
-                        Structure::Dense1 => 256,
-                        Structure::Sectors(k) => sim.table(k).total,
-                    };
+                    let n = sim.len_of(st);
                     let cb = &mut cbuf[..n];
-                    match st {
-                        Structure::Diagonal => {
-                            contract_diag(&g, &psi_in.amps, 2, 16, o.modes[0], cb)
-                        }
-                        Structure::Dense1 => {
-                            contract_1mode(&g, &psi_in.amps, 2, 16, o.modes[0], cb)
-                        }
-                        Structure::Sectors(k) => {
-                            let t = sim.table(k).clone();
-                            contract_2mode(
-                                &g,
-                                &psi_in.amps,
-                                2,
-                                16,
-                                o.modes[0],
-                                o.modes[1],
-                                &t,
-                                cb,
-                                &mut ws,
-                            )
-                        }
-                    }
+                    sim.contract(st, &g, &psi_in.amps, 2, &o.modes, cb).unwrap();
                     let (u, d) = sim.d_matrix(gate);
                     for (j, slot) in slots[i].iter().enumerate() {
                         if let Some(t) = slot {
@@ -436,4 +410,100 @@ fn paper_circuit_adjoint_gradients_match_sf() {
         }
     }
     assert!(checked >= 20);
+}
+
+/// Programs from the Blackbird corpus with SF 0.23 Fock-backend reference values (composite
+/// gates, Interferometer, LossChannel, mixed preparations), run on the density matrix.
+#[test]
+fn blackbird_programs_match_sf_fock_backend() {
+    use cvc::sim::dm::{run_dm, SimOp};
+    let b = load("blackbird_fock.json");
+    let progs = b["programs"].as_array().unwrap();
+    let mut failures = Vec::new();
+    let mut unsupported = 0;
+    let mut nan_refs = 0;
+    for p in progs {
+        let file = p["file"].as_str().unwrap();
+        let modes = p["modes"].as_u64().unwrap() as usize;
+        let c = p["cutoff"].as_u64().unwrap() as usize;
+        let ops: Vec<SimOp> = p["ops"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|o| SimOp {
+                name: o["op"].as_str().unwrap().to_string(),
+                params: o["params"].as_array().unwrap().iter().map(f).collect(),
+                array: o["array"].as_array().map(|a| a.iter().map(cplx).collect()),
+                modes: o["modes"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|m| m.as_u64().unwrap() as usize)
+                    .collect(),
+            })
+            .collect();
+        if p["ref"]["trace"].is_string() {
+            // SF itself returned NaN for this program: nothing to compare against
+            nan_refs += 1;
+            continue;
+        }
+        if ops.iter().any(|o| o.name == "GaussianTransform") {
+            // not implemented (needs a Bloch-Messiah decomposition): must be refused cleanly
+            assert!(run_dm(&ops, modes, c).is_err(), "{file}");
+            unsupported += 1;
+            continue;
+        }
+        let dm = match run_dm(&ops, modes, c) {
+            Ok(d) => d,
+            Err(e) => {
+                failures.push(format!("{file}: {e}"));
+                continue;
+            }
+        };
+        let r = &p["ref"];
+        // Three 3-mode programs apply a two-mode gate to modes (2, 0), which SF 0.23's numpy
+        // Fock backend mis-applies (see the reference README); they agree only to 1e-5..2e-3.
+        let suspect = ["005_random_fock", "027_random_fock", "029_random_fock"]
+            .iter()
+            .any(|s| file.contains(s));
+        let tol = if suspect { 5e-3 } else { 1e-8 };
+        let mut bad = Vec::new();
+        if (dm.trace() - f(&r["trace"])).abs() > tol {
+            bad.push(format!("trace {} vs {}", dm.trace(), f(&r["trace"])));
+        }
+        for m in 0..modes {
+            let s = observe::mode_stats_dm(&dm, m);
+            for (key, got) in [
+                ("x_mean", s.mean_x),
+                ("p_mean", s.mean_p),
+                ("x_var", s.var_x),
+                ("p_var", s.var_p),
+                ("mean_photon", s.mean_n),
+            ] {
+                let w = f(&r[key][m]);
+                if (got - w).abs() > tol {
+                    bad.push(format!("{key}[{m}] {got} vs {w}"));
+                }
+            }
+        }
+        if !bad.is_empty() {
+            let names: Vec<&str> = p["ops"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|o| o["op"].as_str().unwrap())
+                .collect();
+            failures.push(format!("{file} {names:?}: {}", bad.join("; ")));
+        }
+    }
+    assert!(
+        failures.is_empty(),
+        "{} of {} programs differ:\n{}",
+        failures.len(),
+        progs.len(),
+        failures.join("\n")
+    );
+    assert!(progs.len() >= 80);
+    assert_eq!(unsupported, 3);
+    assert!(nan_refs <= 1);
 }

@@ -344,3 +344,50 @@ pub fn contract_2mode(
         }
     }
 }
+
+/// Multiply elementwise by a two-mode diagonal `d[n_a * c + n_b]` on axes `a`, `b`
+/// (CKgate); `Adjoint` and `Conj` multiply by conj(d).
+pub fn apply_diag2(
+    data: &mut [C],
+    axes: usize,
+    cutoff: usize,
+    a: usize,
+    b: usize,
+    d: &[C],
+    which: Which,
+) {
+    let c = cutoff;
+    assert_eq!(d.len(), c * c);
+    let sa = stride(axes, c, a);
+    let sb = stride(axes, c, b);
+    let conj = which != Which::U;
+    for (i, x) in data.iter_mut().enumerate() {
+        let na = (i / sa) % c;
+        let nb = (i / sb) % c;
+        let f = d[na * c + nb];
+        *x *= if conj { f.conj() } else { f };
+    }
+}
+
+/// Contraction for a two-mode diagonal: `out[n_a * c + n_b] = sum conj(g) psi` over the
+/// elements with those digits, so `Re <g, diag2(dd) psi> = re_dot(dd, out)`.
+pub fn contract_diag2(
+    g: &[C],
+    psi: &[C],
+    axes: usize,
+    cutoff: usize,
+    a: usize,
+    b: usize,
+    out: &mut [C],
+) {
+    let c = cutoff;
+    assert_eq!(out.len(), c * c);
+    let sa = stride(axes, c, a);
+    let sb = stride(axes, c, b);
+    out.fill(ZERO);
+    for (i, (x, y)) in g.iter().zip(psi).enumerate() {
+        let na = (i / sa) % c;
+        let nb = (i / sb) % c;
+        out[na * c + nb] += x.conj() * y;
+    }
+}

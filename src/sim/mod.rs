@@ -39,6 +39,7 @@
 //! `dL = 2 Re <g, dpsi>`.
 
 pub mod apply;
+pub mod dm;
 pub mod gates;
 pub mod linalg;
 pub mod observe;

@@ -1,9 +1,13 @@
 //! Running a resolved op list (gate name + numeric params + modes) on a Ket: the [`Gate`]
 //! enum, the [`Simulator`] that owns every cache and buffer, and [`run_ops`].
 
-use super::apply::{apply_1mode, apply_2mode, apply_diag, Which, Workspace};
+use super::apply::{
+    apply_1mode, apply_2mode, apply_diag, apply_diag2, contract_1mode, contract_2mode,
+    contract_diag, contract_diag2, Which, Workspace,
+};
 use super::gates::{
-    bsgate, dgate, kgate, mzgate, rgate, s2gate, sgate, vgate, SectorKind, SectorTable, ZERO,
+    bsgate, ckgate, dgate, kgate, mzgate, passive, rgate, s2gate, sgate, vgate, SectorKind,
+    SectorTable, ZERO,
 };
 use super::state::Ket;
 use super::SimError;
@@ -12,14 +16,43 @@ use num_complex::Complex64 as C;
 /// A gate with numeric parameters in SF 0.23 argument order.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Gate {
-    Dgate { r: f64, phi: f64 },
-    Sgate { r: f64, phi: f64 },
-    Rgate { phi: f64 },
-    Kgate { kappa: f64 },
-    Vgate { gamma: f64 },
-    BSgate { theta: f64, phi: f64 },
-    S2gate { r: f64, phi: f64 },
-    MZgate { phi_in: f64, phi_ex: f64 },
+    Dgate {
+        r: f64,
+        phi: f64,
+    },
+    Sgate {
+        r: f64,
+        phi: f64,
+    },
+    Rgate {
+        phi: f64,
+    },
+    Kgate {
+        kappa: f64,
+    },
+    Vgate {
+        gamma: f64,
+    },
+    BSgate {
+        theta: f64,
+        phi: f64,
+    },
+    S2gate {
+        r: f64,
+        phi: f64,
+    },
+    MZgate {
+        phi_in: f64,
+        phi_ex: f64,
+    },
+    CKgate {
+        kappa: f64,
+    },
+    /// Any passive two-mode gate from its 2x2 mode matrix (no real parameters): the factors
+    /// of an Interferometer.
+    Passive2 {
+        w: passive::W2,
+    },
 }
 
 /// How a gate's matrix is stored (and so which `apply_*` runs it).
@@ -31,6 +64,8 @@ pub enum Structure {
     Dense1,
     /// Sector data over a [`SectorTable`] of this kind.
     Sectors(SectorKind),
+    /// Two-mode diagonal, `cutoff^2` entries `d[n0 * c + n1]`.
+    Diag2,
 }
 
 impl Gate {
@@ -45,7 +80,7 @@ impl Gate {
                 .ok_or_else(|| SimError::BadOp(format!("{name}: missing parameter {}", i + 1)))
         };
         let max = match name {
-            "Rgate" | "Kgate" | "Vgate" => 1,
+            "Rgate" | "Kgate" | "Vgate" | "CKgate" => 1,
             _ => 2,
         };
         if p.len() > max {
@@ -82,6 +117,9 @@ impl Gate {
                 phi_in: get(0, None)?,
                 phi_ex: get(1, Some(0.0))?,
             },
+            "CKgate" => Gate::CKgate {
+                kappa: get(0, None)?,
+            },
             _ => return Err(SimError::Unsupported(name.to_string())),
         })
     }
@@ -89,7 +127,11 @@ impl Gate {
     /// Number of modes the gate acts on.
     pub fn num_modes(&self) -> usize {
         match self {
-            Gate::BSgate { .. } | Gate::S2gate { .. } | Gate::MZgate { .. } => 2,
+            Gate::BSgate { .. }
+            | Gate::S2gate { .. }
+            | Gate::MZgate { .. }
+            | Gate::CKgate { .. }
+            | Gate::Passive2 { .. } => 2,
             _ => 1,
         }
     }
@@ -105,13 +147,18 @@ impl Gate {
             Gate::Vgate { gamma } => vec![gamma],
             Gate::BSgate { theta, phi } => vec![theta, phi],
             Gate::MZgate { phi_in, phi_ex } => vec![phi_in, phi_ex],
+            Gate::CKgate { kappa } => vec![kappa],
+            Gate::Passive2 { .. } => vec![],
         }
     }
 
     pub fn structure(&self) -> Structure {
         match self {
             Gate::Rgate { .. } | Gate::Kgate { .. } => Structure::Diagonal,
-            Gate::BSgate { .. } | Gate::MZgate { .. } => Structure::Sectors(SectorKind::Sum),
+            Gate::BSgate { .. } | Gate::MZgate { .. } | Gate::Passive2 { .. } => {
+                Structure::Sectors(SectorKind::Sum)
+            }
+            Gate::CKgate { .. } => Structure::Diag2,
             Gate::S2gate { .. } => Structure::Sectors(SectorKind::Diff),
             _ => Structure::Dense1,
         }
@@ -157,10 +204,11 @@ impl Simulator {
         }
     }
 
-    fn len_of(&self, s: Structure) -> usize {
+    /// Stored length of a matrix of structure `s` at this cutoff.
+    pub fn len_of(&self, s: Structure) -> usize {
         match s {
             Structure::Diagonal => self.cutoff,
-            Structure::Dense1 => self.cutoff * self.cutoff,
+            Structure::Dense1 | Structure::Diag2 => self.cutoff * self.cutoff,
             Structure::Sectors(k) => self.table(k).total,
         }
     }
@@ -188,6 +236,8 @@ impl Simulator {
                 Gate::BSgate { theta, phi } => bsgate::matrix(theta, phi, &self.sum, out),
                 Gate::S2gate { r, phi } => s2gate::matrix(r, phi, &self.diff, out),
                 Gate::MZgate { phi_in, phi_ex } => mzgate::matrix(phi_in, phi_ex, &self.sum, out),
+                Gate::CKgate { kappa } => ckgate::matrix(kappa, c, out),
+                Gate::Passive2 { w } => passive::matrix(&w, &self.sum, out),
             }
         }
         self.mat = mat;
@@ -240,12 +290,22 @@ impl Simulator {
                     mzgate::d_matrix(phi_in, phi_ex, &self.sum, u, a, b);
                     2
                 }
+                Gate::CKgate { kappa } => {
+                    ckgate::matrix(kappa, c, u);
+                    ckgate::d_matrix(kappa, c, a);
+                    1
+                }
+                Gate::Passive2 { w } => {
+                    passive::matrix(&w, &self.sum, u);
+                    0
+                }
             }
         };
         self.mat = mat;
         self.dmat = [d0, d1];
+        let d0n = if np >= 1 { n } else { 0 };
         let d1n = if np == 2 { n } else { 0 };
-        (&self.mat[..n], [&self.dmat[0][..n], &self.dmat[1][..d1n]])
+        (&self.mat[..n], [&self.dmat[0][..d0n], &self.dmat[1][..d1n]])
     }
 
     /// Apply an already built matrix `m` of structure `s` to a tensor of `axes` axes.
@@ -260,24 +320,48 @@ impl Simulator {
         which: Which,
     ) -> Result<(), SimError> {
         let c = self.cutoff;
-        check_modes(
-            modes,
-            axes,
-            if matches!(s, Structure::Sectors(_)) {
-                2
-            } else {
-                1
-            },
-        )?;
+        let two = matches!(s, Structure::Sectors(_) | Structure::Diag2);
+        check_modes(modes, axes, if two { 2 } else { 1 })?;
         match s {
             Structure::Diagonal => apply_diag(data, axes, c, modes[0], m, which),
             Structure::Dense1 => apply_1mode(data, axes, c, modes[0], m, which, &mut self.ws),
+            Structure::Diag2 => apply_diag2(data, axes, c, modes[0], modes[1], m, which),
             Structure::Sectors(k) => {
                 let t = match k {
                     SectorKind::Sum => &self.sum,
                     SectorKind::Diff => &self.diff,
                 };
                 apply_2mode(data, axes, c, modes[0], modes[1], t, m, which, &mut self.ws)
+            }
+        }
+        Ok(())
+    }
+
+    /// The contraction `C` of `g` (= dL/dpsi_out^*) with `psi_in` in the layout of a matrix of
+    /// structure `s` on `modes` (into `out`, length `len_of(s)`), so that
+    /// `dL/dt = 2 * re_dot(dU/dt, C)`.
+    pub fn contract(
+        &mut self,
+        s: Structure,
+        g: &[C],
+        psi_in: &[C],
+        axes: usize,
+        modes: &[usize],
+        out: &mut [C],
+    ) -> Result<(), SimError> {
+        let c = self.cutoff;
+        let two = matches!(s, Structure::Sectors(_) | Structure::Diag2);
+        check_modes(modes, axes, if two { 2 } else { 1 })?;
+        match s {
+            Structure::Diagonal => contract_diag(g, psi_in, axes, c, modes[0], out),
+            Structure::Dense1 => contract_1mode(g, psi_in, axes, c, modes[0], out),
+            Structure::Diag2 => contract_diag2(g, psi_in, axes, c, modes[0], modes[1], out),
+            Structure::Sectors(k) => {
+                let t = match k {
+                    SectorKind::Sum => &self.sum,
+                    SectorKind::Diff => &self.diff,
+                };
+                contract_2mode(g, psi_in, axes, c, modes[0], modes[1], t, out, &mut self.ws)
             }
         }
         Ok(())

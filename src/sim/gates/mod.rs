@@ -17,8 +17,12 @@
 //! Buffer lengths are the caller's contract: a wrong length is a programming error and panics.
 
 pub mod bsgate;
+pub mod ckgate;
+pub mod composite;
 pub mod dgate;
+pub mod interferometer;
 pub mod kgate;
+pub mod loss;
 pub mod mzgate;
 pub mod passive;
 pub mod rgate;
