@@ -11,6 +11,7 @@
 //! return `C = sum conj(g_out) (x) psi_in` so that `Re <g_out, dU psi_in> = re_dot(dU, C)`.
 
 use super::gates::{SectorTable, ZERO};
+use super::kernel::gemm;
 use num_complex::Complex64 as C;
 
 /// Which operator to apply, given a stored U.
@@ -89,42 +90,27 @@ pub fn apply_1mode(
     assert_eq!(data.len() % block, 0);
     grow(&mut ws.mat, c * c);
     effective(u, c, which, &mut ws.mat);
-    let mat = &ws.mat[..c * c];
     if s == 1 {
-        // Contiguous fibers: a dot product per output element.
-        grow(&mut ws.v, c);
-        let tmp = &mut ws.v[..c];
-        for chunk in data.chunks_exact_mut(c) {
-            for (m, t) in tmp.iter_mut().enumerate() {
-                let row = &mat[m * c..(m + 1) * c];
-                let mut acc = ZERO;
-                for (a, b) in row.iter().zip(chunk.iter()) {
-                    acc += a * b;
-                }
-                *t = acc;
+        // Contiguous fibers: the tensor is an (R x c) matrix X and the result X E^T.
+        grow(&mut ws.v, c * c);
+        for m in 0..c {
+            for n in 0..c {
+                ws.v[n * c + m] = ws.mat[m * c + n];
             }
-            chunk.copy_from_slice(tmp);
         }
+        let rows = data.len() / c;
+        grow(&mut ws.buf, data.len());
+        let tmp = &mut ws.buf[..data.len()];
+        gemm(data, &ws.v[..c * c], tmp, rows, c, c);
+        data.copy_from_slice(tmp);
         return;
     }
-    // Strided fibers: per block, out (c x s) = M (c x c) * in (c x s), rows of length s.
+    // Strided fibers: per block, out (c x s) = E (c x c) * in (c x s).
+    let mat = &ws.mat[..c * c];
     grow(&mut ws.buf, block);
     let tmp = &mut ws.buf[..block];
     for chunk in data.chunks_exact_mut(block) {
-        tmp.fill(ZERO);
-        for m in 0..c {
-            let orow = &mut tmp[m * s..(m + 1) * s];
-            for n in 0..c {
-                let a = mat[m * c + n];
-                if a == ZERO {
-                    continue;
-                }
-                let irow = &chunk[n * s..(n + 1) * s];
-                for (o, x) in orow.iter_mut().zip(irow) {
-                    *o += a * x;
-                }
-            }
-        }
+        gemm(mat, chunk, tmp, c, c, s);
         chunk.copy_from_slice(tmp);
     }
 }

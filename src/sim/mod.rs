@@ -41,6 +41,7 @@
 pub mod apply;
 pub mod dm;
 pub mod gates;
+pub mod kernel;
 pub mod linalg;
 pub mod observe;
 pub mod run;

@@ -5,7 +5,7 @@
 //! `W = [[cos t, -e^{-i phi} sin t], [e^{i phi} sin t, cos t]]` (see [`super::passive`]).
 
 use super::passive::{self, W2};
-use super::{SectorTable, I, ZERO};
+use super::{SectorTable, I};
 use num_complex::Complex64 as C;
 
 /// The mode matrix W(theta, phi).
@@ -15,9 +15,48 @@ pub fn mode_matrix(theta: f64, phi: f64) -> W2 {
     [[ct, -st.conj()], [st, ct]]
 }
 
-/// Sector data of BSgate(theta, phi) (table of kind `Sum`).
+/// Real mode matrix of BS(theta, 0).
+fn real_w(theta: f64) -> [[f64; 2]; 2] {
+    let (s, c) = theta.sin_cos();
+    [[c, -s], [s, c]]
+}
+
+/// Multiply sector data by the phases `e^{i phi (n - q)}`: `B(theta, phi) = R1(phi) B(theta, 0)
+/// R1(-phi)` with R1 the rotation of the second mode.
+fn phase(phi: f64, table: &SectorTable, out: &mut [C]) {
+    if phi == 0.0 {
+        return;
+    }
+    // e^{i phi k}, k = 0 ..= 2(c-1): a stack table for cutoffs up to 64.
+    let kmax = 2 * table.cutoff;
+    let mut stack = [C::new(0.0, 0.0); 128];
+    let mut heap = Vec::new();
+    let pw: &mut [C] = if kmax <= stack.len() {
+        &mut stack[..kmax]
+    } else {
+        heap.resize(kmax, C::new(0.0, 0.0));
+        &mut heap
+    };
+    for (k, z) in pw.iter_mut().enumerate() {
+        *z = C::from_polar(1.0, phi * k as f64);
+    }
+    for sec in &table.sectors {
+        for i in 0..sec.len {
+            let n = sec.state(i).1;
+            let row = &mut out[sec.start + i * sec.len..sec.start + (i + 1) * sec.len];
+            for (j, z) in row.iter_mut().enumerate() {
+                let q = sec.state(j).1;
+                *z *= if n >= q { pw[n - q] } else { pw[q - n].conj() };
+            }
+        }
+    }
+}
+
+/// Sector data of BSgate(theta, phi) (table of kind `Sum`): the real recurrence for
+/// BS(theta, 0), then the phases `e^{i phi (n - q)}`.
 pub fn matrix(theta: f64, phi: f64, table: &SectorTable, out: &mut [C]) {
-    passive::matrix(&mode_matrix(theta, phi), table, out);
+    passive::matrix_real(&real_w(theta), None, table, out, None);
+    phase(phi, table, out);
 }
 
 /// U into `u`, dU/dtheta into `d_theta`, dU/dphi into `d_phi` (all sector data).
@@ -30,14 +69,24 @@ pub fn d_matrix(
     d_phi: &mut [C],
 ) {
     let (s, c) = theta.sin_cos();
-    let e = C::from_polar(1.0, phi);
-    let dwt: W2 = [[C::new(-s, 0.0), -(e.conj() * c)], [e * c, C::new(-s, 0.0)]];
-    let dwp: W2 = [[ZERO, I * e.conj() * s], [I * e * s, ZERO]];
-    passive::matrix_with_grad(
-        &mode_matrix(theta, phi),
-        &[dwt, dwp],
+    passive::matrix_real(
+        &real_w(theta),
+        Some(&[[-s, -c], [c, -s]]),
         table,
         u,
-        &mut [d_theta, d_phi],
+        Some(&mut *d_theta),
     );
+    phase(phi, table, u);
+    phase(phi, table, d_theta);
+    // dB/dphi = i (n - q) B
+    for sec in &table.sectors {
+        for i in 0..sec.len {
+            let n = sec.state(i).1 as f64;
+            for j in 0..sec.len {
+                let q = sec.state(j).1 as f64;
+                let k = sec.start + i * sec.len + j;
+                d_phi[k] = I * (n - q) * u[k];
+            }
+        }
+    }
 }

@@ -35,10 +35,39 @@ use num_complex::Complex64 as C;
 pub(crate) const ZERO: C = C::new(0.0, 0.0);
 pub(crate) const I: C = C::new(0.0, 1.0);
 
-/// sqrt(n) as f64 (the ladder-operator factor).
+const SQRT_TABLE_LEN: usize = 1024;
+
+fn sqrt_table() -> &'static [f64] {
+    static T: std::sync::OnceLock<Vec<f64>> = std::sync::OnceLock::new();
+    T.get_or_init(|| (0..SQRT_TABLE_LEN).map(|n| (n as f64).sqrt()).collect())
+}
+
+fn inv_sqrt_table() -> &'static [f64] {
+    static T: std::sync::OnceLock<Vec<f64>> = std::sync::OnceLock::new();
+    T.get_or_init(|| {
+        (0..SQRT_TABLE_LEN)
+            .map(|n| if n == 0 { 0.0 } else { 1.0 / (n as f64).sqrt() })
+            .collect()
+    })
+}
+
+/// sqrt(n) as f64 (the ladder-operator factor), from a table for small n.
 #[inline]
 pub(crate) fn sq(n: usize) -> f64 {
-    (n as f64).sqrt()
+    match sqrt_table().get(n) {
+        Some(v) => *v,
+        None => (n as f64).sqrt(),
+    }
+}
+
+/// 1/sqrt(n) (0 for n = 0), from a table for small n.
+#[inline]
+pub(crate) fn isq(n: usize) -> f64 {
+    match inv_sqrt_table().get(n) {
+        Some(v) => *v,
+        None if n == 0 => 0.0,
+        None => 1.0 / (n as f64).sqrt(),
+    }
 }
 
 /// Which photon-number combination a two-mode gate conserves.
@@ -174,5 +203,39 @@ impl SectorTable {
             }
         }
         t
+    }
+}
+
+/// sqrt(n) and 1/sqrt(n) for n < len: the static tables when they are long enough, else
+/// computed once here (only for cutoffs above 512).
+pub(crate) struct SqrtTables {
+    own: Option<(Vec<f64>, Vec<f64>)>,
+}
+
+impl SqrtTables {
+    pub(crate) fn new(len: usize) -> Self {
+        if len <= SQRT_TABLE_LEN {
+            SqrtTables { own: None }
+        } else {
+            let a = (0..len).map(|n| (n as f64).sqrt()).collect();
+            let b = (0..len)
+                .map(|n| if n == 0 { 0.0 } else { 1.0 / (n as f64).sqrt() })
+                .collect();
+            SqrtTables { own: Some((a, b)) }
+        }
+    }
+
+    pub(crate) fn sqrt(&self) -> &[f64] {
+        match &self.own {
+            Some((a, _)) => a,
+            None => sqrt_table(),
+        }
+    }
+
+    pub(crate) fn inv_sqrt(&self) -> &[f64] {
+        match &self.own {
+            Some((_, b)) => b,
+            None => inv_sqrt_table(),
+        }
     }
 }
