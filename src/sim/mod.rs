@@ -45,6 +45,7 @@ pub mod kernel;
 pub mod linalg;
 pub mod observe;
 pub mod run;
+pub mod sample;
 pub mod state;
 
 pub use run::{prepare_mode, run_ops, Gate, OpSpec, Prep, Simulator};
