@@ -1,8 +1,8 @@
 //! Physical invariants and derivative checks of the Fock simulator: photon-number
-#![allow(clippy::needless_range_loop)]
 //! conservation of passive gates, unitarity where truncation does not bite, adjoint
 //! identities, finite-difference checks of every gate derivative, channels keeping trace and
 //! positivity, and homodyne sampling against the exact mean.
+#![allow(clippy::needless_range_loop)]
 
 use cvc::sim::apply::{re_dot, Which};
 use cvc::sim::dm::{self, apply_gate};
@@ -506,4 +506,49 @@ fn oversized_states_are_refused() {
     assert!(DensityMatrix::vacuum_limited(4, 16, 1 << 30).is_err());
     assert!(Ket::vacuum_limited(2, 16, 1 << 20).is_ok());
     let _ = Structure::Dense1;
+}
+
+/// The pure runner and the mixed runner agree on a program with composite gates.
+#[test]
+fn ket_and_density_matrix_runners_agree() {
+    use cvc::sim::dm::{run_dm, SimOp};
+    use cvc::sim::{run_ops, OpSpec};
+    let spec = [
+        ("Squeezed", vec![0.3, 0.1], vec![0]),
+        ("Coherent", vec![0.4, -0.5], vec![1]),
+        ("Pgate", vec![0.3], vec![0]),
+        ("CXgate", vec![0.7], vec![1, 0]),
+        ("CZgate", vec![-0.4], vec![0, 1]),
+        ("Xgate", vec![0.2], vec![1]),
+        ("Zgate", vec![-0.3], vec![0]),
+        ("Fouriergate", vec![], vec![1]),
+        ("CKgate", vec![0.3], vec![0, 1]),
+    ];
+    let ops: Vec<OpSpec> = spec
+        .iter()
+        .map(|(n, p, m)| OpSpec {
+            name: n.to_string(),
+            params: p.clone(),
+            modes: m.clone(),
+        })
+        .collect();
+    let dops: Vec<SimOp> = spec
+        .iter()
+        .map(|(n, p, m)| SimOp {
+            name: n.to_string(),
+            params: p.clone(),
+            array: None,
+            modes: m.clone(),
+        })
+        .collect();
+    let k = run_ops(&ops, 2, 9).unwrap();
+    let d = run_dm(&dops, 2, 9).unwrap();
+    let want = k.to_dm().unwrap();
+    let diff = d
+        .data
+        .iter()
+        .zip(&want.data)
+        .map(|(x, y)| (x - y).norm())
+        .fold(0.0, f64::max);
+    assert!(diff < 1e-12, "{diff}");
 }

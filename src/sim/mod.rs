@@ -35,6 +35,19 @@
 //!   `apply_matrix`, `apply`), and [`run::run_ops`] for a resolved op list
 //!   ([`run::OpSpec`]: name, numeric params, modes).
 //!
+//! * [`gates::composite`]: Xgate, Zgate, Pgate, CXgate, CZgate, Fouriergate as SF 0.23
+//!   decomposes them, each step with `dparams` (chain rule to the composite's parameter);
+//!   [`gates::interferometer`]: Interferometer(U) into passive two-mode factors.
+//! * [`dm`]: the mixed state: `apply_gate` (U rho U^H, or the adjoint map U^H G U),
+//!   `loss` / `d_loss` / `loss_adjoint` (LossChannel), `thermal_loss`, preparations that
+//!   replace a mode (`prepare_mode_dm`, Thermal, Catstate, Ket, DensityMatrix), and
+//!   `run_dm` for op lists with array arguments ([`dm::SimOp`]).
+//! * [`sample`]: seeded finite-shot homodyne sampling ([`sample::HomodyneSampler`]).
+//! * [`kernel`]: the dense complex kernel (AVX2+FMA when the CPU has it).
+//!
+//! Not implemented: GaussianTransform and the Gaussian preparation (need a Bloch-Messiah
+//! decomposition / Gaussian-state Fock amplitudes), derivatives of ThermalLossChannel.
+//!
 //! Gradient convention everywhere: for a real loss L, `g = dL/dpsi^*` with
 //! `dL = 2 Re <g, dpsi>`.
 

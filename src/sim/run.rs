@@ -423,7 +423,10 @@ pub struct OpSpec {
     pub modes: Vec<usize>,
 }
 
-/// Run `ops` from the vacuum of `modes` modes at `cutoff` and return the final ket.
+/// Run `ops` from the vacuum of `modes` modes at `cutoff` and return the final ket: the
+/// primitive gates, the composite ones (Xgate, Zgate, Pgate, CXgate, CZgate, Fouriergate, as
+/// SF decomposes them) and pure preparations on vacuum modes. Mixed-state ops (channels,
+/// Thermal, ...) and array arguments go through [`super::dm::run_dm`].
 pub fn run_ops(ops: &[OpSpec], modes: usize, cutoff: usize) -> Result<Ket, SimError> {
     let mut ket = Ket::vacuum(modes, cutoff)?;
     let mut sim = Simulator::new(cutoff);
@@ -432,6 +435,18 @@ pub fn run_ops(ops: &[OpSpec], modes: usize, cutoff: usize) -> Result<Ket, SimEr
             check_modes(&op.modes, modes, 1)?;
             prepare_mode(&mut ket, op.modes[0], &prep)?;
             continue;
+        }
+        if let Some(nm) = super::gates::composite::num_modes(&op.name) {
+            check_modes(&op.modes, modes, nm)?;
+            let s = op.params.first().copied().unwrap_or(1.0);
+            if let Some(d) = super::gates::composite::decompose(&op.name, s) {
+                for st in d.as_slice() {
+                    let m = &st.modes[..st.gate.num_modes()];
+                    let mm = [op.modes[m[0]], op.modes[*m.last().unwrap_or(&0)]];
+                    sim.apply(&mut ket, &st.gate, &mm[..m.len()], Which::U)?;
+                }
+                continue;
+            }
         }
         let g = Gate::from_name(&op.name, &op.params)?;
         sim.apply(&mut ket, &g, &op.modes, Which::U)?;
