@@ -11,7 +11,7 @@
 //! return `C = sum conj(g_out) (x) psi_in` so that `Re <g_out, dU psi_in> = re_dot(dU, C)`.
 
 use super::gates::{SectorTable, ZERO};
-use super::kernel::gemm;
+use super::kernel::{gemm_j, swap_j};
 use num_complex::Complex64 as C;
 
 /// Which operator to apply, given a stored U.
@@ -99,18 +99,21 @@ pub fn apply_1mode(
             }
         }
         let rows = data.len() / c;
+        grow(&mut ws.w, c * c);
+        swap_j(&ws.v[..c * c], &mut ws.w[..c * c]);
         grow(&mut ws.buf, data.len());
         let tmp = &mut ws.buf[..data.len()];
-        gemm(data, &ws.v[..c * c], tmp, rows, c, c);
+        gemm_j(data, &ws.v[..c * c], &ws.w[..c * c], tmp, rows, c, c);
         data.copy_from_slice(tmp);
         return;
     }
     // Strided fibers: per block, out (c x s) = E (c x c) * in (c x s).
     let mat = &ws.mat[..c * c];
-    grow(&mut ws.buf, block);
-    let tmp = &mut ws.buf[..block];
+    grow(&mut ws.buf, 2 * block);
+    let (tmp, jb) = ws.buf[..2 * block].split_at_mut(block);
     for chunk in data.chunks_exact_mut(block) {
-        gemm(mat, chunk, tmp, c, c, s);
+        swap_j(chunk, jb);
+        gemm_j(mat, chunk, jb, tmp, c, c, s);
         chunk.copy_from_slice(tmp);
     }
 }
