@@ -11,6 +11,7 @@
 //! return `C = sum conj(g_out) (x) psi_in` so that `Re <g_out, dU psi_in> = re_dot(dU, C)`.
 
 use super::gates::{SectorTable, ZERO};
+use super::kernel::{gemm_j, swap_j};
 use num_complex::Complex64 as C;
 
 /// Which operator to apply, given a stored U.
@@ -89,42 +90,30 @@ pub fn apply_1mode(
     assert_eq!(data.len() % block, 0);
     grow(&mut ws.mat, c * c);
     effective(u, c, which, &mut ws.mat);
-    let mat = &ws.mat[..c * c];
     if s == 1 {
-        // Contiguous fibers: a dot product per output element.
-        grow(&mut ws.v, c);
-        let tmp = &mut ws.v[..c];
-        for chunk in data.chunks_exact_mut(c) {
-            for (m, t) in tmp.iter_mut().enumerate() {
-                let row = &mat[m * c..(m + 1) * c];
-                let mut acc = ZERO;
-                for (a, b) in row.iter().zip(chunk.iter()) {
-                    acc += a * b;
-                }
-                *t = acc;
+        // Contiguous fibers: the tensor is an (R x c) matrix X and the result X E^T.
+        grow(&mut ws.v, c * c);
+        for m in 0..c {
+            for n in 0..c {
+                ws.v[n * c + m] = ws.mat[m * c + n];
             }
-            chunk.copy_from_slice(tmp);
         }
+        let rows = data.len() / c;
+        grow(&mut ws.w, c * c);
+        swap_j(&ws.v[..c * c], &mut ws.w[..c * c]);
+        grow(&mut ws.buf, data.len());
+        let tmp = &mut ws.buf[..data.len()];
+        gemm_j(data, &ws.v[..c * c], &ws.w[..c * c], tmp, rows, c, c);
+        data.copy_from_slice(tmp);
         return;
     }
-    // Strided fibers: per block, out (c x s) = M (c x c) * in (c x s), rows of length s.
-    grow(&mut ws.buf, block);
-    let tmp = &mut ws.buf[..block];
+    // Strided fibers: per block, out (c x s) = E (c x c) * in (c x s).
+    let mat = &ws.mat[..c * c];
+    grow(&mut ws.buf, 2 * block);
+    let (tmp, jb) = ws.buf[..2 * block].split_at_mut(block);
     for chunk in data.chunks_exact_mut(block) {
-        tmp.fill(ZERO);
-        for m in 0..c {
-            let orow = &mut tmp[m * s..(m + 1) * s];
-            for n in 0..c {
-                let a = mat[m * c + n];
-                if a == ZERO {
-                    continue;
-                }
-                let irow = &chunk[n * s..(n + 1) * s];
-                for (o, x) in orow.iter_mut().zip(irow) {
-                    *o += a * x;
-                }
-            }
-        }
+        swap_j(chunk, jb);
+        gemm_j(mat, chunk, jb, tmp, c, c, s);
         chunk.copy_from_slice(tmp);
     }
 }
@@ -342,5 +331,52 @@ pub fn contract_2mode(
                 }
             }
         }
+    }
+}
+
+/// Multiply elementwise by a two-mode diagonal `d[n_a * c + n_b]` on axes `a`, `b`
+/// (CKgate); `Adjoint` and `Conj` multiply by conj(d).
+pub fn apply_diag2(
+    data: &mut [C],
+    axes: usize,
+    cutoff: usize,
+    a: usize,
+    b: usize,
+    d: &[C],
+    which: Which,
+) {
+    let c = cutoff;
+    assert_eq!(d.len(), c * c);
+    let sa = stride(axes, c, a);
+    let sb = stride(axes, c, b);
+    let conj = which != Which::U;
+    for (i, x) in data.iter_mut().enumerate() {
+        let na = (i / sa) % c;
+        let nb = (i / sb) % c;
+        let f = d[na * c + nb];
+        *x *= if conj { f.conj() } else { f };
+    }
+}
+
+/// Contraction for a two-mode diagonal: `out[n_a * c + n_b] = sum conj(g) psi` over the
+/// elements with those digits, so `Re <g, diag2(dd) psi> = re_dot(dd, out)`.
+pub fn contract_diag2(
+    g: &[C],
+    psi: &[C],
+    axes: usize,
+    cutoff: usize,
+    a: usize,
+    b: usize,
+    out: &mut [C],
+) {
+    let c = cutoff;
+    assert_eq!(out.len(), c * c);
+    let sa = stride(axes, c, a);
+    let sb = stride(axes, c, b);
+    out.fill(ZERO);
+    for (i, (x, y)) in g.iter().zip(psi).enumerate() {
+        let na = (i / sa) % c;
+        let nb = (i / sb) % c;
+        out[na * c + nb] += x.conj() * y;
     }
 }
