@@ -313,3 +313,80 @@ fn loss_channel_keeps_trace_and_scales_photon_number() {
     assert!((after[3] - before[3]).abs() < 1e-12);
     assert!(before[1] > 0.1);
 }
+
+/// Every Blackbird corpus program with a Strawberry Fields `fock_reference` (copied to
+/// tests/fixtures/exec/blackbird/) runs through the `cvc run` path to those values (1e-8).
+/// Programs using operations the executor does not run yet must fail with `Unsupported`
+/// naming one of `NOT_YET`; everything else must match.
+#[test]
+fn blackbird_corpus_matches_fock_reference() {
+    use cvc::exec::cli::{run_program, CliError, RunOptions};
+    use cvc::exec::ExecError;
+    const NOT_YET: &[&str] = &[];
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/exec/blackbird");
+    let manifest = std::fs::read_to_string(format!("{dir}/manifest.jsonl")).unwrap();
+    let (mut ok, mut skipped) = (0, Vec::new());
+    let mut failures = Vec::new();
+    for line in manifest.lines() {
+        let e: J = serde_json::from_str(line).unwrap();
+        let file = e["file"].as_str().unwrap();
+        let path = std::path::PathBuf::from(format!("{dir}/{file}"));
+        let prog = match cvc::compile(&path, &cvc::Options::default()) {
+            Ok(p) => p,
+            Err(d) => {
+                failures.push(format!("{file}: does not compile: {:?}", d.first().map(|d| &d.message)));
+                continue;
+            }
+        };
+        let r = &e["fock_reference"];
+        let opts = RunOptions {
+            cutoff: r["cutoff_dim"].as_u64().map(|c| c as usize),
+            binds: e["bound_args"]
+                .as_object()
+                .unwrap()
+                .iter()
+                .map(|(k, v)| (k.clone(), v.as_f64().unwrap()))
+                .collect(),
+            ..RunOptions::default()
+        };
+        let rep = match run_program(&prog, &opts) {
+            Ok(r) => r,
+            Err(CliError::Exec(ExecError::Unsupported { op, why })) => {
+                if !NOT_YET.contains(&op.as_str()) {
+                    failures.push(format!("{file}: unsupported {op}: {why}"));
+                }
+                skipped.push(op);
+                continue;
+            }
+            Err(err) => {
+                failures.push(format!("{file}: {err}"));
+                continue;
+            }
+        };
+        let mut bad = Vec::new();
+        let mut cmp = |what: &str, got: f64, want: f64| {
+            if (got - want).abs() > 1e-8 {
+                bad.push(format!("{what}: {got} vs {want}"));
+            }
+        };
+        cmp("trace", rep.norm, r["trace"].as_f64().unwrap());
+        for (k, m) in rep.modes.iter().enumerate() {
+            cmp(&format!("x_mean[{k}]"), m.x, r["x_mean"][k].as_f64().unwrap());
+            cmp(&format!("p_mean[{k}]"), m.p, r["p_mean"][k].as_f64().unwrap());
+            cmp(&format!("x_var[{k}]"), m.var_x, r["x_var"][k].as_f64().unwrap());
+            cmp(&format!("p_var[{k}]"), m.var_p, r["p_var"][k].as_f64().unwrap());
+            cmp(&format!("mean_photon[{k}]"), m.n, r["mean_photon"][k].as_f64().unwrap());
+        }
+        if rep.modes.len() != r["modes"].as_u64().unwrap() as usize {
+            bad.push(format!("{} modes vs {}", rep.modes.len(), r["modes"]));
+        }
+        if bad.is_empty() {
+            ok += 1;
+        } else {
+            failures.push(format!("{file} ({:?}): {}", e["ops"], bad.join("; ")));
+        }
+    }
+    eprintln!("corpus: {ok} match, {} skipped (unsupported: {skipped:?})", skipped.len());
+    assert!(failures.is_empty(), "{} failures:\n{}", failures.len(), failures.join("\n"));
+    assert!(ok >= 1);
+}
