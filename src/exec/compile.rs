@@ -203,11 +203,12 @@ impl Circuit {
             return Err(ExecError::BadCutoff);
         }
         let modes = program.modes.max(1);
+        // Channels and mixed preparations need a density matrix.
         let mixed = opts.mixed
-            || program
-                .ops
-                .iter()
-                .any(|o| gates::lookup(&o.name).is_some_and(|d| d.form == Form::Channel));
+            || program.ops.iter().any(|o| {
+                matches!(o.name.as_str(), "Thermal" | "DensityMatrix")
+                    || gates::lookup(&o.name).is_some_and(|d| d.form == Form::Channel)
+            });
         let axes = if mixed { 2 * modes } else { modes };
         let too_large = |what: &'static str, bytes: u128| ExecError::TooLarge {
             what,
@@ -225,7 +226,7 @@ impl Circuit {
         let mut tape = Tape::for_program(program);
         let mut gates_v: Vec<GateInst> = Vec::new();
         let mut touched = vec![false; modes];
-        let mut fock = vec![0usize; modes];
+        let mut init_modes: Vec<ModeInit> = vec![ModeInit::Ket(basis(0, c)); modes];
         let mut mats_len = 0usize;
         let tables_sum = SectorTable::new(c, false);
         let tables_diff = SectorTable::new(c, true);
@@ -243,81 +244,32 @@ impl Circuit {
                 op: name.to_string(),
                 why: why.to_string(),
             };
+            let bad = |why: String| ExecError::BadArgument {
+                op: name.to_string(),
+                why,
+            };
             for &m in &op.modes {
                 if m >= modes {
-                    return Err(ExecError::BadArgument {
-                        op: name.to_string(),
-                        why: format!("mode {m} out of range"),
-                    });
+                    return Err(bad(format!("mode {m} out of range")));
                 }
             }
-            match name {
-                "Vacuum" | "Vac" => {
-                    for &m in &op.modes {
-                        if touched[m] {
-                            return Err(unsupported(
-                                "a preparation on a mode already acted on (would need a reset)",
-                            ));
-                        }
+            // State preparations with constant arguments on untouched modes set the initial
+            // product state; parametrised ones (Coherent, Squeezed, DisplacedSqueezed) are
+            // gates on the vacuum below.
+            if let Some(init) = constant_preparation(op, c)? {
+                for &m in &op.modes {
+                    if touched[m] {
+                        return Err(unsupported(
+                            "a preparation on a mode already acted on (would need a reset)",
+                        ));
                     }
-                    continue;
+                    touched[m] = true;
+                    init_modes[m] = init.clone();
                 }
-                "Fock" => {
-                    let n = match op.args.first() {
-                        Some(Arg::Value(Value::Int(n))) if *n >= 0 => *n as usize,
-                        _ => {
-                            return Err(ExecError::BadArgument {
-                                op: name.to_string(),
-                                why: "needs a non-negative integer photon number".to_string(),
-                            })
-                        }
-                    };
-                    for &m in &op.modes {
-                        if touched[m] {
-                            return Err(unsupported(
-                                "a preparation on a mode already acted on (would need a reset)",
-                            ));
-                        }
-                        if n >= c {
-                            return Err(ExecError::BadArgument {
-                                op: name.to_string(),
-                                why: format!("photon number {n} is not below the cutoff {c}"),
-                            });
-                        }
-                        fock[m] = n;
-                        touched[m] = true;
-                    }
-                    continue;
-                }
-                _ => {}
+                continue;
             }
-            // DisplacedSqueezed(r_d, phi_d, r_s, phi_s) = D(r_d, phi_d) S(r_s, phi_s) |0>.
-            let parts: Vec<(&'static GateDef, Vec<Option<Arg>>)> = if name == "DisplacedSqueezed" {
-                let names = ["r_d", "phi_d", "r_s", "phi_s"];
-                let mut a: Vec<Option<Arg>> = op.args.iter().cloned().map(Some).collect();
-                a.resize(4, None);
-                for (k, v) in &op.kwargs {
-                    if let Some(i) = names.iter().position(|n| n == k) {
-                        a[i] = Some(v.clone());
-                    }
-                }
-                let sq = gates::lookup("Squeezed").ok_or_else(|| unsupported("internal"))?;
-                let co = gates::lookup("Coherent").ok_or_else(|| unsupported("internal"))?;
-                vec![
-                    (sq, vec![a[2].clone(), a[3].clone()]),
-                    (co, vec![a[0].clone(), a[1].clone()]),
-                ]
-            } else {
-                let def = gates::lookup(name).ok_or_else(|| {
-                    if name.starts_with("Measure") {
-                        unsupported("measurements are not supported by the differentiable executor")
-                    } else {
-                        unsupported("not in the executor's gate catalogue yet")
-                    }
-                })?;
-                vec![(def, resolve_args(def, name, &op.args, &op.kwargs)?)]
-            };
-            let prep = name == "DisplacedSqueezed" || parts[0].0.preparation;
+            let parts = expand(&mut tape, op)?;
+            let prep = matches!(name, "Coherent" | "Squeezed" | "DisplacedSqueezed");
             for &m in &op.modes {
                 if prep && touched[m] {
                     return Err(unsupported(
@@ -325,44 +277,23 @@ impl Circuit {
                     ));
                 }
             }
-            for (def, args) in parts {
-                if op.modes.len() != def.form.modes() {
-                    return Err(ExecError::BadArgument {
-                        op: name.to_string(),
-                        why: format!(
-                            "acts on {} mode(s), got {}",
-                            def.form.modes(),
-                            op.modes.len()
-                        ),
-                    });
+            for (def, ids, gate_modes) in parts {
+                if gate_modes.len() != def.form.modes() {
+                    return Err(bad(format!(
+                        "acts on {} mode(s), got {}",
+                        def.form.modes(),
+                        gate_modes.len()
+                    )));
                 }
-                if def.form.modes() == 2 && op.modes[0] == op.modes[1] {
-                    return Err(ExecError::BadArgument {
-                        op: name.to_string(),
-                        why: "the two modes must differ".to_string(),
-                    });
+                if def.form.modes() == 2 && gate_modes[0] == gate_modes[1] {
+                    return Err(bad("the two modes must differ".to_string()));
                 }
-                let mut ids = Vec::with_capacity(args.len());
-                for (i, a) in args.iter().enumerate() {
-                    let id = match a {
-                        Some(Arg::Value(v)) => tape.constant(value_f64(name, v)?),
-                        Some(Arg::Expr(e)) => tape.add_expr(e)?,
-                        None => match def.defaults[i] {
-                            Some(d) => tape.constant(d),
-                            None => {
-                                return Err(ExecError::BadArgument {
-                                    op: name.to_string(),
-                                    why: format!("missing argument `{}`", def.params[i]),
-                                })
-                            }
-                        },
-                    };
+                for &id in &ids {
                     if tape.deps(id).measured {
                         return Err(unsupported(
                             "measured values (feed-forward) are not supported yet",
                         ));
                     }
-                    ids.push(id);
                 }
                 let input_dep = ids.iter().any(|&i| tape.deps(i).input);
                 let need_grad = ids
@@ -374,13 +305,13 @@ impl Circuit {
                 mats_len = d + len * ids.len();
                 has_vgate |= def.name == "Vgate";
                 let m1 = if def.form.modes() == 2 {
-                    op.modes[1]
+                    gate_modes[1]
                 } else {
                     0
                 };
                 gates_v.push(GateInst {
                     def,
-                    modes: [op.modes[0], m1],
+                    modes: [gate_modes[0], m1],
                     args: ids,
                     input_dep,
                     need_grad,
@@ -536,14 +467,7 @@ impl Circuit {
             }
         }
 
-        let mut init = vec![C::new(0.0, 0.0); geom.len];
-        let kg = Geometry::new(c, modes);
-        let idx: usize = (0..modes).map(|m| fock[m] * kg.stride(m)).sum();
-        if mixed {
-            init[idx * kg.len + idx] = C::new(1.0, 0.0);
-        } else {
-            init[idx] = C::new(1.0, 0.0);
-        }
+        let init = product_state(&init_modes, c, mixed);
 
         let slots: Vec<ObsSlot> = tape.observables().to_vec();
         let obs = Observables::new(&slots, modes, c, mixed);
@@ -603,6 +527,359 @@ impl Circuit {
             geom,
             tape,
         })
+    }
+}
+
+/// The initial state of one mode.
+#[derive(Clone, Debug)]
+enum ModeInit {
+    Ket(Vec<C>),
+    Rho(Vec<C>),
+}
+
+fn basis(n: usize, c: usize) -> Vec<C> {
+    let mut v = vec![C::new(0.0, 0.0); c];
+    v[n] = C::new(1.0, 0.0);
+    v
+}
+
+fn const_args(op: &crate::ir::program::Op) -> Result<Vec<f64>, ExecError> {
+    op.args
+        .iter()
+        // Catstate's `representation` ("real"/"complex") names a storage, not a value.
+        .filter(|a| !matches!(a, Arg::Value(Value::Str(_))))
+        .map(|a| match a {
+            Arg::Value(v) => value_f64(&op.name, v),
+            Arg::Expr(_) => Err(ExecError::Unsupported {
+                op: op.name.clone(),
+                why: "symbolic arguments of this preparation are not supported".to_string(),
+            }),
+        })
+        .collect()
+}
+
+fn array_arg(op: &crate::ir::program::Op) -> Result<Vec<C>, ExecError> {
+    match op.args.first() {
+        Some(Arg::Value(Value::Array(a))) => Ok(a.data.clone()),
+        _ => Err(ExecError::BadArgument {
+            op: op.name.clone(),
+            why: "needs an array argument".to_string(),
+        }),
+    }
+}
+
+/// Preparations whose state is fixed at compile time (Vacuum, Fock, Catstate, Thermal, Ket,
+/// DensityMatrix); `None` for everything else.
+fn constant_preparation(
+    op: &crate::ir::program::Op,
+    c: usize,
+) -> Result<Option<ModeInit>, ExecError> {
+    let bad = |why: String| ExecError::BadArgument {
+        op: op.name.clone(),
+        why,
+    };
+    if matches!(
+        op.name.as_str(),
+        "Vacuum" | "Vac" | "Fock" | "Catstate" | "Thermal" | "Ket" | "DensityMatrix"
+    ) && op.modes.len() != 1
+    {
+        return Err(bad("acts on one mode".to_string()));
+    }
+    Ok(Some(match op.name.as_str() {
+        "Vacuum" | "Vac" => ModeInit::Ket(basis(0, c)),
+        "Fock" => {
+            let n = match op.args.first() {
+                Some(Arg::Value(Value::Int(n))) if *n >= 0 => *n as usize,
+                Some(Arg::Value(Value::Float(f))) if *f >= 0.0 && f.fract() == 0.0 => *f as usize,
+                _ => return Err(bad("needs a non-negative integer photon number".to_string())),
+            };
+            if n >= c {
+                return Err(bad(format!(
+                    "photon number {n} is not below the cutoff {c}"
+                )));
+            }
+            ModeInit::Ket(basis(n, c))
+        }
+        "Catstate" => {
+            let a = const_args(op)?;
+            let g = |i: usize| a.get(i).copied().unwrap_or(0.0);
+            ModeInit::Ket(crate::sim::dm::cat_ket(g(0), g(1), g(2), c))
+        }
+        "Thermal" => {
+            let a = const_args(op)?;
+            let rho = crate::sim::dm::thermal_rho(a.first().copied().unwrap_or(0.0), c)
+                .map_err(|e| bad(e.to_string()))?;
+            ModeInit::Rho(rho)
+        }
+        "Ket" => {
+            let a = array_arg(op)?;
+            if a.len() > c {
+                return Err(bad(format!("{} amplitudes exceed the cutoff {c}", a.len())));
+            }
+            let mut v = a;
+            v.resize(c, C::new(0.0, 0.0));
+            ModeInit::Ket(v)
+        }
+        "DensityMatrix" => {
+            let a = array_arg(op)?;
+            let n = (a.len() as f64).sqrt() as usize;
+            if n * n != a.len() || n > c {
+                return Err(bad(format!("needs an n x n matrix with n <= {c}")));
+            }
+            let mut r = vec![C::new(0.0, 0.0); c * c];
+            for i in 0..n {
+                for j in 0..n {
+                    r[i * c + j] = a[i * n + j];
+                }
+            }
+            ModeInit::Rho(r)
+        }
+        _ => return Ok(None),
+    }))
+}
+
+/// The product of the per-mode initial states: a ket, or `rho = ⊗ rho_k` (kets as
+/// projectors) laid out as `rho[i * c^M + j]`.
+fn product_state(init: &[ModeInit], c: usize, mixed: bool) -> Vec<C> {
+    let m = init.len();
+    let kg = Geometry::new(c, m);
+    let digit = |i: usize, k: usize| (i / kg.stride(k)) % c;
+    if !mixed {
+        return (0..kg.len)
+            .map(|i| {
+                init.iter()
+                    .enumerate()
+                    .map(|(k, s)| match s {
+                        ModeInit::Ket(v) => v[digit(i, k)],
+                        ModeInit::Rho(_) => C::new(0.0, 0.0),
+                    })
+                    .product()
+            })
+            .collect();
+    }
+    let mut out = vec![C::new(0.0, 0.0); kg.len * kg.len];
+    for i in 0..kg.len {
+        for j in 0..kg.len {
+            out[i * kg.len + j] = init
+                .iter()
+                .enumerate()
+                .map(|(k, s)| {
+                    let (a, b) = (digit(i, k), digit(j, k));
+                    match s {
+                        ModeInit::Ket(v) => v[a] * v[b].conj(),
+                        ModeInit::Rho(r) => r[a * c + b],
+                    }
+                })
+                .product();
+        }
+    }
+    out
+}
+
+/// Tape node of one argument (a constant, an expression, or the default).
+fn arg_node(
+    tape: &mut Tape,
+    op: &str,
+    arg: Option<&Arg>,
+    default: Option<f64>,
+    pname: &str,
+) -> Result<NodeId, ExecError> {
+    match arg {
+        Some(Arg::Value(v)) => Ok(tape.constant(value_f64(op, v)?)),
+        Some(Arg::Expr(e)) => Ok(tape.add_expr(e)?),
+        None => match default {
+            Some(d) => Ok(tape.constant(d)),
+            None => Err(ExecError::BadArgument {
+                op: op.to_string(),
+                why: format!("missing argument `{pname}`"),
+            }),
+        },
+    }
+}
+
+type Part = (&'static GateDef, Vec<NodeId>, Vec<usize>);
+
+fn def(name: &str) -> Result<&'static GateDef, ExecError> {
+    gates::lookup(name).ok_or_else(|| ExecError::Unsupported {
+        op: name.to_string(),
+        why: "internal: missing catalogue entry".to_string(),
+    })
+}
+
+/// One op as primitive gates with argument nodes. Composite gates are decomposed exactly as
+/// SF 0.23's Fock backend does (see `sim::gates::composite`), with the primitive arguments as
+/// tape expressions of the composite's argument, so gradients flow through the decomposition.
+fn expand(tape: &mut Tape, op: &crate::ir::program::Op) -> Result<Vec<Part>, ExecError> {
+    use crate::ir::tape::{Binary as B, Node, Unary as U};
+    use std::f64::consts::{FRAC_PI_2, PI};
+    let name = op.name.as_str();
+    let modes = op.modes.clone();
+    let single = |tape: &mut Tape, default: f64| {
+        let a = op.args.first().or_else(|| op.kwargs.first().map(|k| &k.1));
+        arg_node(tape, name, a, Some(default), "p")
+    };
+    let need_modes = |n: usize| -> Result<(), ExecError> {
+        if modes.len() != n {
+            return Err(ExecError::BadArgument {
+                op: name.to_string(),
+                why: format!("acts on {n} mode(s), got {}", modes.len()),
+            });
+        }
+        Ok(())
+    };
+    let k = |tape: &mut Tape, v: f64| tape.constant(v);
+    let mul = |tape: &mut Tape, a: NodeId, b: NodeId| tape.push(Node::Binary(B::Mul, a, b));
+    let un = |tape: &mut Tape, f: U, a: NodeId| tape.push(Node::Unary(f, a));
+    match name {
+        "Xgate" | "Zgate" => {
+            need_modes(1)?;
+            // Dgate(x / sqrt(2 hbar), 0) resp. Dgate(p / sqrt(2 hbar), pi/2), hbar = 2.
+            let s = single(tape, 0.0)?;
+            let half = k(tape, 0.5);
+            let r = mul(tape, s, half);
+            let phi = k(tape, if name == "Xgate" { 0.0 } else { FRAC_PI_2 });
+            Ok(vec![(def("Dgate")?, vec![r, phi], modes)])
+        }
+        "Fouriergate" | "Fourier" => {
+            need_modes(1)?;
+            let t = k(tape, FRAC_PI_2);
+            Ok(vec![(def("Rgate")?, vec![t], modes)])
+        }
+        "Pgate" => {
+            need_modes(1)?;
+            // t = s/2, r = acosh(sqrt(1 + t^2)) = |asinh t|, theta = atan t,
+            // phi = -sign(t) pi/2 - theta: Sgate(r, phi) then Rgate(theta).
+            let s = single(tape, 0.0)?;
+            let half = k(tape, 0.5);
+            let t = mul(tape, s, half);
+            let ash = un(tape, U::Arcsinh, t);
+            let r = un(tape, U::Abs, ash);
+            let theta = un(tape, U::Arctan, t);
+            let sg = un(tape, U::Sign, t);
+            let mhp = k(tape, -FRAC_PI_2);
+            let a = mul(tape, sg, mhp);
+            let phi = tape.push(Node::Binary(B::Sub, a, theta));
+            Ok(vec![
+                (def("Sgate")?, vec![r, phi], modes.clone()),
+                (def("Rgate")?, vec![theta], modes),
+            ])
+        }
+        "CXgate" | "CZgate" => {
+            need_modes(2)?;
+            // r = asinh(-s/2), theta = atan2(-sech r, -tanh r) / 2:
+            // BS(theta, 0), S(r, 0) | a, S(-r, 0) | b, BS(theta + pi/2, 0);
+            // CZ = R(-pi/2) | b, CX, R(pi/2) | b.
+            let s = single(tape, 1.0)?;
+            let mh = k(tape, -0.5);
+            let x = mul(tape, s, mh);
+            let r = un(tape, U::Arcsinh, x);
+            let ch = un(tape, U::Cosh, r);
+            let one = k(tape, -1.0);
+            let msech = tape.push(Node::Binary(B::Div, one, ch));
+            let th = un(tape, U::Tanh, r);
+            let mth = un(tape, U::Neg, th);
+            let at = tape.push(Node::Binary(B::Atan2, msech, mth));
+            let theta = mul(tape, at, mh);
+            let theta = un(tape, U::Neg, theta); // 0.5 * atan2(..)
+            let hp = k(tape, PI / 2.0);
+            let theta2 = tape.push(Node::Binary(B::Add, theta, hp));
+            let zero = k(tape, 0.0);
+            let mr = un(tape, U::Neg, r);
+            let (a, b) = (modes[0], modes[1]);
+            let mut v = Vec::new();
+            if name == "CZgate" {
+                let m = k(tape, -FRAC_PI_2);
+                v.push((def("Rgate")?, vec![m], vec![b]));
+            }
+            v.push((def("BSgate")?, vec![theta, zero], vec![a, b]));
+            v.push((def("Sgate")?, vec![r, zero], vec![a]));
+            v.push((def("Sgate")?, vec![mr, zero], vec![b]));
+            v.push((def("BSgate")?, vec![theta2, zero], vec![a, b]));
+            if name == "CZgate" {
+                let p = k(tape, FRAC_PI_2);
+                v.push((def("Rgate")?, vec![p], vec![b]));
+            }
+            Ok(v)
+        }
+        "Interferometer" => {
+            let u = array_arg(op)?;
+            let f = crate::sim::gates::interferometer::decompose(&u, modes.len()).map_err(|e| {
+                ExecError::BadArgument {
+                    op: name.to_string(),
+                    why: e.to_string(),
+                }
+            })?;
+            let mut v = Vec::new();
+            for fac in f {
+                match fac.gate {
+                    crate::sim::Gate::Rgate { phi } => {
+                        let p = k(tape, phi);
+                        v.push((def("Rgate")?, vec![p], vec![modes[fac.modes[0]]]));
+                    }
+                    crate::sim::Gate::Passive2 { w } => {
+                        let mut ids = Vec::with_capacity(8);
+                        for z in [w[0][0], w[0][1], w[1][0], w[1][1]] {
+                            ids.push(k(tape, z.re));
+                            ids.push(k(tape, z.im));
+                        }
+                        v.push((
+                            def("Passive2")?,
+                            ids,
+                            vec![modes[fac.modes[0]], modes[fac.modes[1]]],
+                        ));
+                    }
+                    other => {
+                        return Err(ExecError::Unsupported {
+                            op: name.to_string(),
+                            why: format!("decomposition factor {other:?}"),
+                        })
+                    }
+                }
+            }
+            Ok(v)
+        }
+        "DisplacedSqueezed" => {
+            // D(r_d, phi_d) S(r_s, phi_s) |0>: the squeezing first.
+            let names = ["r_d", "phi_d", "r_s", "phi_s"];
+            let mut a: Vec<Option<&Arg>> = op.args.iter().map(Some).collect();
+            a.resize(4, None);
+            for (kw, val) in &op.kwargs {
+                if let Some(i) = names.iter().position(|n| n == kw) {
+                    a[i] = Some(val);
+                }
+            }
+            let mut ids = Vec::new();
+            for (i, x) in a.iter().enumerate() {
+                ids.push(arg_node(tape, name, *x, Some(0.0), names[i])?);
+            }
+            need_modes(1)?;
+            Ok(vec![
+                (def("Squeezed")?, vec![ids[2], ids[3]], modes.clone()),
+                (def("Coherent")?, vec![ids[0], ids[1]], modes),
+            ])
+        }
+        _ => {
+            let d = gates::lookup(name).ok_or_else(|| ExecError::Unsupported {
+                op: name.to_string(),
+                why: if name.starts_with("Measure") {
+                    "measurements are not supported by the differentiable executor".to_string()
+                } else {
+                    "not in the executor's gate catalogue".to_string()
+                },
+            })?;
+            let args = resolve_args(d, name, &op.args, &op.kwargs)?;
+            let mut ids = Vec::with_capacity(args.len());
+            for (i, a) in args.iter().enumerate() {
+                ids.push(arg_node(
+                    tape,
+                    name,
+                    a.as_ref(),
+                    d.defaults[i],
+                    d.params[i],
+                )?);
+            }
+            Ok(vec![(d, ids, modes)])
+        }
     }
 }
 
@@ -820,7 +1097,7 @@ pub(crate) fn check_len(what: &'static str, expected: usize, got: usize) -> Resu
 
 /// Builds gate `g`'s matrix (and derivatives) from the current node values.
 pub(crate) fn build_gate(g: &GateInst, values: &[f64], ctx: &Ctx, mats: &mut [C], derivs: bool) {
-    let mut a = [0.0f64; 4];
+    let mut a = [0.0f64; 8];
     for (x, &id) in a.iter_mut().zip(&g.args) {
         *x = values[id as usize];
     }

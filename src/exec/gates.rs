@@ -197,6 +197,38 @@ fn b_loss(a: &[f64], x: &Ctx, u: &mut [C], mut d: Option<&mut [C]>) {
     }
 }
 
+/// CKgate(kappa) = exp(i kappa n0 n1): diagonal, stored on the diagonals of the n0 + n1
+/// sector blocks (so the two-mode sector kernel applies it).
+fn b_ckgate(a: &[f64], x: &Ctx, u: &mut [C], mut d: Option<&mut [C]>) {
+    u.fill(C::new(0.0, 0.0));
+    if let Some(d) = d.as_deref_mut() {
+        d.fill(C::new(0.0, 0.0));
+    }
+    for n0 in 0..x.c {
+        for n1 in 0..x.c {
+            if let Some(i) = x.sum.index((n0, n1), (n0, n1)) {
+                let k = (n0 * n1) as f64;
+                let z = C::from_polar(1.0, a[0] * k);
+                u[i] = z;
+                if let Some(d) = d.as_deref_mut() {
+                    d[i] = C::new(0.0, k) * z;
+                }
+            }
+        }
+    }
+}
+
+/// A constant passive two-mode gate from its 2x2 mode matrix `W` (args: re, im of W00, W01,
+/// W10, W11), as Interferometer factors; constants only, so no derivatives are asked for.
+fn b_passive2(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
+    let z = |i: usize| C::new(a[2 * i], a[2 * i + 1]);
+    let w = [[z(0), z(1)], [z(2), z(3)]];
+    g::passive::matrix(&w, x.sim_sum, u);
+    if let Some(d) = d {
+        d.fill(C::new(0.0, 0.0));
+    }
+}
+
 const PI_4: f64 = std::f64::consts::FRAC_PI_4;
 
 /// Every operation the executor runs.
@@ -289,6 +321,26 @@ pub static GATES: &[GateDef] = &[
         defaults: &[None, Some(0.0)],
         active: &[0],
         build: b_s2gate,
+        preparation: false,
+    },
+    GateDef {
+        name: "CKgate",
+        form: Form::SectorSum,
+        params: &["kappa"],
+        defaults: &[None],
+        active: &[],
+        build: b_ckgate,
+        preparation: false,
+    },
+    GateDef {
+        name: "Passive2",
+        form: Form::SectorSum,
+        params: &[
+            "w00re", "w00im", "w01re", "w01im", "w10re", "w10im", "w11re", "w11im",
+        ],
+        defaults: &[None; 8],
+        active: &[],
+        build: b_passive2,
         preparation: false,
     },
     GateDef {
