@@ -141,6 +141,12 @@ mod random_programs {
         ("MZgate", 2, 2, 1.0),
         ("S2gate", 2, 2, 0.4),
         ("LossChannel", 1, 1, 0.0),
+        ("Xgate", 1, 1, 0.8),
+        ("Zgate", 1, 1, 0.8),
+        ("Pgate", 1, 1, 0.5),
+        ("CXgate", 1, 2, 0.5),
+        ("CZgate", 1, 2, 0.5),
+        ("CKgate", 1, 2, 0.5),
     ];
 
     fn program(modes: usize, cutoff: usize, spec: &[(usize, u8, u8, usize, usize)]) -> Program {
@@ -255,7 +261,7 @@ mod random_programs {
             modes in 1usize..=3,
             cutoff in 4usize..=6,
             spec in proptest::collection::vec(
-                (0usize..9, any::<u8>(), any::<u8>(), 0usize..N_PARAMS, 0usize..6), 1..7),
+                (0usize..15, any::<u8>(), any::<u8>(), 0usize..N_PARAMS, 0usize..6), 1..7),
             params in proptest::collection::vec(-1.0f64..1.0, N_PARAMS),
             x in proptest::collection::vec(-1.0f64..1.0, 2),
         ) {
