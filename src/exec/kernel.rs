@@ -157,30 +157,70 @@ fn cj(z: C, conj: bool) -> C {
     }
 }
 
+/// `sum_k op(u_k) x_k` with `op` = identity or conj (`CJ`), with two independent
+/// accumulators so the sum is not one serial dependency chain.
+#[inline(always)]
+fn dot<const CJ: bool>(u: &[C], x: &[C]) -> C {
+    let n = u.len().min(x.len());
+    let (u, x) = (&u[..n], &x[..n]);
+    let (mut r0, mut i0, mut r1, mut i1) = (0.0, 0.0, 0.0, 0.0);
+    let mut uc = u.chunks_exact(2);
+    let mut xc = x.chunks_exact(2);
+    for (a, b) in (&mut uc).zip(&mut xc) {
+        let (ai0, ai1) = if CJ {
+            (-a[0].im, -a[1].im)
+        } else {
+            (a[0].im, a[1].im)
+        };
+        r0 += a[0].re * b[0].re - ai0 * b[0].im;
+        i0 += a[0].re * b[0].im + ai0 * b[0].re;
+        r1 += a[1].re * b[1].re - ai1 * b[1].im;
+        i1 += a[1].re * b[1].im + ai1 * b[1].re;
+    }
+    if let (Some(a), Some(b)) = (uc.remainder().first(), xc.remainder().first()) {
+        let ai = if CJ { -a.im } else { a.im };
+        r0 += a.re * b.re - ai * b.im;
+        i0 += a.re * b.im + ai * b.re;
+    }
+    C::new(r0 + r1, i0 + i1)
+}
+
+/// `out += a * x` elementwise.
+#[inline(always)]
+fn axpy(a: C, x: &[C], out: &mut [C]) {
+    for (o, v) in out.iter_mut().zip(x) {
+        o.re += a.re * v.re - a.im * v.im;
+        o.im += a.re * v.im + a.im * v.re;
+    }
+}
+
 /// `out = A inp` for a dense `c x c` matrix on the axis of stride `s` (`conj`: use conj(A)).
-pub fn dense_apply(g: &Geometry, s: usize, m: &[C], conj: bool, inp: &[C], out: &mut [C]) {
+#[inline(always)]
+fn dense_apply_impl(g: &Geometry, s: usize, m: &[C], conj: bool, inp: &[C], out: &mut [C]) {
+    if conj {
+        dense_apply_cj::<true>(g, s, m, inp, out)
+    } else {
+        dense_apply_cj::<false>(g, s, m, inp, out)
+    }
+}
+
+#[inline(always)]
+fn dense_apply_cj<const CJ: bool>(g: &Geometry, s: usize, m: &[C], inp: &[C], out: &mut [C]) {
     let c = g.c;
     let block = c * s;
     for (ib, ob) in inp.chunks_exact(block).zip(out.chunks_exact_mut(block)) {
         if s == 1 {
             for (row, o) in m.chunks_exact(c).zip(ob.iter_mut()) {
-                let mut acc = C::new(0.0, 0.0);
-                for (u, x) in row.iter().zip(ib) {
-                    acc += cj(*u, conj) * x;
-                }
-                *o = acc;
+                *o = dot::<CJ>(row, ib);
             }
         } else {
             for (row, orow) in m.chunks_exact(c).zip(ob.chunks_exact_mut(s)) {
                 orow.fill(C::new(0.0, 0.0));
                 for (u, irow) in row.iter().zip(ib.chunks_exact(s)) {
-                    let u = cj(*u, conj);
-                    if u == C::new(0.0, 0.0) {
+                    if *u == C::new(0.0, 0.0) {
                         continue;
                     }
-                    for (o, x) in orow.iter_mut().zip(irow) {
-                        *o += u * x;
-                    }
+                    axpy(cj(*u, CJ), irow, orow);
                 }
             }
         }
@@ -188,20 +228,27 @@ pub fn dense_apply(g: &Geometry, s: usize, m: &[C], conj: bool, inp: &[C], out: 
 }
 
 /// `out = A^H inp` (the adjoint application of [`dense_apply`]).
-pub fn dense_adjoint(g: &Geometry, s: usize, m: &[C], conj: bool, inp: &[C], out: &mut [C]) {
+#[inline(always)]
+fn dense_adjoint_impl(g: &Geometry, s: usize, m: &[C], conj: bool, inp: &[C], out: &mut [C]) {
     let c = g.c;
     let block = c * s;
     for (ib, ob) in inp.chunks_exact(block).zip(out.chunks_exact_mut(block)) {
         ob.fill(C::new(0.0, 0.0));
         // out[n] = sum_m conj(A[m][n]) in[m]
-        for (row, irow) in m.chunks_exact(c).zip(ib.chunks_exact(s)) {
-            for (u, orow) in row.iter().zip(ob.chunks_exact_mut(s)) {
-                let u = cj(*u, !conj);
-                if u == C::new(0.0, 0.0) {
-                    continue;
+        if s == 1 {
+            for (row, x) in m.chunks_exact(c).zip(ib) {
+                // out[n] += op(A[m][n]) x_m with op = conj (or identity for conj kernels)
+                for (o, u) in ob.iter_mut().zip(row) {
+                    *o += cj(*u, !conj) * x;
                 }
-                for (o, x) in orow.iter_mut().zip(irow) {
-                    *o += u * x;
+            }
+        } else {
+            for (row, irow) in m.chunks_exact(c).zip(ib.chunks_exact(s)) {
+                for (u, orow) in row.iter().zip(ob.chunks_exact_mut(s)) {
+                    if *u == C::new(0.0, 0.0) {
+                        continue;
+                    }
+                    axpy(cj(*u, !conj), irow, orow);
                 }
             }
         }
@@ -209,25 +256,72 @@ pub fn dense_adjoint(g: &Geometry, s: usize, m: &[C], conj: bool, inp: &[C], out
 }
 
 /// `W[m][n] = sum conj(gout[..m..]) psi[..n..]` on the axis of stride `s` (written, not added).
-pub fn dense_weights(g: &Geometry, s: usize, gout: &[C], psi: &[C], w: &mut [C]) {
+#[inline(always)]
+fn dense_weights_impl(g: &Geometry, s: usize, gout: &[C], psi: &[C], w: &mut [C]) {
     let c = g.c;
     let block = c * s;
     w.fill(C::new(0.0, 0.0));
     for (gb, pb) in gout.chunks_exact(block).zip(psi.chunks_exact(block)) {
-        for (grow, wrow) in gb.chunks_exact(s).zip(w.chunks_exact_mut(c)) {
-            for (prow, wv) in pb.chunks_exact(s).zip(wrow.iter_mut()) {
-                let mut acc = C::new(0.0, 0.0);
-                for (x, y) in grow.iter().zip(prow) {
-                    acc += x.conj() * y;
+        if s == 1 {
+            for (gm, wrow) in gb.iter().zip(w.chunks_exact_mut(c)) {
+                axpy(gm.conj(), pb, wrow);
+            }
+        } else {
+            for (grow, wrow) in gb.chunks_exact(s).zip(w.chunks_exact_mut(c)) {
+                for (prow, wv) in pb.chunks_exact(s).zip(wrow.iter_mut()) {
+                    *wv += dot::<true>(grow, prow);
                 }
-                *wv += acc;
+            }
+        }
+    }
+}
+
+/// As [`dense_weights`] but only the entries with `|m - n| <= band` (the rest are left 0):
+/// enough for banded observables (`x_phi`: band 1, its square: band 2, `n`: band 0).
+#[inline(always)]
+fn dense_weights_banded_impl(
+    g: &Geometry,
+    s: usize,
+    band: usize,
+    gout: &[C],
+    psi: &[C],
+    w: &mut [C],
+) {
+    let c = g.c;
+    let block = c * s;
+    w.fill(C::new(0.0, 0.0));
+    for (gb, pb) in gout.chunks_exact(block).zip(psi.chunks_exact(block)) {
+        for m in 0..c {
+            let grow = &gb[m * s..(m + 1) * s];
+            for n in m.saturating_sub(band)..(m + band + 1).min(c) {
+                w[m * c + n] += dot::<true>(grow, &pb[n * s..(n + 1) * s]);
+            }
+        }
+    }
+}
+
+/// `out = A inp` for a banded `A` (entries with `|m - n| > band` ignored).
+#[inline(always)]
+fn dense_apply_banded_impl(g: &Geometry, s: usize, band: usize, m: &[C], inp: &[C], out: &mut [C]) {
+    let c = g.c;
+    let block = c * s;
+    for (ib, ob) in inp.chunks_exact(block).zip(out.chunks_exact_mut(block)) {
+        for r in 0..c {
+            let orow = &mut ob[r * s..(r + 1) * s];
+            orow.fill(C::new(0.0, 0.0));
+            for n in r.saturating_sub(band)..(r + band + 1).min(c) {
+                let u = m[r * c + n];
+                if u != C::new(0.0, 0.0) {
+                    axpy(u, &ib[n * s..(n + 1) * s], orow);
+                }
             }
         }
     }
 }
 
 /// `out = diag(d) inp` on the axis of stride `s`.
-pub fn diag_apply(g: &Geometry, s: usize, d: &[C], conj: bool, inp: &[C], out: &mut [C]) {
+#[inline(always)]
+fn diag_apply_impl(g: &Geometry, s: usize, d: &[C], conj: bool, inp: &[C], out: &mut [C]) {
     let block = g.c * s;
     for (ib, ob) in inp.chunks_exact(block).zip(out.chunks_exact_mut(block)) {
         for ((irow, orow), dv) in ib.chunks_exact(s).zip(ob.chunks_exact_mut(s)).zip(d) {
@@ -240,7 +334,8 @@ pub fn diag_apply(g: &Geometry, s: usize, d: &[C], conj: bool, inp: &[C], out: &
 }
 
 /// `W[n] = sum conj(gout[..n..]) psi[..n..]`.
-pub fn diag_weights(g: &Geometry, s: usize, gout: &[C], psi: &[C], w: &mut [C]) {
+#[inline(always)]
+fn diag_weights_impl(g: &Geometry, s: usize, gout: &[C], psi: &[C], w: &mut [C]) {
     let block = g.c * s;
     w.fill(C::new(0.0, 0.0));
     for (gb, pb) in gout.chunks_exact(block).zip(psi.chunks_exact(block)) {
@@ -255,7 +350,8 @@ pub fn diag_weights(g: &Geometry, s: usize, gout: &[C], psi: &[C], w: &mut [C]) 
 }
 
 /// `out = T inp` for a sector map (block data laid out as in `table`).
-pub fn sector_apply(
+#[inline(always)]
+fn sector_apply_impl(
     table: &SectorTable,
     offs: &SectorOffsets,
     data: &[C],
@@ -268,18 +364,23 @@ pub fn sector_apply(
             let el = &offs.elem[start..start + size];
             let blk = &data[doff..doff + size * size];
             for (row, &eo) in blk.chunks_exact(size).zip(el) {
-                let mut acc = C::new(0.0, 0.0);
-                for (u, &ei) in row.iter().zip(el) {
-                    acc += cj(*u, conj) * inp[base + ei];
+                let (mut a0, mut a1) = (C::new(0.0, 0.0), C::new(0.0, 0.0));
+                let mut pairs = row.iter().zip(el);
+                while let Some((u, &ei)) = pairs.next() {
+                    a0 += cj(*u, conj) * inp[base + ei];
+                    if let Some((u, &ei)) = pairs.next() {
+                        a1 += cj(*u, conj) * inp[base + ei];
+                    }
                 }
-                out[base + eo] = acc;
+                out[base + eo] = a0 + a1;
             }
         }
     }
 }
 
 /// `out = T^H inp` for a sector map.
-pub fn sector_adjoint(
+#[inline(always)]
+fn sector_adjoint_impl(
     table: &SectorTable,
     offs: &SectorOffsets,
     data: &[C],
@@ -303,7 +404,8 @@ pub fn sector_adjoint(
 }
 
 /// Block weights `W[row][col] = sum conj(gout[row]) psi[col]` in the layout of the data.
-pub fn sector_weights(
+#[inline(always)]
+fn sector_weights_impl(
     table: &SectorTable,
     offs: &SectorOffsets,
     gout: &[C],
@@ -324,6 +426,61 @@ pub fn sector_weights(
         }
     }
 }
+
+
+/// Public kernels: each runs its `_impl` body compiled for AVX2 when the CPU has it (checked
+/// at run time, so the binary stays portable), else the baseline build. Same arithmetic in
+/// both (no FMA contraction), so results do not depend on the CPU.
+macro_rules! dispatch {
+    ($(#[$doc:meta])* $name:ident => $imp:ident ( $($arg:ident : $ty:ty),* )) => {
+        $(#[$doc])*
+        pub fn $name($($arg: $ty),*) {
+            #[cfg(target_arch = "x86_64")]
+            {
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    #[target_feature(enable = "avx2")]
+                    fn fast($($arg: $ty),*) {
+                        $imp($($arg),*)
+                    }
+                    // SAFETY: the CPU supports AVX2 (checked just above).
+                    return unsafe { fast($($arg),*) };
+                }
+            }
+            $imp($($arg),*)
+        }
+    };
+}
+
+dispatch!(
+    /// `out = A inp` for a dense `c x c` matrix on the axis of stride `s` (`conj`: conj(A)).
+    dense_apply => dense_apply_impl(g: &Geometry, s: usize, m: &[C], conj: bool, inp: &[C], out: &mut [C]));
+dispatch!(
+    /// `out = A^H inp` (the adjoint application of [`dense_apply`]).
+    dense_adjoint => dense_adjoint_impl(g: &Geometry, s: usize, m: &[C], conj: bool, inp: &[C], out: &mut [C]));
+dispatch!(
+    /// `W[m][n] = sum conj(gout[..m..]) psi[..n..]` on the axis of stride `s` (overwritten).
+    dense_weights => dense_weights_impl(g: &Geometry, s: usize, gout: &[C], psi: &[C], w: &mut [C]));
+dispatch!(
+    /// [`dense_weights`] restricted to `|m - n| <= band` (other entries 0).
+    dense_weights_banded => dense_weights_banded_impl(g: &Geometry, s: usize, band: usize, gout: &[C], psi: &[C], w: &mut [C]));
+dispatch!(
+    /// `out = A inp` for a banded `A` (entries with `|m - n| > band` ignored).
+    dense_apply_banded => dense_apply_banded_impl(g: &Geometry, s: usize, band: usize, m: &[C], inp: &[C], out: &mut [C]));
+dispatch!(
+    /// `out = diag(d) inp` on the axis of stride `s`.
+    diag_apply => diag_apply_impl(g: &Geometry, s: usize, d: &[C], conj: bool, inp: &[C], out: &mut [C]));
+dispatch!(
+    /// `W[n] = sum conj(gout[..n..]) psi[..n..]`.
+    diag_weights => diag_weights_impl(g: &Geometry, s: usize, gout: &[C], psi: &[C], w: &mut [C]));
+dispatch!(
+    /// `out = T inp` for a sector map (block data laid out as in `table`).
+    sector_apply => sector_apply_impl(table: &SectorTable, offs: &SectorOffsets, data: &[C], conj: bool, inp: &[C], out: &mut [C]));
+dispatch!(
+    /// `out = T^H inp` for a sector map.
+    sector_adjoint => sector_adjoint_impl(table: &SectorTable, offs: &SectorOffsets, data: &[C], conj: bool, inp: &[C], out: &mut [C]));
+dispatch!(
+    /// Block weights `W[row][col] = sum conj(gout[row]) psi[col]` in the layout of the data.
+    sector_weights => sector_weights_impl(table: &SectorTable, offs: &SectorOffsets, gout: &[C], psi: &[C], w: &mut [C]));
 
 /// `Re sum dA ∘ W` (with `conj`: `Re sum conj(dA) ∘ W`): a parameter derivative from weights.
 pub fn contract(da: &[C], w: &[C], conj: bool) -> f64 {

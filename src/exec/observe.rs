@@ -11,7 +11,10 @@
 //! cotangent of `L = Re sum B∘R_k` (B Hermitian) is `g = 2 B_k psi` for a ket and
 //! `G = B_k ⊗ 1` for a density matrix (with `dL = Re <G, d rho>`).
 
-use crate::exec::kernel::{dense_apply, dense_weights, Geometry};
+use crate::exec::kernel::{dense_apply_banded, dense_weights_banded, Geometry};
+
+/// Every operator here lies within two diagonals of the main one (`x_phi^2` reaches `m - n = 2`).
+const BAND: usize = 2;
 use crate::ir::program::{ObservableKind, Stat};
 use crate::ir::tape::ObsSlot;
 use num_complex::Complex64 as C;
@@ -134,7 +137,7 @@ impl Observables {
             let r = &mut self.r[k];
             if !self.mixed {
                 // R_k[n][m] = sum conj(psi[..n..]) psi[..m..]
-                dense_weights(&self.geom, self.geom.stride(k), state, state, r);
+                dense_weights_banded(&self.geom, self.geom.stride(k), BAND, state, state, r);
             } else {
                 // rho_k[m][n] = sum_rest rho[(rest, m), (rest, n)]; R_k[n][m] = rho_k[m][n].
                 r.fill(C::new(0.0, 0.0));
@@ -213,11 +216,11 @@ impl Observables {
             }
             let b = &self.b[k];
             if !self.mixed {
-                dense_apply(
+                dense_apply_banded(
                     &self.geom,
                     self.geom.stride(k),
+                    BAND,
                     b,
-                    false,
                     state,
                     &mut self.scratch,
                 );
