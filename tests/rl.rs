@@ -845,6 +845,14 @@ fn circuit_policy_reports_missing_executor() {
         .to_string();
     assert!(e.contains("photonic policies need the executor"), "{e}");
     let cfg = Config {
+        env: "mountaincar".into(),
+        ..small_cfg(1, 1)
+    };
+    let e = train::train(&cfg, &run, &RunOptions::default(), &NoProgress)
+        .expect_err("unknown env")
+        .to_string();
+    assert!(e.contains("unknown environment `mountaincar`"), "{e}");
+    let cfg = Config {
         policy: "mlp:x".into(),
         ..small_cfg(1, 1)
     };

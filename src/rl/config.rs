@@ -29,6 +29,8 @@ pub struct Config {
     pub circuit: String,
     /// Output name read from the circuit (`--logits NAME`).
     pub logits: String,
+    /// Environment: `cartpole`.
+    pub env: String,
     pub agents: usize,
     pub episodes: usize,
     pub seed: u64,
@@ -74,6 +76,7 @@ impl Default for Config {
             policy: "circuit".into(),
             circuit: String::new(),
             logits: "logits".into(),
+            env: "cartpole".into(),
             agents: 20,
             episodes: 1000,
             seed: 0,
@@ -218,6 +221,9 @@ pub struct TrainArgs {
     pub policy: Option<String>,
     #[arg(long)]
     pub logits: Option<String>,
+    /// Environment (`cartpole`).
+    #[arg(long)]
+    pub env: Option<String>,
     #[arg(long)]
     pub agents: Option<usize>,
     #[arg(long)]
@@ -290,6 +296,7 @@ impl TrainArgs {
             label,
             policy,
             logits,
+            env,
             agents,
             episodes,
             seed,

@@ -119,6 +119,17 @@ pub struct RunOptions {
     pub interrupt_after: Option<usize>,
 }
 
+/// Build the environment named by `cfg.env`, its resets seeded by `seed`. New environments
+/// (including ones served by an external process) are added here, not in the trainer.
+pub fn build_env(cfg: &Config, seed: u64) -> Result<Box<dyn Env>, TrainError> {
+    match cfg.env.as_str() {
+        "cartpole" => Ok(Box::new(CartPole::new(seed, cfg.horizon, cfg.obs))),
+        other => Err(TrainError::Config(format!(
+            "unknown environment `{other}` (available: cartpole)"
+        ))),
+    }
+}
+
 /// Build the actor for `cfg.policy`.
 ///
 /// THE PLACE WHERE PHOTONIC POLICIES GET WIRED IN: `policy = "circuit"` must compile
@@ -207,7 +218,7 @@ struct Agent {
     actor_opt: Adam,
     critic_opt: Adam,
     rng: ChaCha8Rng,
-    env: CartPole,
+    env: Box<dyn Env>,
     buffer: Buffer,
     returns: Vec<f64>,
     skipped: u64,
@@ -218,7 +229,7 @@ struct Agent {
 impl Agent {
     fn fresh(cfg: &Config, agent: usize) -> Result<Self, TrainError> {
         let seed = agent_seed(cfg.seed, agent);
-        let env = CartPole::new(seed, cfg.horizon, cfg.obs);
+        let env = build_env(cfg, seed)?;
         let (od, na) = (env.obs_dim(), env.num_actions());
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let actor = build_policy(cfg, od, na, &mut rng)?;
@@ -489,7 +500,13 @@ pub fn train(
 ) -> Result<Summary, TrainError> {
     cfg.validate().map_err(TrainError::Config)?;
     // Fail early (before creating files) if the policy cannot be built.
-    build_policy(cfg, 2, 2, &mut ChaCha8Rng::seed_from_u64(0))?;
+    let env = build_env(cfg, 0)?;
+    build_policy(
+        cfg,
+        env.obs_dim(),
+        env.num_actions(),
+        &mut ChaCha8Rng::seed_from_u64(0),
+    )?;
     std::fs::create_dir_all(run).map_err(io(run))?;
     let toml = cfg.to_toml().map_err(TrainError::Config)?;
     let cpath = run.join("config.toml");
@@ -594,7 +611,7 @@ pub fn eval(
 ) -> Result<EvalResult, TrainError> {
     let st = checkpoint::load(ckpt)?;
     let cfg = st.config.clone();
-    let mut env = CartPole::new(seed, cfg.horizon, cfg.obs);
+    let mut env = build_env(&cfg, seed)?;
     let (od, na) = (env.obs_dim(), env.num_actions());
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut actor = build_policy(&cfg, od, na, &mut rng)?;
