@@ -26,6 +26,7 @@ pub trait PolicyModel: Send {
         }
     }
     /// Which parameters the L2 penalty (alpha) applies to: active-gate magnitudes for circuits.
+    /// Fixed for the life of the model (the trainer reads it once).
     fn l2_mask(&self) -> Vec<bool>;
     /// Mean squared norm of the truncated state over the `logits` calls since the last call
     /// of this method (then reset); `None` for models without a state (MLPs).

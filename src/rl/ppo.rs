@@ -325,7 +325,9 @@ pub fn update<R: Rng>(
     s.dlogits.resize(p.minibatch.max(1) * na, 0.0);
     s.z.resize(na, 0.0);
     s.logp.resize(na, 0.0);
-    s.mask = actor.l2_mask();
+    if s.mask.len() != actor.num_params() {
+        s.mask = actor.l2_mask();
+    }
     let mb = p.minibatch.max(1);
     let mut nmb = 0usize;
     for _ in 0..p.epochs {

@@ -291,6 +291,22 @@ impl Agent {
                 "parameter counts do not match the configured policy".into()
             ));
         }
+        let b = &st.buffer;
+        let (od, na) = (a.env.obs_dim(), a.env.num_actions());
+        let n = b.actions.len();
+        let buffer_ok = (n == 0 || (b.obs_dim == od && b.num_actions == na))
+            && b.obs.len() == n * b.obs_dim
+            && b.next_obs.len() == n * b.obs_dim
+            && b.old_logp.len() == n * b.num_actions
+            && b.rewards.len() == n
+            && b.terminated.len() == n
+            && b.ends.len() == n
+            && b.actions.iter().all(|&x| x < na);
+        if !buffer_ok {
+            return Err(bad(
+                "buffered transitions are inconsistent with the environment".into(),
+            ));
+        }
         if st.returns.len() != st.episode {
             return Err(bad(
                 "returns history does not match the episode counter".into()
@@ -303,6 +319,8 @@ impl Agent {
         a.rng = chacha_restore(&st.rng).map_err(bad)?;
         a.env.set_rng_words(&st.env_rng).map_err(bad)?;
         a.buffer = st.buffer;
+        a.buffer.obs_dim = od;
+        a.buffer.num_actions = na;
         a.episode = st.episode;
         a.returns = st.returns;
         a.skipped = st.skipped_updates;
