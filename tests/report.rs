@@ -673,3 +673,126 @@ fn number_formatting() {
     assert_eq!(l.placed[0].args.chars().count(), draw::MAX_ARG_CHARS);
     assert!(l.placed[0].args.ends_with('…'));
 }
+
+// ------------------------------------------------------------------ circuits from files
+
+fn compile_fixture(name: &str) -> Program {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/report")
+        .join(name);
+    match cvc::compile(&path, &cvc::Options::default()) {
+        Ok(p) => p,
+        Err(d) => panic!("{name} does not compile: {d:?}"),
+    }
+}
+
+fn texts_of(svg: &str) -> Vec<String> {
+    let doc = roxmltree::Document::parse(svg).expect("SVG is well-formed XML");
+    doc.descendants()
+        .filter(|n| n.tag_name().name() == "text")
+        .filter_map(|n| n.text().map(|t| t.trim().to_string()))
+        .collect()
+}
+
+#[test]
+fn reupload_file_drawing() {
+    let p = compile_fixture("cartpole_reupload.cv");
+    let svg = draw::to_svg(&p);
+    dump("cartpole_reupload.svg", &svg);
+    // The paper's circuit: 2 squeezers, then 3 layers of 2 encoding D + 12 trainable gates.
+    assert_eq!(p.ops.len(), 2 + 3 * 14);
+    assert_eq!(count_class(&svg, "line", "wire"), 2);
+    assert_eq!(count_class(&svg, "rect", "gate"), 44);
+    assert_eq!(count_class(&svg, "rect", "frame"), 3);
+    let texts = texts_of(&svg);
+    for want in [
+        "th[0,0], th[0,1]",
+        "th[2,12]",
+        "0.5, 0",
+        "mean(P) → logits[0]",
+        "mean(P) → logits[1]",
+    ] {
+        assert!(
+            texts.iter().any(|t| t == want),
+            "missing {want:?} in {texts:?}"
+        );
+    }
+    // Symbolic encoding args are shortened with an ellipsis, the phase stays readable.
+    assert!(texts.iter().any(|t| t.ends_with("…, π/2")), "{texts:?}");
+    let txt = draw::to_text(&p);
+    assert_eq!(txt.lines().filter(|l| l.starts_with('q')).count(), 2);
+    assert_eq!(txt.matches("for l = ").count(), 3);
+}
+
+#[test]
+fn def_inside_loop_nests_frames() {
+    let p = compile_fixture("cvnn_layer.cv");
+    let svg = draw::to_svg(&p);
+    dump("cvnn_layer.svg", &svg);
+    let l = draw::layout(&p);
+    // 4 loop iterations, each holding one cv_layer expansion.
+    let outer: Vec<_> = l.frames.iter().filter(|f| f.depth == 0).collect();
+    let inner: Vec<_> = l.frames.iter().filter(|f| f.depth == 1).collect();
+    assert_eq!((outer.len(), inner.len()), (4, 4));
+    for (o, i) in outer.iter().zip(&inner) {
+        assert!(o.col0 <= i.col0 && i.col1 <= o.col1 && o.inner == 1 && i.inner == 0);
+    }
+    assert_eq!(count_class(&svg, "rect", "frame"), 8);
+    assert_eq!(count_class(&svg, "rect", "gate"), p.ops.len());
+    // Long def labels are cut (ending in …) to fit their frame's width.
+    let doc = roxmltree::Document::parse(&svg).unwrap();
+    let group = doc
+        .descendants()
+        .find(|n| n.attribute("class") == Some("frames"))
+        .unwrap();
+    let kids: Vec<_> = group.children().filter(|n| n.is_element()).collect();
+    assert_eq!(kids.len(), 16);
+    let mut cut = 0;
+    for pair in kids.chunks(2) {
+        let width: f64 = pair[0].attribute("width").unwrap().parse().unwrap();
+        let label = pair[1].text().unwrap_or("");
+        // 11 px italic DejaVu Sans advances ~0.62 em per glyph.
+        assert!(
+            label.chars().count() as f64 * 11.0 * 0.62 <= width,
+            "{label}"
+        );
+        cut += usize::from(label.ends_with('…'));
+    }
+    assert_eq!(
+        cut, 4,
+        "the four def labels are long, the loop labels are not"
+    );
+    assert_eq!(l.other_outputs, vec!["norm() → norm".to_string()]);
+}
+
+#[test]
+fn measurements_go_last_unless_fed_forward() {
+    let p = compile_fixture("measure_feedforward.cv");
+    let svg = draw::to_svg(&p);
+    dump("measure_feedforward.svg", &svg);
+    dump("measure_feedforward.txt", &draw::to_text(&p));
+    assert_eq!(count_class(&svg, "line", "wire"), 3);
+    assert_eq!(count_class(&svg, "rect", "meas"), 3);
+    assert_eq!(count_class(&svg, "rect", "gate"), 4);
+    let l = draw::layout(&p);
+    let col = |name: &str| l.placed.iter().find(|q| q.name == name).unwrap().col;
+    let last = l.columns - 1;
+    // X(q0) reads MeasureX's outcome: the meter stays before it.
+    let mx = l
+        .placed
+        .iter()
+        .find(|q| q.measurement && q.name == "X")
+        .unwrap();
+    let xg = l
+        .placed
+        .iter()
+        .find(|q| !q.measurement && q.name == "X")
+        .unwrap();
+    assert!(mx.col < xg.col);
+    // The other two meters end their wires.
+    assert_eq!(col("Homodyne"), last);
+    assert_eq!(col("Fock"), last);
+    // BS | [2, 0] spans all three wires and marks its mode order.
+    let bs = l.placed.iter().find(|q| q.name == "BS").unwrap();
+    assert_eq!((bs.lo, bs.hi, bs.modes.clone()), (0, 2, vec![2, 0]));
+}

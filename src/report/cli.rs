@@ -2,8 +2,10 @@
 //! dispatches here, so the subcommands stay out of other areas' lines of main.rs).
 
 use super::{draw, report, run::Filter};
+use crate::diag::render;
 use clap::{Args, ValueEnum};
-use std::path::{Path, PathBuf};
+use std::io::IsTerminal;
+use std::path::PathBuf;
 
 #[derive(Args, Debug)]
 pub struct ReportArgs {
@@ -69,26 +71,23 @@ pub fn report_main(args: &ReportArgs) -> i32 {
     }
 }
 
-/// `cvc draw`: 0 on success, 1 if the file does not compile or cannot be written, 2 if it
-/// cannot be read.
+/// `cvc draw`: 0 on success, 1 if the file does not compile or the drawing cannot be written
+/// (errors rendered as `cvc check` does).
 pub fn draw_main(args: &DrawArgs) -> i32 {
-    let text = match std::fs::read_to_string(&args.file) {
-        Ok(t) => t,
-        Err(e) => {
-            eprintln!("cvc draw: {}: {e}", args.file.display());
-            return 2;
-        }
-    };
-    let prog = match load_program(&args.file, &text) {
-        Ok(p) => p,
-        Err(msg) => {
-            eprintln!("cvc draw: {msg}");
+    let checked = crate::check(&args.file, &crate::Options::default());
+    let color = render::use_color(std::io::stderr().is_terminal());
+    let prog = match &checked.program {
+        Some(p) => p,
+        None => {
+            for d in checked.diagnostics.iter().filter(|d| d.is_error()) {
+                eprint!("{}", render::render(d, &checked.sources, color));
+            }
             return 1;
         }
     };
     let drawing = match args.format {
-        DrawFormat::Svg => draw::to_svg(&prog),
-        DrawFormat::Txt => draw::to_text(&prog),
+        DrawFormat::Svg => draw::to_svg(prog),
+        DrawFormat::Txt => draw::to_text(prog),
     };
     match &args.out {
         Some(path) => match std::fs::write(path, drawing) {
@@ -103,14 +102,4 @@ pub fn draw_main(args: &DrawArgs) -> i32 {
             0
         }
     }
-}
-
-/// Compiles a circuit file to the IR for drawing.
-fn load_program(file: &Path, _text: &str) -> Result<crate::ir::program::Program, String> {
-    // The compiler front end (`cvc::compile`) is on another branch; until it is merged here,
-    // drawing a file cannot work and says so.
-    Err(format!(
-        "{}: the compiler front end is not available in this build",
-        file.display()
-    ))
 }

@@ -74,6 +74,8 @@ pub fn layout(prog: &Program) -> Layout {
     let mut barriers = Vec::new();
     let mut prev: &[Group] = &[];
     let mut placed = Vec::with_capacity(prog.ops.len());
+    // Column of the latest measurement of each mode.
+    let mut measured_at = std::collections::HashMap::new();
     for (i, op) in prog.ops.iter().enumerate() {
         let (lo, hi) = match (op.modes.iter().min(), op.modes.iter().max()) {
             (Some(&lo), Some(&hi)) => (lo, hi),
@@ -89,16 +91,34 @@ pub fn layout(prog: &Program) -> Layout {
             }
         }
         prev = &op.groups;
+        // Feed-forward: an op reading `qN` goes after the measurement of mode N.
+        let mut read = Vec::new();
+        for a in op.args.iter().chain(op.kwargs.iter().map(|(_, a)| a)) {
+            if let Arg::Expr(e) = a {
+                collect_measured(e, &mut read);
+            }
+        }
+        let after_meas = read
+            .iter()
+            .filter_map(|m| measured_at.get(m).copied())
+            .max()
+            .map_or(0, |c| c + 1);
         let col = next_free[lo..=hi]
             .iter()
             .copied()
             .max()
             .unwrap_or(0)
-            .max(barrier);
+            .max(barrier)
+            .max(after_meas);
         for f in &mut next_free[lo..=hi] {
             *f = col + 1;
         }
         let measurement = op.name.starts_with("Measure");
+        if measurement {
+            for &m in &op.modes {
+                measured_at.insert(m, col);
+            }
+        }
         placed.push(Placed {
             op: i,
             col,
@@ -154,7 +174,32 @@ pub fn layout(prog: &Program) -> Layout {
     }
     frames.sort_by_key(|f| (f.depth, f.col0));
 
-    let mut wire_outputs = vec![Vec::new(); wires];
+    // Measurements at the end: a top-level measurement after which nothing touches its wires
+    // moves to the last column (quantikz style), unless a frame covers that spot.
+    if columns > 0 {
+        let last = columns - 1;
+        for i in 0..placed.len() {
+            let p = &placed[i];
+            if !p.measurement || p.col == last || !prog.ops[p.op].groups.is_empty() {
+                continue;
+            }
+            let (lo, hi) = (p.lo, p.hi);
+            // Nothing later on its wires, and no later op reads its outcome (feed-forward).
+            let later = placed[i + 1..]
+                .iter()
+                .any(|q| (q.lo <= hi && lo <= q.hi) || reads_measured(&prog.ops[q.op], &p.modes));
+            let framed = frames
+                .iter()
+                .any(|f| f.col0 <= last && last <= f.col1 && f.lo <= hi && lo <= f.hi);
+            if !later && !framed {
+                placed[i].col = last;
+            }
+        }
+    }
+
+    // Per wire, the observables each output reads there, grouped by output element:
+    // `mean(X), var(X) → loss`.
+    let mut per_wire: Vec<Vec<(String, Vec<String>)>> = vec![Vec::new(); wires];
     let mut other_outputs = Vec::new();
     for out in &prog.outputs {
         for (i, e) in out.elements.iter().enumerate() {
@@ -169,14 +214,32 @@ pub fn layout(prog: &Program) -> Layout {
                 other_outputs.push(target.clone());
             }
             for (stat, kind) in obs {
-                let text = format!("{} → {target}", observable_text(stat, kind));
+                let text = observable_text(stat, kind);
                 match observable_mode(kind) {
-                    Some(m) if m < wires => wire_outputs[m].push(text),
-                    _ => other_outputs.push(text),
+                    Some(m) if m < wires => {
+                        let list = &mut per_wire[m];
+                        match list.iter_mut().find(|(t, _)| *t == target) {
+                            Some((_, v)) => {
+                                if !v.contains(&text) {
+                                    v.push(text);
+                                }
+                            }
+                            None => list.push((target.clone(), vec![text])),
+                        }
+                    }
+                    _ => other_outputs.push(format!("{text} → {target}")),
                 }
             }
         }
     }
+    let wire_outputs = per_wire
+        .into_iter()
+        .map(|list| {
+            list.into_iter()
+                .map(|(t, v)| format!("{} → {t}", v.join(", ")))
+                .collect()
+        })
+        .collect();
     Layout {
         wires,
         columns,
@@ -186,6 +249,30 @@ pub fn layout(prog: &Program) -> Layout {
         wire_outputs,
         other_outputs,
     }
+}
+
+fn collect_measured(e: &Expr, out: &mut Vec<usize>) {
+    match e {
+        Expr::Measured(m) => out.push(*m),
+        Expr::Neg(x) => collect_measured(x, out),
+        Expr::Binary(_, a, b) => {
+            collect_measured(a, out);
+            collect_measured(b, out);
+        }
+        Expr::Call(_, args) => args.iter().for_each(|a| collect_measured(a, out)),
+        _ => {}
+    }
+}
+
+/// Whether an op's arguments use the outcome `qN` of a measurement on one of `modes`.
+fn reads_measured(op: &crate::ir::program::Op, modes: &[usize]) -> bool {
+    let mut read = Vec::new();
+    for a in op.args.iter().chain(op.kwargs.iter().map(|(_, a)| a)) {
+        if let Arg::Expr(e) = a {
+            collect_measured(e, &mut read);
+        }
+    }
+    read.iter().any(|m| modes.contains(m))
 }
 
 fn same_groups(a: &[Group], b: &[Group]) -> bool {
@@ -215,14 +302,21 @@ fn short_args(prog: &Program, args: &[Arg], kwargs: &[(String, Arg)]) -> String 
     parts.join(", ")
 }
 
-fn shorten(s: &str) -> String {
-    if s.chars().count() <= MAX_ARG_CHARS {
+/// `s` cut to at most `max` characters, the last one `…` when cut.
+pub fn fit(s: &str, max: usize) -> String {
+    if s.chars().count() <= max {
         s.to_string()
+    } else if max == 0 {
+        String::new()
     } else {
-        let mut t: String = s.chars().take(MAX_ARG_CHARS - 1).collect();
+        let mut t: String = s.chars().take(max - 1).collect();
         t.push('…');
         t
     }
+}
+
+fn shorten(s: &str) -> String {
+    fit(s, MAX_ARG_CHARS)
 }
 
 fn arg_text(prog: &Program, a: &Arg) -> String {
@@ -298,12 +392,20 @@ fn value_text(v: &Value) -> String {
     }
 }
 
+/// `w[3]`, or `th[1,2]` for a 2-D param (row-major flat index unravelled).
 fn indexed(name: &str, shape: &[usize], index: usize) -> String {
     if shape.is_empty() {
-        name.to_string()
-    } else {
-        format!("{name}[{index}]")
+        return name.to_string();
     }
+    let mut rest = index;
+    let mut idx = vec![0usize; shape.len()];
+    for (k, &d) in shape.iter().enumerate().rev() {
+        let d = d.max(1);
+        idx[k] = rest % d;
+        rest /= d;
+    }
+    let parts: Vec<String> = idx.iter().map(|i| i.to_string()).collect();
+    format!("{name}[{}]", parts.join(","))
 }
 
 fn prec(op: BinaryOp) -> u8 {
@@ -520,7 +622,14 @@ pub fn to_svg(prog: &Program) -> String {
         let y0 = wire_y(f.lo) - BOX_HALF - pad_y(f.inner) - FRAME_LABEL;
         let y1 = wire_y(f.hi) + BOX_HALF + pad_y(f.inner);
         svg.rect(x0, y0, x1 - x0, y1 - y0, "frame");
-        svg.text(x0 + 4.0, y0 + 11.5, &f.label, "framelabel", "start");
+        let max_chars = ((x1 - x0 - 8.0) / (11.0 * EM_ADV)).max(0.0) as usize;
+        svg.text(
+            x0 + 4.0,
+            y0 + 11.5,
+            &fit(&f.label, max_chars),
+            "framelabel",
+            "start",
+        );
     }
     svg.close_group();
 
@@ -668,10 +777,8 @@ pub fn to_text(prog: &Program) -> String {
         g[r][x0..=x1].fill('╌');
         g[r][x0] = '┌';
         g[r][x1] = '┐';
-        let text = format!(" {} ", f.label);
-        let room = x1 - x0 - 1;
-        let text: String = text.chars().take(room).collect();
-        put(&mut g, r, x0 + 1, &text);
+        let room = (x1 - x0 - 1).saturating_sub(2);
+        put(&mut g, r, x0 + 1, &format!(" {} ", fit(&f.label, room)));
     }
     for p in &l.placed {
         let x0 = starts[p.col];
