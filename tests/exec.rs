@@ -141,6 +141,12 @@ mod random_programs {
         ("MZgate", 2, 2, 1.0),
         ("S2gate", 2, 2, 0.4),
         ("LossChannel", 1, 1, 0.0),
+        ("Xgate", 1, 1, 0.8),
+        ("Zgate", 1, 1, 0.8),
+        ("Pgate", 1, 1, 0.5),
+        ("CXgate", 1, 2, 0.5),
+        ("CZgate", 1, 2, 0.5),
+        ("CKgate", 1, 2, 0.5),
     ];
 
     fn program(modes: usize, cutoff: usize, spec: &[(usize, u8, u8, usize, usize)]) -> Program {
@@ -255,7 +261,7 @@ mod random_programs {
             modes in 1usize..=3,
             cutoff in 4usize..=6,
             spec in proptest::collection::vec(
-                (0usize..9, any::<u8>(), any::<u8>(), 0usize..N_PARAMS, 0usize..6), 1..7),
+                (0usize..15, any::<u8>(), any::<u8>(), 0usize..N_PARAMS, 0usize..6), 1..7),
             params in proptest::collection::vec(-1.0f64..1.0, N_PARAMS),
             x in proptest::collection::vec(-1.0f64..1.0, 2),
         ) {
@@ -312,4 +318,124 @@ fn loss_channel_keeps_trace_and_scales_photon_number() {
     assert!((after[2] - before[2]).abs() < 1e-12);
     assert!((after[3] - before[3]).abs() < 1e-12);
     assert!(before[1] > 0.1);
+}
+
+/// Every Blackbird corpus program with a Strawberry Fields `fock_reference` (copied to
+/// tests/fixtures/exec/blackbird/) runs through the `cvc run` path to those values (1e-8).
+/// Programs using operations the executor does not run yet must fail with `Unsupported`
+/// naming one of `NOT_YET`; everything else must match.
+#[test]
+fn blackbird_corpus_matches_fock_reference() {
+    use cvc::exec::cli::{run_program, CliError, RunOptions};
+    use cvc::exec::ExecError;
+    // GaussianTransform needs a Bloch-Messiah decomposition (not in sim either).
+    const NOT_YET: &[&str] = &["GaussianTransform"];
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/exec/blackbird");
+    let manifest = std::fs::read_to_string(format!("{dir}/manifest.jsonl")).unwrap();
+    let (mut ok, mut skipped) = (0, Vec::new());
+    let mut failures = Vec::new();
+    for line in manifest.lines() {
+        let e: J = serde_json::from_str(line).unwrap();
+        let file = e["file"].as_str().unwrap();
+        let path = std::path::PathBuf::from(format!("{dir}/{file}"));
+        let prog = match cvc::compile(&path, &cvc::Options::default()) {
+            Ok(p) => p,
+            Err(d) => {
+                failures.push(format!(
+                    "{file}: does not compile: {:?}",
+                    d.first().map(|d| &d.message)
+                ));
+                continue;
+            }
+        };
+        let r = &e["fock_reference"];
+        let opts = RunOptions {
+            cutoff: r["cutoff_dim"].as_u64().map(|c| c as usize),
+            binds: e["bound_args"]
+                .as_object()
+                .unwrap()
+                .iter()
+                .map(|(k, v)| (k.clone(), v.as_f64().unwrap()))
+                .collect(),
+            ..RunOptions::default()
+        };
+        let rep = match run_program(&prog, &opts) {
+            Ok(r) => r,
+            Err(CliError::Exec(ExecError::Unsupported { op, why })) => {
+                if !NOT_YET.contains(&op.as_str()) {
+                    failures.push(format!("{file}: unsupported {op}: {why}"));
+                }
+                skipped.push(op);
+                continue;
+            }
+            Err(err) => {
+                failures.push(format!("{file}: {err}"));
+                continue;
+            }
+        };
+        if r["trace"].is_string() {
+            // SF itself returned NaN: nothing to compare against.
+            continue;
+        }
+        // Three 3-mode programs apply a two-mode gate to modes (2, 0), which SF 0.23's numpy
+        // Fock backend mis-applies (shared/reference/fock/README.md); they agree to ~1e-5 only.
+        let suspect = ["005_random_fock", "027_random_fock", "029_random_fock"]
+            .iter()
+            .any(|s| file.contains(s));
+        let tol = if suspect { 5e-3 } else { 1e-8 };
+        let mut bad = Vec::new();
+        let mut cmp = |what: &str, got: f64, want: f64| {
+            if (got - want).abs() > tol {
+                bad.push(format!("{what}: {got} vs {want}"));
+            }
+        };
+        cmp("trace", rep.norm, r["trace"].as_f64().unwrap());
+        for (k, m) in rep.modes.iter().enumerate() {
+            cmp(
+                &format!("x_mean[{k}]"),
+                m.x,
+                r["x_mean"][k].as_f64().unwrap(),
+            );
+            cmp(
+                &format!("p_mean[{k}]"),
+                m.p,
+                r["p_mean"][k].as_f64().unwrap(),
+            );
+            cmp(
+                &format!("x_var[{k}]"),
+                m.var_x,
+                r["x_var"][k].as_f64().unwrap(),
+            );
+            cmp(
+                &format!("p_var[{k}]"),
+                m.var_p,
+                r["p_var"][k].as_f64().unwrap(),
+            );
+            cmp(
+                &format!("mean_photon[{k}]"),
+                m.n,
+                r["mean_photon"][k].as_f64().unwrap(),
+            );
+        }
+        if rep.modes.len() != r["modes"].as_u64().unwrap() as usize {
+            bad.push(format!("{} modes vs {}", rep.modes.len(), r["modes"]));
+        }
+        if bad.is_empty() {
+            ok += 1;
+        } else {
+            failures.push(format!("{file} ({:?}): {}", e["ops"], bad.join("; ")));
+        }
+    }
+    eprintln!(
+        "corpus: {ok} match, {} skipped (unsupported: {skipped:?})",
+        skipped.len()
+    );
+    assert!(
+        failures.is_empty(),
+        "{} failures:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
+    assert!(ok >= 80, "{ok} programs matched");
+    assert_eq!(skipped.len(), 3);
 }
