@@ -29,6 +29,8 @@ pub struct Config {
     pub circuit: String,
     /// Output name read from the circuit (`--logits NAME`).
     pub logits: String,
+    /// Fock cutoff override for the circuit (0: the file's `cutoff_dim`).
+    pub cutoff: usize,
     pub agents: usize,
     pub episodes: usize,
     pub seed: u64,
@@ -74,6 +76,7 @@ impl Default for Config {
             policy: "circuit".into(),
             circuit: String::new(),
             logits: "logits".into(),
+            cutoff: 0,
             agents: 20,
             episodes: 1000,
             seed: 0,
@@ -216,8 +219,12 @@ pub struct TrainArgs {
     /// `circuit` or `mlp:H` (classical obs-H-2 actor; `mlp:8` is the paper's baseline).
     #[arg(long)]
     pub policy: Option<String>,
+    /// Circuit output used as the logits.
     #[arg(long)]
     pub logits: Option<String>,
+    /// Fock cutoff for the circuit (overrides its `cutoff_dim`; 0 keeps the file's).
+    #[arg(long)]
+    pub cutoff: Option<usize>,
     #[arg(long)]
     pub agents: Option<usize>,
     #[arg(long)]
@@ -290,6 +297,7 @@ impl TrainArgs {
             label,
             policy,
             logits,
+            cutoff,
             agents,
             episodes,
             seed,

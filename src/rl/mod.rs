@@ -3,6 +3,7 @@
 
 pub mod adam;
 pub mod checkpoint;
+pub mod circuit_policy;
 pub mod config;
 pub mod env;
 pub mod log;

@@ -3,6 +3,7 @@
 
 use super::adam::Adam;
 use super::checkpoint::{self, AgentState, ChaChaState, CheckpointError};
+use super::circuit_policy::{compile_source, CircuitPolicy, DEFAULT_CIRCUIT, DEFAULT_CIRCUIT_NAME};
 use super::config::{Config, Filter};
 use super::env::{CartPole, Env};
 use super::log::{self, AgentSummary, CsvLog, EpisodeRow, Summary};
@@ -11,6 +12,7 @@ use super::policy::{argmax, log_softmax, sample_categorical, softmax, PolicyMode
 use super::ppo::{self, Buffer, Scratch, UpdateStats};
 use super::seed::{agent_seed, u64_to_unit};
 use rand_chacha::rand_core::{Rng, SeedableRng};
+use crate::ir::program::Program;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
@@ -121,9 +123,10 @@ pub struct RunOptions {
 
 /// Build the actor for `cfg.policy`.
 ///
-/// THE PLACE WHERE PHOTONIC POLICIES GET WIRED IN: `policy = "circuit"` must compile
-/// `cfg.circuit` (or the embedded `circuits/cartpole_reupload.cv`), bind `obs` to its `input`,
-/// read `cfg.logits`, and return a `PolicyModel` whose `l2_mask` marks the active-gate magnitudes.
+/// `mlp:H`: a Glorot-initialised obs-H-actions tanh MLP. `circuit`: compiles `cfg.circuit` (or
+/// the embedded `circuits/cartpole_reupload.cv`) at `cfg.cutoff` (0: the file's), feeds the
+/// observation to its `input`, reads output `cfg.logits`, draws params from their `~ init`
+/// with `rng`; its `l2_mask` marks the active-gate magnitudes. `tau != 1` wraps either.
 pub fn build_policy(
     cfg: &Config,
     obs_dim: usize,
@@ -146,14 +149,46 @@ pub fn build_policy(
         });
     }
     if cfg.policy == "circuit" {
-        return Err(TrainError::Policy(
-            "photonic policies need the executor (not yet wired into `cvc train`); use --policy mlp:8 for the classical baseline".into(),
-        ));
+        let program = circuit_program(cfg)?;
+        let cutoff = (cfg.cutoff > 0).then_some(cfg.cutoff);
+        let p: Box<dyn PolicyModel> = Box::new(
+            CircuitPolicy::new(&program, &cfg.logits, cutoff, obs_dim, num_actions, rng)
+                .map_err(|e| TrainError::Policy(format!("{}: {e}", circuit_name(cfg))))?,
+        );
+        return Ok(if cfg.tau == 1.0 {
+            p
+        } else {
+            Box::new(Tempered::new(p, cfg.tau))
+        });
     }
     Err(TrainError::Policy(format!(
         "unknown policy `{}` (expected `circuit` or `mlp:H`)",
         cfg.policy
     )))
+}
+
+/// The circuit file a config names, or the embedded default's name.
+fn circuit_name(cfg: &Config) -> String {
+    if cfg.circuit.is_empty() {
+        DEFAULT_CIRCUIT_NAME.to_string()
+    } else {
+        cfg.circuit.clone()
+    }
+}
+
+/// Source text of the configured circuit (`cfg.circuit`, or the embedded re-uploading one).
+pub fn circuit_source(cfg: &Config) -> Result<String, TrainError> {
+    if cfg.circuit.is_empty() {
+        return Ok(DEFAULT_CIRCUIT.to_string());
+    }
+    let p = Path::new(&cfg.circuit);
+    std::fs::read_to_string(p).map_err(io(p))
+}
+
+/// Compiles the configured circuit to the IR (diagnostics rendered into the error).
+fn circuit_program(cfg: &Config) -> Result<Program, TrainError> {
+    let text = circuit_source(cfg)?;
+    compile_source(&circuit_name(cfg), &text).map_err(TrainError::Policy)
 }
 
 /// CPU seconds consumed by the calling thread (each agent runs on one rayon thread).
@@ -494,9 +529,10 @@ pub fn train(
     let toml = cfg.to_toml().map_err(TrainError::Config)?;
     let cpath = run.join("config.toml");
     std::fs::write(&cpath, toml).map_err(io(&cpath))?;
-    if cfg.policy == "circuit" && !cfg.circuit.is_empty() {
+    if cfg.policy == "circuit" {
+        // The run keeps the exact circuit it trained (the embedded default included).
         let dst = run.join("circuit.cv");
-        std::fs::copy(&cfg.circuit, &dst).map_err(io(Path::new(&cfg.circuit)))?;
+        std::fs::write(&dst, circuit_source(cfg)?).map_err(io(&dst))?;
     }
     run_all(cfg, run, false, opts, progress)
 }

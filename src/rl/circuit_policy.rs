@@ -1,0 +1,251 @@
+//! The photonic actor: a compiled `.cv` circuit as a `PolicyModel` (observation -> the file's
+//! `input`, a named output -> logits, gradients by the executor's adjoint pass).
+
+use super::policy::PolicyModel;
+use crate::diag::render;
+use crate::exec::{Circuit, CompileOptions};
+use crate::ir::program::{ParamInit, Program};
+use rand::RngExt;
+use rand_chacha::ChaCha8Rng;
+
+/// The paper's re-uploading circuit, embedded so `cvc train` with no file trains it.
+pub const DEFAULT_CIRCUIT: &str = include_str!("../../circuits/cartpole_reupload.cv");
+/// The name the embedded circuit is compiled under (and copied to in a run directory).
+pub const DEFAULT_CIRCUIT_NAME: &str = "cartpole_reupload.cv";
+
+/// Compiles circuit source `text` (named `name`, for diagnostics and includes) to the IR;
+/// errors come back rendered (plain text) as one message.
+pub fn compile_source(name: &str, text: &str) -> Result<Program, String> {
+    let c = crate::check_source(name, text, &crate::Options::default());
+    match c.program {
+        Some(p) => Ok(p),
+        None => {
+            let msg: String = c
+                .diagnostics
+                .iter()
+                .filter(|d| d.is_error())
+                .map(|d| render::render(d, &c.sources, false))
+                .collect();
+            Err(format!("{name}: the circuit does not compile:\n{msg}"))
+        }
+    }
+}
+
+/// A standard normal draw (Box-Muller; `1 - u` keeps the log argument in (0, 1]). The same
+/// transform as `cvc run --init-seed`, but drawn from the agent's generator.
+fn std_normal(rng: &mut ChaCha8Rng) -> f64 {
+    let u1: f64 = 1.0 - rng.random::<f64>();
+    let u2: f64 = rng.random::<f64>();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+/// The flat parameter vector drawn from every param's `~ init`, in declaration order
+/// (row-major within a param), from `rng`.
+pub fn init_params_with(program: &Program, rng: &mut ChaCha8Rng) -> Vec<f64> {
+    let mut out = Vec::with_capacity(program.param_count());
+    for p in &program.params {
+        let n: usize = p.shape.iter().product();
+        for _ in 0..n {
+            out.push(match p.init {
+                ParamInit::Zeros => 0.0,
+                ParamInit::Const(v) => v,
+                ParamInit::Normal { mean, std } => mean + std * std_normal(rng),
+                ParamInit::Uniform { low, high } => low + (high - low) * rng.random::<f64>(),
+            });
+        }
+    }
+    out
+}
+
+/// A compiled circuit acting as the policy: `logits = out[logits_offset .. + num_actions]`.
+pub struct CircuitPolicy {
+    circuit: Circuit,
+    params: Vec<f64>,
+    mask: Vec<bool>,
+    logits_offset: usize,
+    num_actions: usize,
+    /// Full output vector and cotangent (the logits are a slice of the outputs).
+    out: Vec<f64>,
+    cot: Vec<f64>,
+    /// Batch scratch: flat inputs, cotangents and outputs of a minibatch.
+    xs: Vec<f64>,
+    cots: Vec<f64>,
+    outs: Vec<f64>,
+    /// Set when binding failed (cannot happen with the lengths the trainer passes); logits
+    /// are then NaN so the PPO update skips rather than training on stale gates.
+    broken: bool,
+    norm_sum: f64,
+    norm_n: usize,
+    desc: String,
+}
+
+impl CircuitPolicy {
+    /// Compiles `program` (at `cutoff`, or the file's own when `None`), checks that its inputs
+    /// take `obs_dim` values and that output `logits` has `num_actions` elements, and binds
+    /// parameters drawn from each param's `~ init` with `rng`.
+    pub fn new(
+        program: &Program,
+        logits: &str,
+        cutoff: Option<usize>,
+        obs_dim: usize,
+        num_actions: usize,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Self, String> {
+        let opts = CompileOptions {
+            cutoff,
+            ..CompileOptions::default()
+        };
+        let circuit = Circuit::compile(program, &opts).map_err(|e| e.to_string())?;
+        if circuit.input_count() != obs_dim {
+            return Err(format!(
+                "the circuit's inputs take {} values, but the environment's observation has {obs_dim}",
+                circuit.input_count()
+            ));
+        }
+        let info = circuit
+            .outputs()
+            .iter()
+            .find(|o| o.name == logits)
+            .ok_or_else(|| {
+                let names: Vec<&str> = circuit.outputs().iter().map(|o| o.name.as_str()).collect();
+                format!(
+                    "the circuit has no output `{logits}` (outputs: {}); pick one with --logits NAME",
+                    if names.is_empty() { "none".to_string() } else { names.join(", ") }
+                )
+            })?;
+        if info.len != num_actions {
+            return Err(format!(
+                "output `{logits}` has {} elements, but the environment has {num_actions} actions",
+                info.len
+            ));
+        }
+        let logits_offset = info.offset;
+        let params = init_params_with(program, rng);
+        let n_out = circuit.output_len();
+        let mask = circuit.active_param_mask().to_vec();
+        let desc = format!(
+            "circuit:{} ({} modes, cutoff {}, {} params)",
+            program.name,
+            circuit.modes(),
+            circuit.cutoff(),
+            params.len()
+        );
+        let mut p = CircuitPolicy {
+            circuit,
+            params: Vec::new(),
+            mask,
+            logits_offset,
+            num_actions,
+            out: vec![0.0; n_out],
+            cot: vec![0.0; n_out],
+            xs: Vec::new(),
+            cots: Vec::new(),
+            outs: Vec::new(),
+            broken: false,
+            norm_sum: 0.0,
+            norm_n: 0,
+            desc,
+        };
+        p.set_params(&params);
+        if p.broken {
+            return Err("could not bind the initial parameters".into());
+        }
+        Ok(p)
+    }
+
+    /// The compiled circuit (for inspection and benchmarks).
+    pub fn circuit(&self) -> &Circuit {
+        &self.circuit
+    }
+
+    /// Squared norm of the last evaluated state: `sum |psi|^2` for a ket, `tr rho` for a
+    /// density matrix (row-major over ket axes then bra axes, so the diagonal has stride D+1).
+    fn last_norm(&self) -> f64 {
+        let s = self.circuit.final_state();
+        if self.circuit.is_mixed() {
+            let d = self.circuit.cutoff().pow(self.circuit.modes() as u32);
+            (0..d).map(|i| s[i * d + i].re).sum()
+        } else {
+            s.iter().map(|z| z.norm_sqr()).sum()
+        }
+    }
+}
+
+impl PolicyModel for CircuitPolicy {
+    fn num_params(&self) -> usize {
+        self.params.len()
+    }
+    fn params(&self) -> &[f64] {
+        &self.params
+    }
+    fn set_params(&mut self, params: &[f64]) {
+        self.params.clear();
+        self.params.extend_from_slice(params);
+        // Binding builds every input-independent gate matrix once per parameter update, so
+        // rollouts only rebuild the encoding gates.
+        self.broken = self.circuit.bind_params(params).is_err();
+    }
+    fn num_actions(&self) -> usize {
+        self.num_actions
+    }
+    fn logits(&mut self, obs: &[f64], logits: &mut [f64]) {
+        if self.broken || self.circuit.eval(obs, &mut self.out).is_err() {
+            logits.iter_mut().for_each(|z| *z = f64::NAN);
+            return;
+        }
+        let o = self.logits_offset;
+        logits.copy_from_slice(&self.out[o..o + self.num_actions]);
+        self.norm_sum += self.last_norm();
+        self.norm_n += 1;
+    }
+    fn logits_vjp(&mut self, obs: &[f64], d_logits: &[f64], grad: &mut [f64]) {
+        let o = self.logits_offset;
+        self.cot.iter_mut().for_each(|c| *c = 0.0);
+        self.cot[o..o + self.num_actions].copy_from_slice(d_logits);
+        let r = self
+            .circuit
+            .eval_vjp(obs, &self.cot, &mut self.out, grad, None);
+        if self.broken || r.is_err() {
+            grad.iter_mut().for_each(|g| *g = f64::NAN);
+        }
+    }
+    fn logits_vjp_batch(&mut self, obs: &[&[f64]], d_logits: &[&[f64]], grad: &mut [f64]) {
+        // One flat batch through the executor, which shares the bound (input-independent)
+        // gate matrices and workspaces across samples.
+        let (no, o, na) = (self.out.len(), self.logits_offset, self.num_actions);
+        self.xs.clear();
+        obs.iter().for_each(|x| self.xs.extend_from_slice(x));
+        self.cots.clear();
+        self.cots.resize(obs.len() * no, 0.0);
+        for (b, d) in d_logits.iter().enumerate() {
+            self.cots[b * no + o..b * no + o + na].copy_from_slice(d);
+        }
+        self.outs.clear();
+        self.outs.resize(obs.len() * no, 0.0);
+        let r = if obs.is_empty() {
+            Ok(())
+        } else {
+            self.circuit
+                .eval_vjp_batch(&self.xs, &self.cots, &mut self.outs, grad, None)
+        };
+        if self.broken || r.is_err() {
+            grad.iter_mut().for_each(|g| *g = f64::NAN);
+        }
+    }
+    fn l2_mask(&self) -> Vec<bool> {
+        self.mask.clone()
+    }
+    fn mean_state_norm(&mut self) -> Option<f64> {
+        let m = if self.norm_n > 0 {
+            Some(self.norm_sum / self.norm_n as f64)
+        } else {
+            None
+        };
+        self.norm_sum = 0.0;
+        self.norm_n = 0;
+        m
+    }
+    fn describe(&self) -> String {
+        self.desc.clone()
+    }
+}
