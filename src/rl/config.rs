@@ -31,6 +31,8 @@ pub struct Config {
     pub logits: String,
     /// Environment: `cartpole`.
     pub env: String,
+    /// Fock cutoff override for the circuit (0: the file's `cutoff_dim`).
+    pub cutoff: usize,
     pub agents: usize,
     pub episodes: usize,
     pub seed: u64,
@@ -77,6 +79,7 @@ impl Default for Config {
             circuit: String::new(),
             logits: "logits".into(),
             env: "cartpole".into(),
+            cutoff: 0,
             agents: 20,
             episodes: 1000,
             seed: 0,
@@ -219,11 +222,15 @@ pub struct TrainArgs {
     /// `circuit` or `mlp:H` (classical obs-H-2 actor; `mlp:8` is the paper's baseline).
     #[arg(long)]
     pub policy: Option<String>,
+    /// Circuit output used as the logits.
     #[arg(long)]
     pub logits: Option<String>,
     /// Environment (`cartpole`).
     #[arg(long)]
     pub env: Option<String>,
+    /// Fock cutoff for the circuit (overrides its `cutoff_dim`; 0 keeps the file's).
+    #[arg(long)]
+    pub cutoff: Option<usize>,
     #[arg(long)]
     pub agents: Option<usize>,
     #[arg(long)]
@@ -297,6 +304,7 @@ impl TrainArgs {
             policy,
             logits,
             env,
+            cutoff,
             agents,
             episodes,
             seed,
