@@ -833,17 +833,81 @@ fn config_toml_roundtrip_defaults_and_unknown_keys() {
     .is_err());
 }
 
-#[test]
-fn circuit_policy_reports_missing_executor() {
-    let cfg = Config {
+/// The embedded re-uploading circuit at a small cutoff, so a photonic run takes a second.
+fn photonic_cfg(agents: usize, episodes: usize) -> Config {
+    Config {
         policy: "circuit".into(),
-        ..small_cfg(1, 1)
+        cutoff: 6,
+        checkpoint_every: 2,
+        ..small_cfg(agents, episodes)
+    }
+}
+
+#[test]
+fn photonic_run_is_repeatable_across_jobs_and_resume() {
+    let cfg = photonic_cfg(2, 4);
+    let (a, b, k) = (tmpdir("ph_jobs1"), tmpdir("ph_jobs2"), tmpdir("ph_killed"));
+    let o1 = RunOptions {
+        jobs: 1,
+        interrupt_after: None,
     };
-    let run = tmpdir("circuit");
+    let o2 = RunOptions {
+        jobs: 2,
+        interrupt_after: None,
+    };
+    let summary = train::train(&cfg, &a, &o1, &NoProgress).expect("photonic run");
+    train::train(&cfg, &b, &o2, &NoProgress).expect("photonic run");
+    assert_same_run(&a, &b, 2);
+    assert_eq!(summary.agents_summary.len(), 2);
+    // 42 trainable parameters in the paper's re-uploading ansatz.
+    assert_eq!(final_state(&a, 0).actor_params.len(), 42);
+    // The run keeps the circuit it trained (the embedded default).
+    let kept = std::fs::read_to_string(a.join("circuit.cv")).expect("circuit.cv");
+    assert_eq!(kept, cvc::rl::circuit_policy::DEFAULT_CIRCUIT);
+    // The state norm column is a probability: truncation loses norm, never adds it.
+    for row in csv_rows(&a, 0) {
+        let f: Vec<&str> = row.split(',').collect();
+        let norm: f64 = f[8].parse().expect("mean_state_norm");
+        assert!(norm > 0.0 && norm <= 1.0 + 1e-12, "norm {norm}");
+    }
+    // Killed after episode 3 (checkpoint at 2), resumed: the same run.
+    let kill = RunOptions {
+        jobs: 0,
+        interrupt_after: Some(3),
+    };
+    assert!(matches!(
+        train::train(&cfg, &k, &kill, &NoProgress),
+        Err(TrainError::Interrupted(3))
+    ));
+    let stored = train::load_run_config(&k).expect("config");
+    train::resume(&stored, &k, &RunOptions::default(), &NoProgress).expect("resume");
+    assert_same_run(&a, &k, 2);
+    for d in [a, b, k] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+#[test]
+fn bad_policy_and_environment_settings_are_refused() {
+    let run = tmpdir("badcfg");
+    let cfg = Config {
+        logits: "policy".into(),
+        ..photonic_cfg(1, 1)
+    };
     let e = train::train(&cfg, &run, &RunOptions::default(), &NoProgress)
-        .expect_err("no executor")
+        .expect_err("no such output")
         .to_string();
-    assert!(e.contains("photonic policies need the executor"), "{e}");
+    assert!(e.contains("has no output `policy`"), "{e}");
+    let circuit = run.with_extension("cv");
+    std::fs::write(&circuit, "name broken\nversion 1.0\nDgate(0.1 | 0\n").expect("write");
+    let cfg = Config {
+        circuit: circuit.display().to_string(),
+        ..photonic_cfg(1, 1)
+    };
+    let e = train::train(&cfg, &run, &RunOptions::default(), &NoProgress)
+        .expect_err("does not compile")
+        .to_string();
+    assert!(e.contains("does not compile"), "{e}");
     let cfg = Config {
         env: "mountaincar".into(),
         ..small_cfg(1, 1)
@@ -858,6 +922,7 @@ fn circuit_policy_reports_missing_executor() {
     };
     assert!(train::train(&cfg, &run, &RunOptions::default(), &NoProgress).is_err());
     let _ = std::fs::remove_dir_all(run);
+    let _ = std::fs::remove_file(circuit);
 }
 
 #[test]
