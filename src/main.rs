@@ -45,9 +45,13 @@ struct RunArgs {
     /// Overrides the file's `cutoff_dim`.
     #[arg(long)]
     cutoff: Option<usize>,
-    /// Finite-shot estimates (not available yet: analytic expectations only).
+    /// Estimate outputs and mode statistics from N simulated measurement outcomes each
+    /// (homodyne for quadratures, photon counting for N); the Jacobian stays exact.
     #[arg(long)]
     shots: Option<usize>,
+    /// Seed of the generator the shots are drawn from.
+    #[arg(long, default_value_t = 0)]
+    shot_seed: u64,
     /// `NAME=v` for a free `{parameter}` of an .xbb file.
     #[arg(long = "bind", value_name = "NAME=VALUE")]
     binds: Vec<String>,
@@ -147,14 +151,13 @@ fn run_command(a: RunArgs, grad: bool) -> anyhow::Result<()> {
         eprintln!("error: {e}");
         std::process::exit(1);
     };
-    if a.shots.is_some() {
-        fail(&"--shots: finite-shot sampling is not available yet (analytic expectations only)");
-    }
     let mut opts = RunOptions {
         init_seed: a.init_seed,
         cutoff: a.cutoff,
         grad,
         max_bytes: Some(a.max_bytes),
+        shots: a.shots,
+        shot_seed: a.shot_seed,
         ..RunOptions::default()
     };
     for s in &a.inputs {

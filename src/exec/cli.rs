@@ -33,6 +33,11 @@ pub struct RunOptions {
     /// Also compute the Jacobian of every output with respect to every param.
     pub grad: bool,
     pub max_bytes: Option<usize>,
+    /// `--shots N`: outputs and mode statistics estimated from N measurement outcomes each
+    /// (see [`crate::exec::shots`]); the Jacobian stays exact.
+    pub shots: Option<usize>,
+    /// Seed of the ChaCha8 generator the shots are drawn from.
+    pub shot_seed: u64,
 }
 
 /// The result of one run.
@@ -41,6 +46,8 @@ pub struct RunReport {
     pub outputs: Vec<(String, Vec<f64>)>,
     pub modes: Vec<ModeStats>,
     pub norm: f64,
+    /// The shot count when outputs and mode statistics are finite-shot estimates.
+    pub shots: Option<usize>,
     /// Per output, per param: rows `d out[i] / d param[j]`.
     pub jacobian: Option<Vec<(String, Vec<(String, Vec<Vec<f64>>)>)>>,
 }
@@ -212,7 +219,12 @@ pub fn run_program(program: &Program, opts: &RunOptions) -> Result<RunReport, Cl
     } else {
         c.eval(&input, &mut out)?;
     }
-    let (modes, norm) = c.mode_stats();
+    let (mut modes, norm) = c.mode_stats();
+    if let Some(shots) = opts.shots {
+        let mut rng = ChaCha8Rng::seed_from_u64(opts.shot_seed);
+        c.shot_outputs(shots, &mut rng, &mut out)?;
+        modes = c.shot_mode_stats(shots, &mut rng)?;
+    }
     let outputs: Vec<(String, Vec<f64>)> = c
         .outputs()
         .iter()
@@ -243,6 +255,7 @@ pub fn run_program(program: &Program, opts: &RunOptions) -> Result<RunReport, Cl
         outputs,
         modes,
         norm,
+        shots: opts.shots,
         jacobian,
     })
 }
@@ -264,6 +277,9 @@ impl RunReport {
         root.insert("outputs".into(), J::Object(outputs));
         root.insert("modes".into(), J::Array(modes));
         root.insert("norm".into(), json!(self.norm));
+        if let Some(n) = self.shots {
+            root.insert("shots".into(), json!(n));
+        }
         if let Some(jac) = &self.jacobian {
             let mut j = Map::new();
             for (o, per) in jac {
@@ -288,7 +304,14 @@ impl RunReport {
                 .collect::<Vec<_>>()
                 .join(", ")
         };
-        let _ = writeln!(s, "outputs");
+        match self.shots {
+            Some(n) => {
+                let _ = writeln!(s, "outputs ({n}-shot estimates; norm and jacobian exact)");
+            }
+            None => {
+                let _ = writeln!(s, "outputs");
+            }
+        }
         let w = self.outputs.iter().map(|(n, _)| n.len()).max().unwrap_or(0);
         for (n, v) in &self.outputs {
             let _ = writeln!(s, "  {n:<w$}  [{}]", fmt_vals(v));

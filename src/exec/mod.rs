@@ -30,6 +30,7 @@ pub mod compile;
 pub mod gates;
 pub mod kernel;
 pub mod observe;
+pub mod shots;
 
 pub use compile::{Circuit, CompileOptions, ModeStats, OutputInfo};
 
