@@ -273,10 +273,14 @@ fn train_command(args: cvc::rl::config::TrainArgs) -> anyhow::Result<()> {
             args.apply(&mut cfg);
             (cfg, dir.clone())
         }
-        None => (
-            args.resolve().map_err(anyhow::Error::msg)?,
-            args.out.clone(),
-        ),
+        None => {
+            let cfg = args.resolve().map_err(anyhow::Error::msg)?;
+            let out = args
+                .out
+                .clone()
+                .unwrap_or_else(|| train::fresh_run_dir(&cfg.label));
+            (cfg, out)
+        }
     };
     let bars = train::BarProgress::new(
         cfg.agents,

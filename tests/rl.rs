@@ -921,6 +921,14 @@ fn bad_policy_and_environment_settings_are_refused() {
         ..small_cfg(1, 1)
     };
     assert!(train::train(&cfg, &run, &RunOptions::default(), &NoProgress).is_err());
+    // A directory that already holds a run is never overwritten.
+    train::train(&small_cfg(1, 3), &run, &RunOptions::default(), &NoProgress).expect("run");
+    let before = csv_rows(&run, 0);
+    let e = train::train(&small_cfg(1, 5), &run, &RunOptions::default(), &NoProgress)
+        .expect_err("existing run")
+        .to_string();
+    assert!(e.contains("already holds a training run"), "{e}");
+    assert_eq!(csv_rows(&run, 0), before);
     let _ = std::fs::remove_dir_all(run);
     let _ = std::fs::remove_file(circuit);
 }

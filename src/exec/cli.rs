@@ -306,7 +306,7 @@ impl RunReport {
         };
         match self.shots {
             Some(n) => {
-                let _ = writeln!(s, "outputs ({n}-shot estimates; norm and jacobian exact)");
+                let _ = writeln!(s, "outputs ({n}-shot estimates; norm and any jacobian exact)");
             }
             None => {
                 let _ = writeln!(s, "outputs");
@@ -316,7 +316,10 @@ impl RunReport {
         for (n, v) in &self.outputs {
             let _ = writeln!(s, "  {n:<w$}  [{}]", fmt_vals(v));
         }
-        let _ = writeln!(s, "\nmodes (hbar = 2, unnormalised state)");
+        let _ = match self.shots {
+            Some(n) => writeln!(s, "\nmodes (hbar = 2, {n}-shot estimates on the normalised state)"),
+            None => writeln!(s, "\nmodes (hbar = 2, unnormalised state)"),
+        };
         let _ = writeln!(
             s,
             "  {:>4}  {:>14}  {:>14}  {:>14}  {:>14}  {:>14}",

@@ -208,9 +208,9 @@ pub struct TrainArgs {
     /// Continue an interrupted run in DIR (only --episodes may change).
     #[arg(long, value_name = "DIR")]
     pub resume: Option<PathBuf>,
-    /// Run directory.
-    #[arg(long, default_value = "runs/train")]
-    pub out: PathBuf,
+    /// Run directory (default: the first of runs/<label>, runs/<label>-2, ... not yet used).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
     /// Worker threads (0: all cores). Results do not depend on it.
     #[arg(long, default_value_t = 0)]
     pub jobs: usize,

@@ -544,6 +544,18 @@ fn run_agent(
     })
 }
 
+/// The first of `runs/<label>`, `runs/<label>-2`, ... that holds no run yet.
+pub fn fresh_run_dir(label: &str) -> PathBuf {
+    let base = Path::new("runs");
+    (1..)
+        .map(|i| match i {
+            1 => base.join(label),
+            _ => base.join(format!("{label}-{i}")),
+        })
+        .find(|d| !d.join("config.toml").exists())
+        .unwrap_or_else(|| base.join(label))
+}
+
 /// Start a fresh run of `cfg` in `run` (config.toml, agent dirs, summary.json).
 pub fn train(
     cfg: &Config,
@@ -560,6 +572,14 @@ pub fn train(
         env.num_actions(),
         &mut ChaCha8Rng::seed_from_u64(0),
     )?;
+    if run.join("config.toml").exists() {
+        // Never overwrite an earlier run's results.
+        return Err(TrainError::Resume(format!(
+            "{}: already holds a training run; continue it with `--resume {}` or choose another --out",
+            run.display(),
+            run.display()
+        )));
+    }
     std::fs::create_dir_all(run).map_err(io(run))?;
     let toml = cfg.to_toml().map_err(TrainError::Config)?;
     let cpath = run.join("config.toml");
