@@ -72,8 +72,9 @@ impl Checked {
             }
         };
         Some(format!(
-            "{} modes, cutoff {}, {} ops after unrolling, {} trainable parameters, inputs: {}, outputs: {}",
+            "{} mode{}, cutoff {}, {} ops after unrolling, {} trainable parameters, inputs: {}, outputs: {}",
             p.modes,
+            if p.modes == 1 { "" } else { "s" },
             p.cutoff.map(|c| c.to_string()).unwrap_or_else(|| "none".into()),
             p.ops.len(),
             p.param_count(),

@@ -472,6 +472,16 @@ fn lets_inline_and_constants_fold() {
 }
 
 #[test]
+fn abs_of_a_complex_constant_is_its_real_modulus() {
+    let p = lower_src(
+        "a.cv",
+        "name a\nversion 1.0\ncomplex z = 3+4j\nRgate(abs(z)) | 0\nRgate(abs(-2)) | 0\n",
+    );
+    assert_eq!(p.ops[0].args[0], Arg::Value(Value::Float(5.0)));
+    assert_eq!(f(&p.ops[1].args[0]), 2.0);
+}
+
+#[test]
 fn dialects_differ_where_the_brief_says() {
     let src = "name p\nversion 1.0\nfloat x = 2.0\nRgate(-x**2) | 0\nint n = 5/2\nRgate(n) | 0\n";
     let x = lower_src("p.xbb", src);
@@ -725,6 +735,89 @@ fn cli_lower_json_shape() {
     assert!(text.contains("BSgate("), "{text}");
 }
 
+// ---------------------------------------------------------------- docs/language.md
+
+/// The fenced blocks of a markdown file: (info string, body, 1-based line of the fence).
+fn fenced_blocks(md: &str) -> Vec<(String, String, usize)> {
+    let mut out = Vec::new();
+    let mut open: Option<(String, String, usize)> = None;
+    for (k, line) in md.lines().enumerate() {
+        if let Some(rest) = line.strip_prefix("```") {
+            match open.take() {
+                None => open = Some((rest.trim().to_string(), String::new(), k + 1)),
+                Some(b) => out.push(b),
+            }
+        } else if let Some((_, body, _)) = open.as_mut() {
+            body.push_str(line);
+            body.push('\n');
+        }
+    }
+    assert!(open.is_none(), "unclosed code block");
+    out
+}
+
+/// Every ```cv / ```xbb block of docs/language.md checks with no errors and with exactly the
+/// warnings its fence names (```cv warn=W0008); every ```console block `$ cvc ...` prints
+/// exactly what the document shows (stdout then stderr, colour off).
+#[test]
+fn docs_examples_check_clean() {
+    let md = std::fs::read_to_string("docs/language.md").expect("docs/language.md");
+    let (mut programs, mut consoles) = (0, 0);
+    for (info, body, line) in fenced_blocks(&md) {
+        let mut words = info.split_whitespace();
+        let lang = words.next().unwrap_or("");
+        let expect_warn: std::collections::BTreeSet<String> = words
+            .filter_map(|w| w.strip_prefix("warn=").map(str::to_string))
+            .collect();
+        match lang {
+            "cv" | "xbb" => {
+                // named inside the docs fixture folder so that includes resolve there
+                let name = format!("{FIX}/docs/language_md_line{line}.{lang}");
+                let c = check_source(&name, &body, &Options::default());
+                let rendered: Vec<String> = c
+                    .diagnostics
+                    .iter()
+                    .map(|d| render::render(d, &c.sources, false))
+                    .collect();
+                assert!(
+                    !c.has_errors(),
+                    "docs/language.md:{line}: example has errors:\n{}",
+                    rendered.join("\n")
+                );
+                let warns: std::collections::BTreeSet<String> =
+                    c.diagnostics.iter().map(|d| d.code.to_string()).collect();
+                assert_eq!(
+                    warns,
+                    expect_warn,
+                    "docs/language.md:{line}: warnings differ from the fence's:\n{}",
+                    rendered.join("\n")
+                );
+                programs += 1;
+            }
+            "console" => {
+                let mut lines = body.lines();
+                let cmd = lines.next().expect("a command line");
+                let args: Vec<&str> = cmd
+                    .strip_prefix("$ cvc ")
+                    .unwrap_or_else(|| panic!("docs/language.md:{line}: not `$ cvc ...`"))
+                    .split_whitespace()
+                    .collect();
+                let expected: String = lines.map(|l| format!("{l}\n")).collect();
+                let (_, out, err) = cvc(&args);
+                assert_eq!(
+                    format!("{out}{err}"),
+                    expected,
+                    "docs/language.md:{line}: `{cmd}` prints something else"
+                );
+                consoles += 1;
+            }
+            _ => {}
+        }
+    }
+    assert!(programs >= 15, "only {programs} example programs");
+    assert!(consoles >= 4, "only {consoles} console examples");
+}
+
 // ---------------------------------------------------------------- fuzz
 
 /// Hand-made adversarial inputs: deep nesting, long lines, runaway loops, exponential lets.
@@ -851,13 +944,28 @@ mod fuzz {
         "\0",
     ];
 
+    /// Cases per property: proptest's `PROPTEST_CASES` when set, else 256.
+    fn cases() -> u32 {
+        std::env::var("PROPTEST_CASES")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(256)
+    }
+
     fn run(text: &str, name: &str) {
         for dialect in [Dialect::Xbb, Dialect::Cv] {
             let opts = Options {
                 dialect: Some(dialect),
                 ..Options::default()
             };
+            let t = std::time::Instant::now();
             let c = check_source(name, text, &opts);
+            // no hang: each check of a small input ends well within 2 s
+            assert!(
+                t.elapsed().as_secs_f64() < 2.0,
+                "check took {:?} on {text:?}",
+                t.elapsed()
+            );
             // rendering must not panic either
             for d in c.diagnostics.iter().take(5) {
                 let _ = render::render(d, &c.sources, false);
@@ -867,7 +975,7 @@ mod fuzz {
     }
 
     proptest! {
-        #![proptest_config(ProptestConfig { cases: 256, failure_persistence: None, ..ProptestConfig::default() })]
+        #![proptest_config(ProptestConfig { cases: cases(), failure_persistence: None, ..ProptestConfig::default() })]
 
         #[test]
         fn arbitrary_text_never_panics(s in "\\PC{0,200}") {

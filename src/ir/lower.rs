@@ -2386,6 +2386,10 @@ impl<'a> L<'a> {
             return Some(Val::Sym(c_call(func, es)));
         }
         if vals.iter().any(|v| matches!(v, Val::Complex(_))) {
+            if func == Func::Abs {
+                // |z| is real, as numpy's `abs` of a complex number
+                return Some(Val::Float(as_complex(&vals[0]).norm()));
+            }
             if vals.len() == 1 {
                 if let Some(z) = apply_complex(func, as_complex(&vals[0])) {
                     return Some(Val::Complex(z));
@@ -2829,11 +2833,25 @@ pub fn program_text(prog: &Program) -> String {
             .map(|c| c.to_string())
             .unwrap_or_else(|| "none".into())
     );
+    let shape = |sh: &[usize]| {
+        if sh.is_empty() {
+            String::new()
+        } else {
+            let d: Vec<String> = sh.iter().map(|x| x.to_string()).collect();
+            format!("[{}]", d.join(", "))
+        }
+    };
     for i in &prog.inputs {
-        let _ = writeln!(s, "input {} {:?}", i.name, i.shape);
+        let _ = writeln!(s, "input {}{}", i.name, shape(&i.shape));
     }
     for p in &prog.params {
-        let _ = writeln!(s, "param {} {:?} ~ {:?}", p.name, p.shape, p.init);
+        let init = match &p.init {
+            ParamInit::Zeros => "zeros".to_string(),
+            ParamInit::Const(v) => format!("const({v:?})"),
+            ParamInit::Normal { mean, std } => format!("normal({mean:?}, {std:?})"),
+            ParamInit::Uniform { low, high } => format!("uniform({low:?}, {high:?})"),
+        };
+        let _ = writeln!(s, "param {}{} ~ {init}", p.name, shape(&p.shape));
     }
     if !prog.free_params.is_empty() {
         let _ = writeln!(s, "free {}", prog.free_params.join(", "));
