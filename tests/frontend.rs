@@ -384,6 +384,34 @@ fn docs_list_every_code_and_fixtures_cover_them() {
             "docs/diagnostics.md lacks {code}"
         );
     }
+    // and the other way: every code the front end can emit is documented and has a fixture
+    // (E0001 is about the file system, E0106 is unreachable with the lexer's number patterns)
+    let fixtures: Vec<String> = error_fixtures().iter().map(|p| expectation(p).0).collect();
+    let mut sources = vec!["src/driver.rs".to_string(), "src/ir/lower.rs".to_string()];
+    for dir in ["src/syntax", "src/sema"] {
+        for e in std::fs::read_dir(dir).expect(dir) {
+            sources.push(e.expect("entry").path().display().to_string());
+        }
+    }
+    let mut seen = std::collections::BTreeSet::new();
+    for src in sources {
+        let text = std::fs::read_to_string(&src).expect("source");
+        for (k, _) in text.match_indices("\"E0").chain(text.match_indices("\"W0")) {
+            let code = &text[k + 1..(k + 6).min(text.len())];
+            if text[k + 6..].starts_with('"') && code[1..].chars().all(|c| c.is_ascii_digit()) {
+                seen.insert(code.to_string());
+                assert!(
+                    docs.contains(&format!("## {code}")),
+                    "{src} emits {code}, docs/diagnostics.md lacks it"
+                );
+                assert!(
+                    fixtures.iter().any(|f| f == code) || code == "E0001" || code == "E0106",
+                    "{src} emits {code}, no fixture in tests/fixtures/frontend/errors/"
+                );
+            }
+        }
+    }
+    assert!(seen.len() >= 59, "found only {seen:?} in the sources");
 }
 
 // ---------------------------------------------------------------- semantics
@@ -700,6 +728,23 @@ fn cli_exit_codes_json_and_summary() {
         err.contains("E0101_two_errors.cv:6:12") && !err.contains('\u{1b}'),
         "{err}"
     );
+}
+
+#[test]
+fn colour_only_on_a_terminal_without_no_color() {
+    use std::ffi::OsStr;
+    assert!(render::color_wanted(true, None));
+    assert!(render::color_wanted(true, Some(OsStr::new(""))));
+    assert!(!render::color_wanted(true, Some(OsStr::new("1"))));
+    assert!(!render::color_wanted(false, None));
+    let c = check_source(
+        "c.xbb",
+        "name c\nversion 1.0\nSgat(1) | 0\n",
+        &Options::default(),
+    );
+    let d = &c.diagnostics[0];
+    assert!(render::render(d, &c.sources, true).contains('\u{1b}'));
+    assert!(!render::render(d, &c.sources, false).contains('\u{1b}'));
 }
 
 #[test]

@@ -6,10 +6,15 @@ use crate::source::SourceMap;
 use ariadne::{Color, Config, IndexType, Label, Report, ReportKind};
 use std::fmt::Write as _;
 
-/// Whether to colour output: never when `NO_COLOR` is set (any value) or stdout/stderr is not
-/// a terminal.
+/// Whether to colour output: only on a terminal, and never when `NO_COLOR` is set to a
+/// non-empty value (<https://no-color.org>).
 pub fn use_color(is_terminal: bool) -> bool {
-    is_terminal && std::env::var_os("NO_COLOR").is_none()
+    color_wanted(is_terminal, std::env::var_os("NO_COLOR").as_deref())
+}
+
+/// [`use_color`] with the environment passed in.
+pub fn color_wanted(is_terminal: bool, no_color: Option<&std::ffi::OsStr>) -> bool {
+    is_terminal && no_color.is_none_or(|v| v.is_empty())
 }
 
 /// Renders one diagnostic as ariadne draws it (labelled source lines, code, notes, help).
