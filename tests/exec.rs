@@ -322,17 +322,14 @@ fn loss_channel_keeps_trace_and_scales_photon_number() {
 
 /// Every Blackbird corpus program with a Strawberry Fields `fock_reference` (copied to
 /// tests/fixtures/exec/blackbird/) runs through the `cvc run` path to those values (1e-8).
-/// Programs using operations the executor does not run yet must fail with `Unsupported`
-/// naming one of `NOT_YET`; everything else must match.
+/// Every program must run (nothing unsupported) and match.
 #[test]
 fn blackbird_corpus_matches_fock_reference() {
     use cvc::exec::cli::{run_program, CliError, RunOptions};
     use cvc::exec::ExecError;
-    // GaussianTransform needs a Bloch-Messiah decomposition (not in sim either).
-    const NOT_YET: &[&str] = &["GaussianTransform"];
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/exec/blackbird");
     let manifest = std::fs::read_to_string(format!("{dir}/manifest.jsonl")).unwrap();
-    let (mut ok, mut skipped) = (0, Vec::new());
+    let (mut ok, mut compared, mut skipped) = (0, 0, Vec::new());
     let mut failures = Vec::new();
     for line in manifest.lines() {
         let e: J = serde_json::from_str(line).unwrap();
@@ -362,9 +359,7 @@ fn blackbird_corpus_matches_fock_reference() {
         let rep = match run_program(&prog, &opts) {
             Ok(r) => r,
             Err(CliError::Exec(ExecError::Unsupported { op, why })) => {
-                if !NOT_YET.contains(&op.as_str()) {
-                    failures.push(format!("{file}: unsupported {op}: {why}"));
-                }
+                failures.push(format!("{file}: unsupported {op}: {why}"));
                 skipped.push(op);
                 continue;
             }
@@ -377,6 +372,7 @@ fn blackbird_corpus_matches_fock_reference() {
             // SF itself returned NaN: nothing to compare against.
             continue;
         }
+        compared += 1;
         // Three 3-mode programs apply a two-mode gate to modes (2, 0), which SF 0.23's numpy
         // Fock backend mis-applies (shared/reference/fock/README.md); they agree to ~1e-5 only.
         let suspect = ["005_random_fock", "027_random_fock", "029_random_fock"]
@@ -436,6 +432,7 @@ fn blackbird_corpus_matches_fock_reference() {
         failures.len(),
         failures.join("\n")
     );
-    assert!(ok >= 80, "{ok} programs matched");
-    assert_eq!(skipped.len(), 3);
+    assert!(skipped.is_empty(), "unsupported: {skipped:?}");
+    assert_eq!(ok, compared, "{ok} of {compared} programs matched");
+    assert!(ok >= 84, "{ok} programs matched");
 }

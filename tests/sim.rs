@@ -413,14 +413,15 @@ fn paper_circuit_adjoint_gradients_match_sf() {
 }
 
 /// Programs from the Blackbird corpus with SF 0.23 Fock-backend reference values (composite
-/// gates, Interferometer, LossChannel, mixed preparations), run on the density matrix.
+/// gates, Interferometer, GaussianTransform, LossChannel, mixed preparations), run on the
+/// density matrix.
 #[test]
 fn blackbird_programs_match_sf_fock_backend() {
     use cvc::sim::dm::{run_dm, SimOp};
     let b = load("blackbird_fock.json");
     let progs = b["programs"].as_array().unwrap();
     let mut failures = Vec::new();
-    let mut unsupported = 0;
+    let mut gaussian = 0;
     let mut nan_refs = 0;
     for p in progs {
         let file = p["file"].as_str().unwrap();
@@ -448,10 +449,8 @@ fn blackbird_programs_match_sf_fock_backend() {
             continue;
         }
         if ops.iter().any(|o| o.name == "GaussianTransform") {
-            // not implemented (needs a Bloch-Messiah decomposition): must be refused cleanly
-            assert!(run_dm(&ops, modes, c).is_err(), "{file}");
-            unsupported += 1;
-            continue;
+            // Bloch-Messiah as SF decomposes it: must match like everything else.
+            gaussian += 1;
         }
         let dm = match run_dm(&ops, modes, c) {
             Ok(d) => d,
@@ -504,6 +503,6 @@ fn blackbird_programs_match_sf_fock_backend() {
         failures.join("\n")
     );
     assert!(progs.len() >= 80);
-    assert_eq!(unsupported, 3);
+    assert_eq!(gaussian, 3);
     assert!(nan_refs <= 1);
 }

@@ -706,6 +706,51 @@ fn def(name: &str) -> Result<&'static GateDef, ExecError> {
     })
 }
 
+/// A composite's constant factors (Interferometer, GaussianTransform) as primitive gates whose
+/// arguments are tape constants; factor modes index into the op's `modes`.
+fn factor_parts(
+    tape: &mut Tape,
+    name: &str,
+    modes: &[usize],
+    factors: Result<Vec<crate::sim::gates::interferometer::Factor>, crate::sim::SimError>,
+) -> Result<Vec<Part>, ExecError> {
+    use crate::sim::Gate;
+    let factors = factors.map_err(|e| ExecError::BadArgument {
+        op: name.to_string(),
+        why: e.to_string(),
+    })?;
+    let mut v = Vec::with_capacity(factors.len());
+    for fac in factors {
+        let (gate, ids) = match fac.gate {
+            Gate::Rgate { phi } => ("Rgate", vec![tape.constant(phi)]),
+            Gate::Sgate { r, phi } => ("Sgate", vec![tape.constant(r), tape.constant(phi)]),
+            Gate::BSgate { theta, phi } => {
+                ("BSgate", vec![tape.constant(theta), tape.constant(phi)])
+            }
+            Gate::Passive2 { w } => {
+                let mut ids = Vec::with_capacity(8);
+                for z in [w[0][0], w[0][1], w[1][0], w[1][1]] {
+                    ids.push(tape.constant(z.re));
+                    ids.push(tape.constant(z.im));
+                }
+                ("Passive2", ids)
+            }
+            other => {
+                return Err(ExecError::Unsupported {
+                    op: name.to_string(),
+                    why: format!("decomposition factor {other:?}"),
+                })
+            }
+        };
+        let on = fac.modes[..fac.gate.num_modes()]
+            .iter()
+            .map(|&k| modes[k])
+            .collect();
+        v.push((def(gate)?, ids, on));
+    }
+    Ok(v)
+}
+
 /// One op as primitive gates with argument nodes. Composite gates are decomposed exactly as
 /// SF 0.23's Fock backend does (see `sim::gates::composite`), with the primitive arguments as
 /// tape expressions of the composite's argument, so gradients flow through the decomposition.
@@ -803,40 +848,33 @@ fn expand(tape: &mut Tape, op: &crate::ir::program::Op) -> Result<Vec<Part>, Exe
         }
         "Interferometer" => {
             let u = array_arg(op)?;
-            let f = crate::sim::gates::interferometer::decompose(&u, modes.len()).map_err(|e| {
-                ExecError::BadArgument {
-                    op: name.to_string(),
-                    why: e.to_string(),
-                }
-            })?;
-            let mut v = Vec::new();
-            for fac in f {
-                match fac.gate {
-                    crate::sim::Gate::Rgate { phi } => {
-                        let p = k(tape, phi);
-                        v.push((def("Rgate")?, vec![p], vec![modes[fac.modes[0]]]));
-                    }
-                    crate::sim::Gate::Passive2 { w } => {
-                        let mut ids = Vec::with_capacity(8);
-                        for z in [w[0][0], w[0][1], w[1][0], w[1][1]] {
-                            ids.push(k(tape, z.re));
-                            ids.push(k(tape, z.im));
-                        }
-                        v.push((
-                            def("Passive2")?,
-                            ids,
-                            vec![modes[fac.modes[0]], modes[fac.modes[1]]],
-                        ));
-                    }
-                    other => {
-                        return Err(ExecError::Unsupported {
+            let f = crate::sim::gates::interferometer::decompose(&u, modes.len());
+            factor_parts(tape, name, &modes, f)
+        }
+        "GaussianTransform" => {
+            // SF 0.23: Bloch-Messiah S = O1 Z O2 as Interferometer(U2), Sgates, Interferometer(U1).
+            let s = array_arg(op)?;
+            let (mut vacuum, mut tol) = (false, 1e-10);
+            let named = op.kwargs.iter().map(|(k, v)| (k.as_str(), v));
+            for (key, val) in ["vacuum", "tol"]
+                .into_iter()
+                .zip(op.args.iter().skip(1))
+                .chain(named)
+            {
+                match (key, val) {
+                    ("vacuum", Arg::Value(Value::Bool(b))) => vacuum = *b,
+                    ("tol", Arg::Value(Value::Float(t))) => tol = *t,
+                    ("tol", Arg::Value(Value::Int(t))) => tol = *t as f64,
+                    _ => {
+                        return Err(ExecError::BadArgument {
                             op: name.to_string(),
-                            why: format!("decomposition factor {other:?}"),
+                            why: format!("bad or unsupported argument `{key}`"),
                         })
                     }
                 }
             }
-            Ok(v)
+            let f = crate::sim::gates::gaussian_transform::decompose(&s, modes.len(), vacuum, tol);
+            factor_parts(tape, name, &modes, f)
         }
         "DisplacedSqueezed" => {
             // D(r_d, phi_d) S(r_s, phi_s) |0>: the squeezing first.

@@ -3,10 +3,10 @@
 //! whole op lists including array arguments ([`SimOp`]).
 
 use super::apply::Which;
-use super::gates::interferometer;
 use super::gates::loss;
 use super::gates::passive::{self, W2};
 use super::gates::{composite, SectorKind, SectorTable, ZERO};
+use super::gates::{gaussian_transform, interferometer};
 use super::run::{Gate, Prep, Simulator};
 use super::state::{DensityMatrix, Ket};
 use super::SimError;
@@ -356,8 +356,9 @@ pub struct SimOp {
 }
 
 /// Run an op list on a density matrix from the vacuum: every gate (including the composite
-/// ones and Interferometer), preparations (Vacuum, Coherent, Squeezed, DisplacedSqueezed,
-/// Fock, Thermal, Catstate, Ket, DensityMatrix on one mode), LossChannel, ThermalLossChannel.
+/// ones, Interferometer and GaussianTransform, whose optional params are `[vacuum, tol]`),
+/// preparations (Vacuum, Coherent, Squeezed, DisplacedSqueezed, Fock, Thermal, Catstate, Ket,
+/// DensityMatrix on one mode), LossChannel, ThermalLossChannel.
 pub fn run_dm(ops: &[SimOp], modes: usize, cutoff: usize) -> Result<DensityMatrix, SimError> {
     let mut dm = DensityMatrix::vacuum(modes, cutoff)?;
     let mut sim = Simulator::new(cutoff);
@@ -434,13 +435,21 @@ pub fn apply_op(sim: &mut Simulator, dm: &mut DensityMatrix, op: &SimOp) -> Resu
             let g = |i: usize| op.params.get(i).copied().unwrap_or(0.0);
             return thermal_loss(dm, mode, g(0), g(1));
         }
-        "Interferometer" => {
-            let u = op
+        "Interferometer" | "GaussianTransform" => {
+            let a = op
                 .array
                 .as_ref()
-                .ok_or_else(|| SimError::BadOp("Interferometer: needs a unitary matrix".into()))?;
+                .ok_or_else(|| SimError::BadOp(format!("{name}: needs a matrix argument")))?;
             let m = op.modes.len();
-            for f in interferometer::decompose(u, m)? {
+            let factors = if name == "Interferometer" {
+                interferometer::decompose(a, m)?
+            } else {
+                // params: [vacuum (0/1), tol]; SF's defaults vacuum = False, tol = 1e-10.
+                let vacuum = op.params.first().is_some_and(|&v| v != 0.0);
+                let tol = op.params.get(1).copied().unwrap_or(1e-10);
+                gaussian_transform::decompose(a, m, vacuum, tol)?
+            };
+            for f in factors {
                 let modes: Vec<usize> = f.modes[..f.gate.num_modes()]
                     .iter()
                     .map(|&k| op.modes[k])

@@ -1,5 +1,42 @@
 //! Small dense linear algebra the gates need: a real symmetric eigensolver (cyclic Jacobi),
-//! used once per cutoff to diagonalise the truncated x^3 of Vgate.
+//! used once per cutoff to diagonalise the truncated x^3 of Vgate and by the Bloch-Messiah
+//! decomposition of GaussianTransform, plus real row-major matrix helpers for the latter.
+
+/// Row-major `n x n` real product `a b`.
+pub fn matmul(n: usize, a: &[f64], b: &[f64]) -> Vec<f64> {
+    let mut out = vec![0.0; n * n];
+    for i in 0..n {
+        for k in 0..n {
+            let x = a[i * n + k];
+            if x == 0.0 {
+                continue;
+            }
+            for j in 0..n {
+                out[i * n + j] += x * b[k * n + j];
+            }
+        }
+    }
+    out
+}
+
+/// Row-major transpose of an `n x n` matrix.
+pub fn transpose(n: usize, a: &[f64]) -> Vec<f64> {
+    (0..n * n).map(|k| a[(k % n) * n + k / n]).collect()
+}
+
+/// `f(a) = V diag(f(vals)) V^T` of a real symmetric `a` (e.g. `f = sqrt` for the polar factor,
+/// `f = 1/sqrt` for the inverse square root).
+pub fn sym_fn(n: usize, a: &[f64], f: impl Fn(f64) -> f64) -> Vec<f64> {
+    let (vals, v) = sym_eigen(n, a);
+    let fv: Vec<f64> = vals.iter().map(|&x| f(x)).collect();
+    let mut out = vec![0.0; n * n];
+    for i in 0..n {
+        for j in 0..n {
+            out[i * n + j] = (0..n).map(|k| v[i * n + k] * fv[k] * v[j * n + k]).sum();
+        }
+    }
+    out
+}
 
 /// Eigen-decomposition of the real symmetric `n x n` row-major matrix `a`:
 /// returns (eigenvalues, V) with V row-major and column k the k-th eigenvector, so that
@@ -64,6 +101,30 @@ pub fn sym_eigen(n: usize, a: &[f64]) -> (Vec<f64>, Vec<f64>) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sym_fn_sqrt_squares_back() {
+        let n = 4;
+        // a = b b^T + I is symmetric positive definite.
+        let b: Vec<f64> = (0..n * n)
+            .map(|k| ((k * 7 + 3) % 11) as f64 / 5.0 - 1.0)
+            .collect();
+        let mut a = matmul(n, &b, &transpose(n, &b));
+        for i in 0..n {
+            a[i * n + i] += 1.0;
+        }
+        let r = sym_fn(n, &a, f64::sqrt);
+        let rr = matmul(n, &r, &r);
+        for k in 0..n * n {
+            assert!((rr[k] - a[k]).abs() < 1e-12, "{k}: {} vs {}", rr[k], a[k]);
+        }
+        let ri = sym_fn(n, &a, |x| 1.0 / x.sqrt());
+        let id = matmul(n, &r, &ri);
+        for (k, x) in id.iter().enumerate() {
+            let want = if k / n == k % n { 1.0 } else { 0.0 };
+            assert!((x - want).abs() < 1e-12);
+        }
+    }
 
     #[test]
     fn reconstructs_symmetric_matrix() {

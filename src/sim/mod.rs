@@ -37,7 +37,9 @@
 //!
 //! * [`gates::composite`]: Xgate, Zgate, Pgate, CXgate, CZgate, Fouriergate as SF 0.23
 //!   decomposes them, each step with `dparams` (chain rule to the composite's parameter);
-//!   [`gates::interferometer`]: Interferometer(U) into passive two-mode factors.
+//!   [`gates::interferometer`]: Interferometer(U) into passive two-mode factors (SF's
+//!   Clements mesh for three or more modes); [`gates::gaussian_transform`]:
+//!   GaussianTransform(S) by SF's Bloch-Messiah decomposition.
 //! * [`dm`]: the mixed state: `apply_gate` (U rho U^H, or the adjoint map U^H G U),
 //!   `loss` / `d_loss` / `loss_adjoint` (LossChannel), `thermal_loss`, preparations that
 //!   replace a mode (`prepare_mode_dm`, Thermal, Catstate, Ket, DensityMatrix), and
@@ -45,8 +47,8 @@
 //! * [`sample`]: seeded finite-shot homodyne sampling ([`sample::HomodyneSampler`]).
 //! * [`kernel`]: the dense complex kernel (AVX2+FMA when the CPU has it).
 //!
-//! Not implemented: GaussianTransform and the Gaussian preparation (need a Bloch-Messiah
-//! decomposition / Gaussian-state Fock amplitudes), derivatives of ThermalLossChannel.
+//! Not implemented: the Gaussian preparation (needs Gaussian-state Fock amplitudes),
+//! derivatives of ThermalLossChannel.
 //!
 //! Gradient convention everywhere: for a real loss L, `g = dL/dpsi^*` with
 //! `dL = 2 Re <g, dpsi>`.

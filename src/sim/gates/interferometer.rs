@@ -3,11 +3,8 @@
 //!
 //! Two modes: one exact passive gate ([`super::passive`]) — SF's Clements decomposition
 //! on two modes is R * BS * R, and diagonal R commutes with truncation, so both are the exact
-//! restriction. More modes: our own Givens nulling `G_K ... G_1 U = D` gives
-//! `U = G_1^H ... G_K^H D`: phases first, then two-mode passive gates on neighbouring modes.
-//! Each factor is exact, but truncation between factors depends on the decomposition, so for
-//! M > 2 we agree with SF (Clements mesh) only where the cutoff does not bite.
-
+//! restriction. More modes: SF 0.23's own `rectangular` (Clements) mesh, gate for gate
+//! (Rgate, BSgate(theta, 0)), so truncation between the factors is the same as SF's.
 use super::passive::W2;
 use super::ZERO;
 use crate::sim::run::Gate;
@@ -54,53 +51,140 @@ pub fn decompose(u: &[C], m: usize) -> Result<Vec<Factor>, SimError> {
             modes: [0, 1],
         }]);
     }
+    Ok(clements(u, m))
+}
+
+/// SF's `_decomposition_tol`: angles below it are zero, phases within it of 1 are dropped.
+const DROP_TOL: f64 = 1e-13;
+
+/// Clements T(m, n, theta, phi) (Clements et al. 2016, Eq. 1) on an `nm x nm` matrix, as the
+/// 2x2 block `[[e^{i phi} cos, -sin], [e^{i phi} sin, cos]]` on rows/columns (m, n).
+fn t_block(theta: f64, phi: f64) -> W2 {
+    let (s, c) = theta.sin_cos();
+    let e = C::from_polar(1.0, phi);
+    [[e * c, C::new(-s, 0.0)], [e * s, C::new(c, 0.0)]]
+}
+
+/// SF 0.23's `rectangular` (Clements) mesh and `Interferometer._decompose` command list:
+/// `D = T_k..T_1 U T^-1_1..T^-1_j` by alternately nulling with `T^-1` from the right
+/// (`nullTi`: r = U[m,n] / U[m,n+1]) and `T` from the left (`nullT`: r = -U[n,m] / U[n-1,m]),
+/// theta = atan|r|, phi = arg r. So `U = T_1^H..T_k^H D T_j..T_1`, applied as: each right
+/// factor T = BS(theta, 0) R_n(phi) (Rgate then BSgate), the phases D (Rgate(arg d mod 2 pi)),
+/// then each left factor reversed as T^H = R_n(-phi) BS(-theta, 0). Angles below 1e-13 are
+/// zero and zero-angle gates dropped (SF's drop_identity); U = I to 1e-13 gives no gates.
+fn clements(u: &[C], m: usize) -> Vec<Factor> {
+    let identity = (0..m * m).all(|k| {
+        let want = if k / m == k % m { 1.0 } else { 0.0 };
+        (u[k] - want).norm() <= DROP_TOL
+    });
+    if identity {
+        return Vec::new();
+    }
     let mut a = u.to_vec();
-    let mut givens: Vec<(usize, W2)> = Vec::new();
-    for col in 0..m {
-        for row in ((col + 1)..m).rev() {
-            let x = a[(row - 1) * m + col];
-            let y = a[row * m + col];
-            let nrm = (x.norm_sqr() + y.norm_sqr()).sqrt();
-            if y.norm() < 1e-15 {
-                continue;
+    let at = |a: &[C], i: usize, j: usize| a[i * m + j];
+    let angle = |r: Option<C>| -> (f64, f64) {
+        match r {
+            None => (0.0, 0.0),
+            Some(r) if !r.is_finite() => (std::f64::consts::FRAC_PI_2, 0.0),
+            Some(r) => (r.norm().atan(), r.arg()),
+        }
+    };
+    let mut right: Vec<(usize, f64, f64)> = Vec::new();
+    let mut left: Vec<(usize, f64, f64)> = Vec::new();
+    for (k, i) in (0..m - 1).rev().enumerate() {
+        if k % 2 == 0 {
+            for j in (0..m - 1 - i).rev() {
+                let (row, col) = (i + j + 1, j);
+                let r = if at(&a, row, col) == ZERO {
+                    None
+                } else if at(&a, row, col + 1) == ZERO {
+                    Some(C::new(f64::INFINITY, 0.0))
+                } else {
+                    Some(at(&a, row, col) / at(&a, row, col + 1))
+                };
+                let (th, ph) = angle(r);
+                // a <- a Ti, Ti = T(theta, -phi)^T on columns (col, col + 1).
+                let t = t_block(th, -ph);
+                for x in 0..m {
+                    let p = a[x * m + col];
+                    let q = a[x * m + col + 1];
+                    a[x * m + col] = p * t[0][0] + q * t[0][1];
+                    a[x * m + col + 1] = p * t[1][0] + q * t[1][1];
+                }
+                right.push((col, th, ph));
             }
-            // G = [[x*/n, y*/n], [-y/n, x/n]] maps (x, y) to (n, 0).
-            let g: W2 = [[x.conj() / nrm, y.conj() / nrm], [-y / nrm, x / nrm]];
-            for k in 0..m {
-                let p = a[(row - 1) * m + k];
-                let q = a[row * m + k];
-                a[(row - 1) * m + k] = g[0][0] * p + g[0][1] * q;
-                a[row * m + k] = g[1][0] * p + g[1][1] * q;
+        } else {
+            for j in 0..m - 1 - i {
+                let (row, col) = (i + j + 1, j);
+                let r = if at(&a, row, col) == ZERO {
+                    None
+                } else if at(&a, row - 1, col) == ZERO {
+                    Some(C::new(f64::INFINITY, 0.0))
+                } else {
+                    Some(-at(&a, row, col) / at(&a, row - 1, col))
+                };
+                let (th, ph) = angle(r);
+                // a <- T a on rows (row - 1, row).
+                let t = t_block(th, ph);
+                for x in 0..m {
+                    let p = a[(row - 1) * m + x];
+                    let q = a[row * m + x];
+                    a[(row - 1) * m + x] = t[0][0] * p + t[0][1] * q;
+                    a[row * m + x] = t[1][0] * p + t[1][1] * q;
+                }
+                left.push((row - 1, th, ph));
             }
-            givens.push((row - 1, g));
         }
     }
+    let clip = |x: f64| if x.abs() >= DROP_TOL { x } else { 0.0 };
     let mut out = Vec::new();
-    for i in 0..m {
-        let phase = a[i * m + i].arg();
-        if phase != 0.0 {
+    for &(n, th, ph) in &right {
+        let (th, ph) = (clip(th), clip(ph));
+        if ph != 0.0 {
             out.push(Factor {
-                gate: Gate::Rgate { phi: phase },
-                modes: [i, 0],
+                gate: Gate::Rgate { phi: ph },
+                modes: [n, 0],
+            });
+        }
+        if th != 0.0 {
+            out.push(Factor {
+                gate: Gate::BSgate {
+                    theta: th,
+                    phi: 0.0,
+                },
+                modes: [n, n + 1],
             });
         }
     }
-    for (r, g) in givens.iter().rev() {
-        let gh: W2 = [
-            [g[0][0].conj(), g[1][0].conj()],
-            [g[0][1].conj(), g[1][1].conj()],
-        ];
-        if gh[0][1] == ZERO
-            && gh[1][0] == ZERO
-            && gh[0][0] == C::new(1.0, 0.0)
-            && gh[1][1] == C::new(1.0, 0.0)
-        {
-            continue;
+    for i in 0..m {
+        let d = a[i * m + i];
+        if (d - 1.0).norm() >= DROP_TOL {
+            let q = d.arg().rem_euclid(2.0 * std::f64::consts::PI);
+            if q != 0.0 {
+                out.push(Factor {
+                    gate: Gate::Rgate { phi: q },
+                    modes: [i, 0],
+                });
+            }
         }
-        out.push(Factor {
-            gate: Gate::Passive2 { w: gh },
-            modes: [*r, r + 1],
-        });
     }
-    Ok(out)
+    for &(n, th, ph) in left.iter().rev() {
+        let (th, ph) = (clip(th), clip(ph));
+        if th != 0.0 {
+            out.push(Factor {
+                gate: Gate::BSgate {
+                    theta: -th,
+                    phi: 0.0,
+                },
+                modes: [n, n + 1],
+            });
+        }
+        if ph != 0.0 {
+            out.push(Factor {
+                gate: Gate::Rgate { phi: -ph },
+                modes: [n, 0],
+            });
+        }
+    }
+    out
 }

@@ -20,6 +20,7 @@ pub mod bsgate;
 pub mod ckgate;
 pub mod composite;
 pub mod dgate;
+pub mod gaussian_transform;
 pub mod interferometer;
 pub mod kgate;
 pub mod loss;
