@@ -358,7 +358,8 @@ pub struct SimOp {
 /// Run an op list on a density matrix from the vacuum: every gate (including the composite
 /// ones, Interferometer and GaussianTransform, whose optional params are `[vacuum, tol]`),
 /// preparations (Vacuum, Coherent, Squeezed, DisplacedSqueezed, Fock, Thermal, Catstate, Ket,
-/// DensityMatrix on one mode), LossChannel, ThermalLossChannel.
+/// DensityMatrix on one mode; Gaussian on its modes, array = V, params = the means r or
+/// nothing), LossChannel, ThermalLossChannel.
 pub fn run_dm(ops: &[SimOp], modes: usize, cutoff: usize) -> Result<DensityMatrix, SimError> {
     let mut dm = DensityMatrix::vacuum(modes, cutoff)?;
     let mut sim = Simulator::new(cutoff);
@@ -434,6 +435,35 @@ pub fn apply_op(sim: &mut Simulator, dm: &mut DensityMatrix, op: &SimOp) -> Resu
             let mode = one(op)?;
             let g = |i: usize| op.params.get(i).copied().unwrap_or(0.0);
             return thermal_loss(dm, mode, g(0), g(1));
+        }
+        "Gaussian" => {
+            let v = op
+                .array
+                .as_ref()
+                .ok_or_else(|| SimError::BadOp("Gaussian: needs a covariance matrix".into()))?;
+            for m in &op.modes {
+                super::run::check_modes(&[*m], dm.modes, 1)?;
+            }
+            for st in super::gaussian::decompose(v, &op.params, op.modes.len(), 1e-6)? {
+                match st {
+                    super::gaussian::Step::Prep { mode, prep } => {
+                        let mut k = vec![ZERO; c];
+                        prep.ket(c, &mut k)?;
+                        prepare_mode_dm(dm, op.modes[mode], &projector(&k))?;
+                    }
+                    super::gaussian::Step::Thermal { mode, nbar } => {
+                        prepare_mode_dm(dm, op.modes[mode], &thermal_rho(nbar, c)?)?;
+                    }
+                    super::gaussian::Step::Gate(f) => {
+                        let modes: Vec<usize> = f.modes[..f.gate.num_modes()]
+                            .iter()
+                            .map(|&k| op.modes[k])
+                            .collect();
+                        apply_gate(sim, dm, &f.gate, &modes, Which::U)?;
+                    }
+                }
+            }
+            return Ok(());
         }
         "Interferometer" | "GaussianTransform" => {
             let a = op

@@ -46,9 +46,11 @@
 //!   `run_dm` for op lists with array arguments ([`dm::SimOp`]).
 //! * [`sample`]: seeded finite-shot homodyne sampling ([`sample::HomodyneSampler`]).
 //! * [`kernel`]: the dense complex kernel (AVX2+FMA when the CPU has it).
+//! * [`gaussian`]: the Gaussian(V, r) preparation as SF's Williamson decomposition (density
+//!   matrix runner only).
 //!
-//! Not implemented: the Gaussian preparation (needs Gaussian-state Fock amplitudes),
-//! derivatives of ThermalLossChannel.
+//! Not implemented: Gaussian in the differentiable executor, derivatives of
+//! ThermalLossChannel.
 //!
 //! Gradient convention everywhere: for a real loss L, `g = dL/dpsi^*` with
 //! `dL = 2 Re <g, dpsi>`.
@@ -56,6 +58,7 @@
 pub mod apply;
 pub mod dm;
 pub mod gates;
+pub mod gaussian;
 pub mod kernel;
 pub mod linalg;
 pub mod observe;
