@@ -6,15 +6,15 @@
 //!
 //! The decomposition follows SF's `bloch_messiah` step by step (left polar `S = sigma u`,
 //! `sigma = (S S^T)^{1/2}`; eigenvectors of sigma by decreasing eigenvalue, the N largest first
-//! and the N smallest reversed, so that column N + i holds 1/s_i; then per group of equal s
-//! (rounded to 9 decimals) an orthogonal change of the second-half columns making
-//! `O1^T Omega O1 = Omega`; `O2 = Z^-1 O1^T S`). Eigenvector signs (and bases of degenerate
-//! groups) are a free choice in both SF (LAPACK) and here: they change U1 by column phases
-//! `U1 D`, which is the same operator on the squeezed modes (D = +-1 commutes with squeezing)
-//! but may be truncated differently by the interferometer mesh on three or more modes.
-
+//! and the N smallest reversed, so that column N + i holds 1/s_i; then the second-half columns
+//! made `Omega^T` of the first half so that `O1^T Omega O1 = Omega`; `O2 = Z^-1 O1^T S`).
+//! Eigenvector signs (and bases of degenerate groups) are a free choice in both SF (LAPACK)
+//! and here: they change U1 by column phases `U1 D`, which is the same operator on the squeezed
+//! modes (D = +-1 commutes with squeezing) but may be truncated differently by the
+//! interferometer mesh on three or more modes (not so for the corpus programs: every sign
+//! choice gives the same observables to 1e-15 there).
 use super::interferometer::{self, Factor};
-use crate::sim::linalg::{matmul, sym_eigen, sym_fn, transpose};
+use crate::sim::linalg::{matmul, sym_eigen, transpose};
 use crate::sim::run::Gate;
 use crate::sim::SimError;
 use num_complex::Complex64 as C;
@@ -46,6 +46,13 @@ fn omega(n: usize) -> Vec<f64> {
         w[(n + i) * d + i] = -1.0;
     }
     w
+}
+
+/// `Omega^T v` for `Omega = [[0, I], [-I, 0]]`: `(x, p) -> (-p, x)`.
+fn omega_t(n: usize, v: &[f64]) -> Vec<f64> {
+    (0..2 * n)
+        .map(|r| if r < n { -v[n + r] } else { v[r - n] })
+        .collect()
 }
 
 fn frob_diff(a: &[f64], b: &[f64]) -> f64 {
@@ -105,33 +112,56 @@ pub fn bloch_messiah(n: usize, s: &[f64], tol: f64) -> Result<BlochMessiah, SimE
         }
     }
     let sv: Vec<f64> = (0..n).map(|i| vals[perm[i]]).collect();
-    // qomega = O1^T Omega O1; per degenerate group G, x = qomega[G, n + G] is orthogonal (up to
-    // rounding). Replace the columns n + G by O1[:, n + G] V with V = x^T (x x^T)^{-1/2}, so that
-    // the block becomes (x x^T)^{1/2} = I: O1 is then symplectic (SF: SVD x = U s V^T).
-    let q = matmul(d, &transpose(d, &o1), &matmul(d, &omega(n), &o1));
+    // SF: per group G of equal s (9 decimals), SVD of x = (O1^T Omega O1)[G, n + G] rotates the
+    // columns n + G so that O1 becomes symplectic. For s != 1 the s-eigenspace is isotropic
+    // (Omega sigma = sigma^-1 Omega) and x is orthogonal, so that is the same as setting
+    // column n + j to Omega^T (column j): O e_{n+j} = Omega^T O e_j for orthogonal symplectic O.
+    // For s = 1 the 2k eigenvectors of eigenvalue 1 are an Omega-invariant space, split
+    // arbitrarily by the sort: pick an isotropic half by Gram-Schmidt against the chosen
+    // columns and their Omega^T images (SF's SVD does not, and may then fail).
     let key = |x: f64| (x * 1e9).round();
-    let mut start = 0;
-    while start < n {
-        let mut stop = start + 1;
-        while stop < n && key(sv[stop]) == key(sv[start]) {
-            stop += 1;
-        }
-        let k = stop - start;
-        let x: Vec<f64> = (0..k * k)
-            .map(|t| q[(start + t / k) * d + n + start + t % k])
-            .collect();
-        let xxt = matmul(k, &x, &transpose(k, &x));
-        let isq = sym_fn(k, &xxt, |l| if l > 0.0 { 1.0 / l.sqrt() } else { 0.0 });
-        let vm = matmul(k, &transpose(k, &x), &isq);
-        let cols: Vec<Vec<f64>> = (0..k)
-            .map(|c| (0..d).map(|r| o1[r * d + n + start + c]).collect())
-            .collect();
-        for c in 0..k {
-            for r in 0..d {
-                o1[r * d + n + start + c] = (0..k).map(|t| cols[t][r] * vm[t * k + c]).sum();
+    let ones: Vec<usize> = (0..n).filter(|&i| key(sv[i]) == key(1.0)).collect();
+    if !ones.is_empty() {
+        let mut pool: Vec<Vec<f64>> = Vec::new();
+        for &i in &ones {
+            for c in [i, n + i] {
+                pool.push((0..d).map(|r| o1[r * d + c]).collect());
             }
         }
-        start = stop;
+        let mut chosen: Vec<Vec<f64>> = Vec::new();
+        for w in pool {
+            if chosen.len() == ones.len() {
+                break;
+            }
+            let mut e = w;
+            for _ in 0..2 {
+                for b in chosen.iter().flat_map(|e| [e.clone(), omega_t(n, e)]) {
+                    let dot: f64 = e.iter().zip(&b).map(|(x, y)| x * y).sum();
+                    e.iter_mut().zip(&b).for_each(|(x, y)| *x -= dot * y);
+                }
+            }
+            let nrm = e.iter().map(|x| x * x).sum::<f64>().sqrt();
+            if nrm > 1e-3 {
+                e.iter_mut().for_each(|x| *x /= nrm);
+                chosen.push(e);
+            }
+        }
+        if chosen.len() != ones.len() {
+            return Err(err(
+                "Bloch-Messiah: no isotropic basis of the s = 1 space".into()
+            ));
+        }
+        for (&i, e) in ones.iter().zip(&chosen) {
+            for (r, x) in e.iter().enumerate() {
+                o1[r * d + i] = *x;
+            }
+        }
+    }
+    for j in 0..n {
+        let e: Vec<f64> = (0..d).map(|r| o1[r * d + j]).collect();
+        for (r, x) in omega_t(n, &e).into_iter().enumerate() {
+            o1[r * d + n + j] = x;
+        }
     }
     // O2 = Z^-1 O1^T S.
     let mut o2 = matmul(d, &transpose(d, &o1), s);
@@ -339,6 +369,73 @@ mod tests {
                 }
                 let _ = d;
             }
+        }
+    }
+
+    /// Equal squeezers (a degenerate group) and unsqueezed modes (s = 1, several of them).
+    #[test]
+    fn decomposition_reconstructs_degenerate_squeezing() {
+        let n = 3;
+        let f = |gate, modes| Factor { gate, modes };
+        let cases = [
+            vec![
+                f(Gate::Rgate { phi: 0.5 }, [1, 0]),
+                f(Gate::Sgate { r: 0.3, phi: 0.0 }, [0, 0]),
+                f(Gate::Sgate { r: 0.3, phi: 0.0 }, [1, 0]),
+                f(Gate::Sgate { r: 0.3, phi: 0.0 }, [2, 0]),
+                f(
+                    Gate::BSgate {
+                        theta: 0.7,
+                        phi: 0.0,
+                    },
+                    [0, 1],
+                ),
+                f(Gate::Rgate { phi: -1.2 }, [2, 0]),
+                f(
+                    Gate::BSgate {
+                        theta: 0.4,
+                        phi: 0.0,
+                    },
+                    [1, 2],
+                ),
+            ],
+            vec![
+                f(Gate::Rgate { phi: 0.9 }, [0, 0]),
+                f(
+                    Gate::BSgate {
+                        theta: 0.3,
+                        phi: 0.0,
+                    },
+                    [0, 1],
+                ),
+                f(Gate::Sgate { r: -0.5, phi: 0.0 }, [2, 0]),
+                f(
+                    Gate::BSgate {
+                        theta: 1.1,
+                        phi: 0.0,
+                    },
+                    [1, 2],
+                ),
+                f(Gate::Rgate { phi: 2.0 }, [1, 0]),
+                f(
+                    Gate::BSgate {
+                        theta: -0.6,
+                        phi: 0.0,
+                    },
+                    [0, 1],
+                ),
+            ],
+        ];
+        for (k, fs) in cases.iter().enumerate() {
+            let s = product(n, fs);
+            let out = decompose(&as_c(&s), n, false, 1e-10).unwrap();
+            let e = frob_diff(&product(n, &out), &s);
+            assert!(e < 1e-10, "case {k}: |prod - S| = {e}");
+            let squeezers = out
+                .iter()
+                .filter(|f| matches!(f.gate, Gate::Sgate { .. }))
+                .count();
+            assert_eq!(squeezers, if k == 0 { 3 } else { 1 }, "case {k}");
         }
     }
 
