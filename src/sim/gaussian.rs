@@ -289,7 +289,8 @@ mod tests {
         use crate::sim::dm::{run_dm, SimOp};
         use crate::sim::observe::mode_stats_dm;
         let (n, d) = (2, 4);
-        // V = S0 diag(1.3, 1.1, 1.3, 1.1) S0^T, S0 = BS(0.5) then Sgate(0.2) on mode 1.
+        // V = S0 diag(nu, nu) S0^T, S0 = Sgate(0.2) on mode 1 then BS(0.5): mixed, pure, and
+        // mixed with equal symplectic eigenvalues (all the general, correlated case).
         let (c, s) = (0.5f64.cos(), 0.5f64.sin());
         let bs = vec![
             c, -s, 0.0, 0.0, s, c, 0.0, 0.0, 0.0, 0.0, c, -s, 0.0, 0.0, s, c,
@@ -298,30 +299,30 @@ mod tests {
         for (k, x) in [1.0, (-0.2f64).exp(), 1.0, 0.2f64.exp()].iter().enumerate() {
             sq[k * d + k] = *x;
         }
-        let s0 = matmul(d, &sq, &bs);
-        let mut db = vec![0.0; 16];
-        for (k, x) in [1.3, 1.1, 1.3, 1.1].iter().enumerate() {
-            db[k * d + k] = *x;
-        }
-        let v = matmul(d, &s0, &matmul(d, &db, &transpose(d, &s0)));
-        let means = vec![0.3, 0.0, 0.0, -0.2];
-        let op = SimOp {
-            name: "Gaussian".into(),
-            params: means.clone(),
-            array: Some(v.iter().map(|&x| C::new(x, 0.0)).collect()),
-            modes: vec![0, 1],
-        };
-        let dm = run_dm(&[op], n, 22).unwrap();
-        assert!((dm.trace() - 1.0).abs() < 1e-8, "{}", dm.trace());
-        for i in 0..n {
-            let st = mode_stats_dm(&dm, i);
-            assert!((st.var_x - v[i * d + i]).abs() < 1e-7, "{i} {st:?}");
-            assert!(
-                (st.var_p - v[(n + i) * d + n + i]).abs() < 1e-7,
-                "{i} {st:?}"
-            );
-            assert!((st.mean_x - means[i]).abs() < 1e-8, "{i} {st:?}");
-            assert!((st.mean_p - means[n + i]).abs() < 1e-8, "{i} {st:?}");
+        let s0 = matmul(d, &bs, &sq);
+        for nu in [[1.3, 1.1], [1.0, 1.0], [1.5, 1.5]] {
+            let mut db = vec![0.0; 16];
+            for k in 0..d {
+                db[k * d + k] = nu[k % n];
+            }
+            let v = matmul(d, &s0, &matmul(d, &db, &transpose(d, &s0)));
+            let means = vec![0.3, 0.0, 0.0, -0.2];
+            let op = SimOp {
+                name: "Gaussian".into(),
+                params: means.clone(),
+                array: Some(v.iter().map(|&x| C::new(x, 0.0)).collect()),
+                modes: vec![0, 1],
+            };
+            let dm = run_dm(&[op], n, 22).unwrap();
+            assert!((dm.trace() - 1.0).abs() < 1e-8, "{nu:?}: {}", dm.trace());
+            for i in 0..n {
+                let st = mode_stats_dm(&dm, i);
+                let (vx, vp) = (v[i * d + i], v[(n + i) * d + n + i]);
+                assert!((st.var_x - vx).abs() < 1e-7, "{nu:?} {i} {st:?}");
+                assert!((st.var_p - vp).abs() < 1e-7, "{nu:?} {i} {st:?}");
+                assert!((st.mean_x - means[i]).abs() < 1e-8, "{i} {st:?}");
+                assert!((st.mean_p - means[n + i]).abs() < 1e-8, "{i} {st:?}");
+            }
         }
     }
 
