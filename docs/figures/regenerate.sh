@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Regenerates the figures and tables in docs/figures/ from fresh `cvc train` runs:
 #   bash docs/figures/regenerate.sh            # classical 2-8-2 baseline (about 1 min on 2 cores)
-#   QUANTUM=1 bash docs/figures/regenerate.sh  # also the two photonic setups (needs the executor)
+#   QUANTUM=1 bash docs/figures/regenerate.sh  # also the two photonic setups (20 agents each:
+#                                              # hours on 2 cores; QUANTUM_AGENTS=N for fewer)
 # Training is deterministic for a given --seed (independent of --jobs), so the figures come back
 # identical. Run directories go to $RUNS (default runs/reproduction, not committed).
 set -euo pipefail
@@ -10,16 +11,17 @@ cargo build --release --bin cvc
 cvc=target/release/cvc
 runs=${RUNS:-runs/reproduction}
 mkdir -p "$runs"
-common=(--agents 20 --episodes 1000 --seed 0 --filter paper --no-progress)
+common=(--episodes 1000 --seed 0 --filter paper --no-progress)
 
 rm -rf "$runs/classical"
-"$cvc" train --policy mlp:8 --label "classical 2-8-2" --out "$runs/classical" "${common[@]}"
+"$cvc" train --policy mlp:8 --label "classical 2-8-2" --out "$runs/classical" --agents 20 "${common[@]}"
 dirs=("$runs/classical")
 
 if [[ "${QUANTUM:-0}" == 1 ]]; then
     rm -rf "$runs/single" "$runs/reupload"
-    "$cvc" train circuits/cartpole_single.cv --label "single encoding" --out "$runs/single" "${common[@]}"
-    "$cvc" train circuits/cartpole_reupload.cv --label "re-uploading" --out "$runs/reupload" "${common[@]}"
+    quantum=("${common[@]}" --agents "${QUANTUM_AGENTS:-20}")
+    "$cvc" train circuits/cartpole_single.cv --label "single encoding" --out "$runs/single" "${quantum[@]}"
+    "$cvc" train circuits/cartpole_reupload.cv --label "re-uploading" --out "$runs/reupload" "${quantum[@]}"
     dirs+=("$runs/single" "$runs/reupload")
 fi
 
