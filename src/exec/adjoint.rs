@@ -1,9 +1,10 @@
 //! The reverse pass: from an output cotangent to d/d(params) and d/d(inputs) through the
 //! observables, every kept intermediate state (adjoint kernel applications) and the tape.
 
-use crate::exec::compile::{check_len, Circuit, KShape};
+use crate::exec::compile::{check_len, one_axis, Circuit, GateInst, KShape, Tables};
 use crate::exec::kernel::{
-    contract, dense_adjoint, dense_weights, diag_weights, sector_adjoint, sector_weights,
+    contract, dense_adjoint, dense_weights, diag_apply, diag_weights, sector_adjoint,
+    sector_weights, Geometry,
 };
 use crate::exec::ExecError;
 use crate::ir::tape::LeafGrads;
@@ -97,75 +98,55 @@ impl Circuit {
             },
             &self.out_sched,
         );
-        // Phase B: the circuit, last kernel first.
+        // Phase B: the circuit, last kernel first; the product-state prefix on mode vectors.
         let len = self.geom.len;
         let nk = self.kernels.len();
+        let p = self.prefix.len;
         let fin = &self.states[nk * len..(nk + 1) * len];
         if self.obs.seed(fin, &self.obs_adj, &mut self.g) {
-            for i in (0..nk).rev() {
+            for i in (p..nk).rev() {
                 let k = self.kernels[i];
                 let gate = &self.gates[k.gate];
                 let psi_in = &self.states[i * len..(i + 1) * len];
-                let has_derivs = gate.need_grad && (!gate.input_dep || self.input_derivs);
-                if has_derivs {
-                    let wl = gate.len;
-                    let w = &mut self.w[..wl];
-                    match k.shape {
-                        KShape::Dense { s } => dense_weights(&self.geom, s, &self.g, psi_in, w),
-                        KShape::Diag { s } => diag_weights(&self.geom, s, &self.g, psi_in, w),
-                        KShape::Sector { offs, diff } => {
-                            let t = if diff {
-                                &self.tables.diff
-                            } else {
-                                &self.tables.sum
-                            };
-                            sector_weights(t, &self.tables.offsets[offs], &self.g, psi_in, w)
-                        }
-                    }
-                    for (j, &arg) in gate.args.iter().enumerate() {
-                        let d = &self.mats[gate.d + j * wl..gate.d + (j + 1) * wl];
-                        self.adj[arg as usize] += contract(d, w, k.conj);
-                    }
+                if gate.need_grad && (!gate.input_dep || self.input_derivs) {
+                    let w = &mut self.w[..gate.len];
+                    let ks = &mut self.ks;
+                    kernel_weights(&self.geom, &self.tables, k.shape, &self.g, psi_in, w, ks);
+                    add_arg_derivs(gate, &self.mats, w, k.conj, &mut self.adj);
                 }
                 if i == 0 {
                     break;
                 }
                 let m = &self.mats[gate.u..gate.u + gate.len];
-                match k.shape {
-                    KShape::Dense { s } => {
-                        dense_adjoint(&self.geom, s, m, k.conj, &self.g, &mut self.g2)
-                    }
-                    KShape::Diag { s } => {
-                        // diag(d)^H g: conj(d) elementwise (conj kernels use d itself).
-                        crate::exec::kernel::diag_apply(
-                            &self.geom,
-                            s,
-                            m,
-                            !k.conj,
-                            &self.g,
-                            &mut self.g2,
-                        )
-                    }
-                    KShape::Sector { offs, diff } => {
-                        let t = if diff {
-                            &self.tables.diff
-                        } else {
-                            &self.tables.sum
-                        };
-                        sector_adjoint(
-                            t,
-                            &self.tables.offsets[offs],
-                            m,
-                            k.conj,
-                            &self.g,
-                            &mut self.g2,
-                        )
-                    }
-                }
+                let (g, g2, ks) = (&self.g, &mut self.g2, &mut self.ks);
+                kernel_adjoint(&self.geom, &self.tables, k.shape, m, k.conj, g, g2, ks);
                 std::mem::swap(&mut self.g, &mut self.g2);
             }
+            if p > 0 {
+                // psi = v_0 ⊗ ... ⊗ v_{M-1}: Re <g, dpsi> = sum_k Re <g_k, dv_k> with
+                // g_k[n] = sum over the other digits of g[..n..] prod_{j != k} conj(v_j[..]).
+                let c = self.cutoff;
+                let pre = &mut self.prefix;
+                mode_cotangents(&self.geom, &pre.v, &self.g, &mut pre.g);
+                for i in (0..p).rev() {
+                    let k = self.kernels[i];
+                    let gate = &self.gates[k.gate];
+                    let md = gate.modes[0];
+                    let shape = one_axis(k.shape);
+                    let gm = &mut pre.g[md * c..(md + 1) * c];
+                    let psi_in = &pre.kept[i * c..(i + 1) * c];
+                    if gate.need_grad && (!gate.input_dep || self.input_derivs) {
+                        let w = &mut self.w[..gate.len];
+                        kernel_weights(&pre.geom, &self.tables, shape, gm, psi_in, w, &mut self.ks);
+                        add_arg_derivs(gate, &self.mats, w, k.conj, &mut self.adj);
+                    }
+                    let m = &self.mats[gate.u..gate.u + gate.len];
+                    let (tmp, ks) = (&mut pre.tmp, &mut self.ks);
+                    kernel_adjoint(&pre.geom, &self.tables, shape, m, k.conj, gm, tmp, ks);
+                    gm.copy_from_slice(&pre.tmp);
+                }
+            }
         }
-        let _: &[C] = &self.g;
         // Phase C: everything that is not an output node -> params and inputs.
         self.tape.reverse_nodes(
             &self.values,
@@ -178,5 +159,73 @@ impl Circuit {
             },
             &self.nonobs_sched,
         );
+    }
+}
+
+/// `W` of kernel `shape` (see [`crate::exec::kernel`]): `Re <g_out, dA psi_in> = contract(dA, W)`.
+fn kernel_weights(
+    geom: &Geometry,
+    tables: &Tables,
+    shape: KShape,
+    g: &[C],
+    psi_in: &[C],
+    w: &mut [C],
+    ks: &mut [C],
+) {
+    match shape {
+        KShape::Dense { s } => dense_weights(geom, s, g, psi_in, w, ks),
+        KShape::Diag { s } => diag_weights(geom, s, g, psi_in, w),
+        KShape::Sector { offs, diff } => {
+            let t = if diff { &tables.diff } else { &tables.sum };
+            sector_weights(t, &tables.offsets[offs], g, psi_in, w)
+        }
+    }
+}
+
+/// `out = A^H g` for kernel `shape` with matrix data `m`.
+#[allow(clippy::too_many_arguments)]
+fn kernel_adjoint(
+    geom: &Geometry,
+    tables: &Tables,
+    shape: KShape,
+    m: &[C],
+    conj: bool,
+    g: &[C],
+    out: &mut [C],
+    ks: &mut [C],
+) {
+    match shape {
+        KShape::Dense { s } => dense_adjoint(geom, s, m, conj, g, out, ks),
+        // diag(d)^H g: conj(d) elementwise (conj kernels use d itself).
+        KShape::Diag { s } => diag_apply(geom, s, m, !conj, g, out),
+        KShape::Sector { offs, diff } => {
+            let t = if diff { &tables.diff } else { &tables.sum };
+            sector_adjoint(t, &tables.offsets[offs], m, conj, g, out)
+        }
+    }
+}
+
+/// `adj[arg_j] += Re sum dA_j ∘ W` for every real argument `j` of `gate`.
+fn add_arg_derivs(gate: &GateInst, mats: &[C], w: &[C], conj: bool, adj: &mut [f64]) {
+    let wl = gate.len;
+    for (j, &arg) in gate.args.iter().enumerate() {
+        let d = &mats[gate.d + j * wl..gate.d + (j + 1) * wl];
+        adj[arg as usize] += contract(d, w, conj);
+    }
+}
+
+/// `out[k c + n] = sum_{i: digit_k(i) = n} g[i] prod_{j != k} conj(v_j[digit_j(i)])`: the
+/// cotangent of mode vector `v_k` of a product state `psi = ⊗ v_j` with state cotangent `g`.
+fn mode_cotangents(geom: &Geometry, v: &[C], g: &[C], out: &mut [C]) {
+    let (c, modes) = (geom.c, geom.axes);
+    out.fill(C::new(0.0, 0.0));
+    for (i, gi) in g.iter().enumerate() {
+        for k in 0..modes {
+            let mut z = *gi;
+            for j in (0..modes).filter(|&j| j != k) {
+                z *= v[j * c + (i / geom.stride(j)) % c].conj();
+            }
+            out[k * c + (i / geom.stride(k)) % c] += z;
+        }
     }
 }

@@ -146,6 +146,30 @@ pub struct Circuit {
     pub(crate) param_names: Vec<String>,
     /// Reusable cotangent buffer for `jacobian`.
     pub(crate) obs_adj_cot: Vec<f64>,
+    /// Product-state prefix: the leading one-mode kernels of a pure circuit act on a product
+    /// state `v_0 ⊗ ... ⊗ v_{M-1}`, so they run on the `c`-vectors `v_k` (`c^2` work instead of
+    /// `c^(M+1)`), and the full state is formed once after them (`states[prefix]`); the
+    /// kept states `states[..prefix]` are not written.
+    pub(crate) prefix: Prefix,
+    /// Scratch of the dense kernels ([`crate::exec::kernel::dense_scratch_len`]).
+    pub(crate) ks: Vec<C>,
+}
+
+/// Buffers of the product-state prefix (see [`Circuit::prefix`]).
+pub(crate) struct Prefix {
+    /// Number of leading kernels run per mode (0: none).
+    pub len: usize,
+    /// One-axis geometry of a mode vector.
+    pub geom: Geometry,
+    /// Initial mode kets, `modes * c`.
+    pub init: Vec<C>,
+    /// Current mode vectors `v_k` (forward), `modes * c`.
+    pub v: Vec<C>,
+    /// Input vector of each prefix kernel (kept for the weights), `len * c`.
+    pub kept: Vec<C>,
+    /// Mode cotangents `g_k` (reverse), `modes * c`, and a scratch vector of `c`.
+    pub g: Vec<C>,
+    pub tmp: Vec<C>,
 }
 
 fn value_f64(op: &str, v: &Value) -> Result<f64, ExecError> {
@@ -468,6 +492,38 @@ impl Circuit {
         }
 
         let init = product_state(&init_modes, c, mixed);
+        // Leading one-mode kernels of a pure circuit run on mode vectors (see `Prefix`).
+        let prefix_len = if mixed {
+            0
+        } else {
+            kernels
+                .iter()
+                .take_while(|k| matches!(k.shape, KShape::Dense { .. } | KShape::Diag { .. }))
+                .count()
+        };
+        let mut prefix_init = Vec::new();
+        if prefix_len > 0 {
+            for m in &init_modes {
+                match m {
+                    ModeInit::Ket(v) => prefix_init.extend_from_slice(v),
+                    ModeInit::Rho(_) => {
+                        return Err(ExecError::Unsupported {
+                            op: "initial state".to_string(),
+                            why: "internal: a mixed preparation in a pure circuit".to_string(),
+                        })
+                    }
+                }
+            }
+        }
+        let prefix = Prefix {
+            len: prefix_len,
+            geom: Geometry::new(c, 1),
+            v: vec![C::new(0.0, 0.0); prefix_init.len()],
+            g: vec![C::new(0.0, 0.0); prefix_init.len()],
+            init: prefix_init,
+            kept: vec![C::new(0.0, 0.0); prefix_len * c],
+            tmp: vec![C::new(0.0, 0.0); c],
+        };
 
         let slots: Vec<ObsSlot> = tape.observables().to_vec();
         let obs = Observables::new(&slots, modes, c, mixed);
@@ -523,6 +579,8 @@ impl Circuit {
             active,
             param_names,
             obs_adj_cot: Vec::new(),
+            prefix,
+            ks: vec![C::new(0.0, 0.0); crate::exec::kernel::dense_scratch_len(len, c)],
             gates: gates_v,
             geom,
             tape,
@@ -981,28 +1039,36 @@ impl Circuit {
         Ok(())
     }
 
-    /// Runs the kernels from the initial state, keeping every intermediate state.
+    /// Runs the kernels from the initial state, keeping every intermediate state (after the
+    /// product-state prefix, which runs on mode vectors).
     pub(crate) fn run_states(&mut self) {
         let len = self.geom.len;
-        self.states[..len].copy_from_slice(&self.init);
-        for (i, k) in self.kernels.iter().enumerate() {
+        let p = self.prefix.len;
+        if p > 0 {
+            let c = self.cutoff;
+            let pre = &mut self.prefix;
+            pre.v.copy_from_slice(&pre.init);
+            for (i, k) in self.kernels[..p].iter().enumerate() {
+                let g = &self.gates[k.gate];
+                let m = g.modes[0];
+                let v = &mut pre.v[m * c..(m + 1) * c];
+                let kept = &mut pre.kept[i * c..(i + 1) * c];
+                kept.copy_from_slice(v);
+                let mat = &self.mats[g.u..g.u + g.len];
+                let ks = &mut self.ks;
+                apply_kernel(&pre.geom, &self.tables, one_axis(k.shape), mat, k.conj, kept, v, ks);
+            }
+            outer_product(&pre.v, c, &mut self.states[p * len..(p + 1) * len]);
+        } else {
+            self.states[..len].copy_from_slice(&self.init);
+        }
+        for (i, k) in self.kernels.iter().enumerate().skip(p) {
             let (done, rest) = self.states.split_at_mut((i + 1) * len);
             let inp = &done[i * len..];
             let out = &mut rest[..len];
             let g = &self.gates[k.gate];
             let m = &self.mats[g.u..g.u + g.len];
-            match k.shape {
-                KShape::Dense { s } => dense_apply(&self.geom, s, m, k.conj, inp, out),
-                KShape::Diag { s } => diag_apply(&self.geom, s, m, k.conj, inp, out),
-                KShape::Sector { offs, diff } => {
-                    let t = if diff {
-                        &self.tables.diff
-                    } else {
-                        &self.tables.sum
-                    };
-                    sector_apply(t, &self.tables.offsets[offs], m, k.conj, inp, out)
-                }
-            }
+            apply_kernel(&self.geom, &self.tables, k.shape, m, k.conj, inp, out, &mut self.ks);
         }
     }
 
@@ -1093,6 +1159,59 @@ pub(crate) fn check_len(what: &'static str, expected: usize, got: usize) -> Resu
         });
     }
     Ok(())
+}
+
+/// `out = A inp` for kernel shape `shape` with matrix data `m` (`conj`: conj(A)).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn apply_kernel(
+    geom: &Geometry,
+    tables: &Tables,
+    shape: KShape,
+    m: &[C],
+    conj: bool,
+    inp: &[C],
+    out: &mut [C],
+    ks: &mut [C],
+) {
+    match shape {
+        KShape::Dense { s } => dense_apply(geom, s, m, conj, inp, out, ks),
+        KShape::Diag { s } => diag_apply(geom, s, m, conj, inp, out),
+        KShape::Sector { offs, diff } => {
+            let t = if diff { &tables.diff } else { &tables.sum };
+            sector_apply(t, &tables.offsets[offs], m, conj, inp, out)
+        }
+    }
+}
+
+/// A one-mode kernel shape moved onto a one-axis (mode vector) geometry: stride 1.
+pub(crate) fn one_axis(shape: KShape) -> KShape {
+    match shape {
+        KShape::Dense { .. } => KShape::Dense { s: 1 },
+        KShape::Diag { .. } => KShape::Diag { s: 1 },
+        other => other,
+    }
+}
+
+/// `out = v_0 ⊗ v_1 ⊗ ... ` for mode vectors of length `c` stored one after another (mode 0
+/// the slowest axis), built in place from the back: entry `j` of the product of the first
+/// `k` modes spreads to entries `j c .. j c + c - 1`, all at or after `j`.
+pub(crate) fn outer_product(v: &[C], c: usize, out: &mut [C]) {
+    let modes = v.len() / c.max(1);
+    if modes == 0 {
+        return;
+    }
+    out[..c].copy_from_slice(&v[..c]);
+    let mut n = c;
+    for k in 1..modes {
+        let vk = &v[k * c..(k + 1) * c];
+        for j in (0..n).rev() {
+            let a = out[j];
+            for (o, x) in out[j * c..(j + 1) * c].iter_mut().zip(vk) {
+                *o = a * x;
+            }
+        }
+        n *= c;
+    }
 }
 
 /// Builds gate `g`'s matrix (and derivatives) from the current node values.

@@ -12,6 +12,7 @@
 //! = Re sum_{mn} dA[m][n] W[m][n]` with `W[m][n] = sum conj(g_out[..m..]) psi_in[..n..]`
 //! (one weight pass serves every real parameter of the gate).
 
+use crate::sim::kernel::{gemm_j_exact, swap_j};
 use num_complex::Complex64 as C;
 
 /// Which entries of a map's matrix are stored and how they act.
@@ -194,86 +195,116 @@ fn axpy(a: C, x: &[C], out: &mut [C]) {
     }
 }
 
-/// `out = A inp` for a dense `c x c` matrix on the axis of stride `s` (`conj`: use conj(A)).
-#[inline(always)]
-fn dense_apply_impl(g: &Geometry, s: usize, m: &[C], conj: bool, inp: &[C], out: &mut [C]) {
-    if conj {
-        dense_apply_cj::<true>(g, s, m, inp, out)
-    } else {
-        dense_apply_cj::<false>(g, s, m, inp, out)
+/// The `c x c` matrix a dense kernel multiplies by: `A`, `conj(A)` (`conj`), `A^H`
+/// (`adjoint`) or `A^T` (both); written transposed when `transpose`.
+fn effective(m: &[C], c: usize, conj: bool, adjoint: bool, transpose: bool, out: &mut [C]) {
+    let flip = conj != adjoint;
+    for i in 0..c {
+        for j in 0..c {
+            // E[i][j] = op(A[i][j]) or op(A[j][i]); stored at [j][i] when transposed.
+            let src = if adjoint { m[j * c + i] } else { m[i * c + j] };
+            let dst = if transpose { j * c + i } else { i * c + j };
+            out[dst] = cj(src, flip);
+        }
     }
 }
 
-#[inline(always)]
-fn dense_apply_cj<const CJ: bool>(g: &Geometry, s: usize, m: &[C], inp: &[C], out: &mut [C]) {
+/// Scratch length the dense kernels need for a state of `len` amplitudes at cutoff `c`.
+pub fn dense_scratch_len(len: usize, c: usize) -> usize {
+    3 * len + 2 * c * c
+}
+
+/// `out = E inp` on the axis of stride `s`, `E` as in [`effective`], as complex GEMMs on the
+/// shared [`gemm_j_exact`] kernel: the last axis (`s = 1`) is `OUT (B x c) = IN E^T`, one
+/// product over all `B = len / c` rows; any other axis is `OUT_b (c x s) = E IN_b` per block.
+#[allow(clippy::too_many_arguments)]
+fn dense_mul(
+    g: &Geometry,
+    s: usize,
+    m: &[C],
+    conj: bool,
+    adjoint: bool,
+    inp: &[C],
+    out: &mut [C],
+    scratch: &mut [C],
+) {
     let c = g.c;
-    let block = c * s;
-    for (ib, ob) in inp.chunks_exact(block).zip(out.chunks_exact_mut(block)) {
-        if s == 1 {
-            for (row, o) in m.chunks_exact(c).zip(ob.iter_mut()) {
-                *o = dot::<CJ>(row, ib);
-            }
-        } else {
-            for (row, orow) in m.chunks_exact(c).zip(ob.chunks_exact_mut(s)) {
-                orow.fill(C::new(0.0, 0.0));
-                for (u, irow) in row.iter().zip(ib.chunks_exact(s)) {
-                    if *u == C::new(0.0, 0.0) {
-                        continue;
-                    }
-                    axpy(cj(*u, CJ), irow, orow);
-                }
-            }
+    let len = inp.len().min(out.len());
+    let (e, rest) = scratch.split_at_mut(c * c);
+    if s == 1 {
+        let ej = &mut rest[..c * c];
+        effective(m, c, conj, adjoint, true, e);
+        swap_j(e, ej);
+        gemm_j_exact(inp, e, ej, out, len / c, c, c);
+    } else {
+        let jin = &mut rest[..len];
+        effective(m, c, conj, adjoint, false, e);
+        swap_j(&inp[..len], jin);
+        let block = c * s;
+        for ((ib, jb), ob) in inp[..len]
+            .chunks_exact(block)
+            .zip(jin.chunks_exact(block))
+            .zip(out.chunks_exact_mut(block))
+        {
+            gemm_j_exact(e, ib, jb, ob, c, c, s);
         }
     }
+}
+
+/// `out = A inp` for a dense `c x c` matrix on the axis of stride `s` (`conj`: conj(A));
+/// `scratch` of [`dense_scratch_len`].
+pub fn dense_apply(
+    g: &Geometry,
+    s: usize,
+    m: &[C],
+    conj: bool,
+    inp: &[C],
+    out: &mut [C],
+    scratch: &mut [C],
+) {
+    dense_mul(g, s, m, conj, false, inp, out, scratch)
 }
 
 /// `out = A^H inp` (the adjoint application of [`dense_apply`]).
-#[inline(always)]
-fn dense_adjoint_impl(g: &Geometry, s: usize, m: &[C], conj: bool, inp: &[C], out: &mut [C]) {
-    let c = g.c;
-    let block = c * s;
-    for (ib, ob) in inp.chunks_exact(block).zip(out.chunks_exact_mut(block)) {
-        ob.fill(C::new(0.0, 0.0));
-        // out[n] = sum_m conj(A[m][n]) in[m]
-        if s == 1 {
-            for (row, x) in m.chunks_exact(c).zip(ib) {
-                // out[n] += op(A[m][n]) x_m with op = conj (or identity for conj kernels)
-                for (o, u) in ob.iter_mut().zip(row) {
-                    *o += cj(*u, !conj) * x;
-                }
-            }
-        } else {
-            for (row, irow) in m.chunks_exact(c).zip(ib.chunks_exact(s)) {
-                for (u, orow) in row.iter().zip(ob.chunks_exact_mut(s)) {
-                    if *u == C::new(0.0, 0.0) {
-                        continue;
-                    }
-                    axpy(cj(*u, !conj), irow, orow);
-                }
-            }
-        }
-    }
+pub fn dense_adjoint(
+    g: &Geometry,
+    s: usize,
+    m: &[C],
+    conj: bool,
+    inp: &[C],
+    out: &mut [C],
+    scratch: &mut [C],
+) {
+    dense_mul(g, s, m, conj, true, inp, out, scratch)
 }
 
-/// `W[m][n] = sum conj(gout[..m..]) psi[..n..]` on the axis of stride `s` (written, not added).
-#[inline(always)]
-fn dense_weights_impl(g: &Geometry, s: usize, gout: &[C], psi: &[C], w: &mut [C]) {
+/// `W[m][n] = sum conj(gout[..m..]) psi[..n..]` on the axis of stride `s` (overwritten), as
+/// one GEMM `W = conj(G) P^T` where `G`, `P` are `gout`, `psi` viewed as `c x (len / c)`
+/// matrices (axis `s` as rows, every other index as columns, in the same order).
+pub fn dense_weights(g: &Geometry, s: usize, gout: &[C], psi: &[C], w: &mut [C], scratch: &mut [C]) {
     let c = g.c;
+    let len = gout.len().min(psi.len());
+    let cols = len / c;
+    let (cg, rest) = scratch.split_at_mut(len);
+    let (pt, rest) = rest.split_at_mut(len);
+    let ptj = &mut rest[..len];
     let block = c * s;
-    w.fill(C::new(0.0, 0.0));
-    for (gb, pb) in gout.chunks_exact(block).zip(psi.chunks_exact(block)) {
-        if s == 1 {
-            for (gm, wrow) in gb.iter().zip(w.chunks_exact_mut(c)) {
-                axpy(gm.conj(), pb, wrow);
-            }
-        } else {
-            for (grow, wrow) in gb.chunks_exact(s).zip(w.chunks_exact_mut(c)) {
-                for (prow, wv) in pb.chunks_exact(s).zip(wrow.iter_mut()) {
-                    *wv += dot::<true>(grow, prow);
-                }
+    // Column index of (block b, offset t) is b * s + t; axis index m selects the row.
+    for (b, (gb, pb)) in gout[..len]
+        .chunks_exact(block)
+        .zip(psi[..len].chunks_exact(block))
+        .enumerate()
+    {
+        for row in 0..c {
+            for t in 0..s {
+                let col = b * s + t;
+                cg[row * cols + col] = gb[row * s + t].conj();
+                pt[col * c + row] = pb[row * s + t];
             }
         }
     }
+    swap_j(pt, ptj);
+    gemm_j_exact(cg, pt, ptj, w, c, cols, c);
 }
 
 /// As [`dense_weights`] but only the entries with `|m - n| <= band` (the rest are left 0):
@@ -452,15 +483,6 @@ macro_rules! dispatch {
 }
 
 dispatch!(
-    /// `out = A inp` for a dense `c x c` matrix on the axis of stride `s` (`conj`: conj(A)).
-    dense_apply => dense_apply_impl(g: &Geometry, s: usize, m: &[C], conj: bool, inp: &[C], out: &mut [C]));
-dispatch!(
-    /// `out = A^H inp` (the adjoint application of [`dense_apply`]).
-    dense_adjoint => dense_adjoint_impl(g: &Geometry, s: usize, m: &[C], conj: bool, inp: &[C], out: &mut [C]));
-dispatch!(
-    /// `W[m][n] = sum conj(gout[..m..]) psi[..n..]` on the axis of stride `s` (overwritten).
-    dense_weights => dense_weights_impl(g: &Geometry, s: usize, gout: &[C], psi: &[C], w: &mut [C]));
-dispatch!(
     /// [`dense_weights`] restricted to `|m - n| <= band` (other entries 0).
     dense_weights_banded => dense_weights_banded_impl(g: &Geometry, s: usize, band: usize, gout: &[C], psi: &[C], w: &mut [C]));
 dispatch!(
@@ -547,17 +569,18 @@ mod tests {
                     }
                 };
                 let mut out = vec![C::new(0.0, 0.0); g.len];
-                dense_apply(&g, s, &m, conj, &inp, &mut out);
+                let mut ks = vec![C::new(0.0, 0.0); dense_scratch_len(g.len, 3)];
+                dense_apply(&g, s, &m, conj, &inp, &mut out, &mut ks);
                 close(&out, &naive(&g, &f, &inp));
                 // adjoint: <gout, A inp> = <A^H gout, inp>
                 let mut adj = vec![C::new(0.0, 0.0); g.len];
-                dense_adjoint(&g, s, &m, conj, &gout, &mut adj);
+                dense_adjoint(&g, s, &m, conj, &gout, &mut adj, &mut ks);
                 let lhs: C = gout.iter().zip(&out).map(|(a, b)| a.conj() * b).sum();
                 let rhs: C = adj.iter().zip(&inp).map(|(a, b)| a.conj() * b).sum();
                 assert!((lhs - rhs).norm() < 1e-12);
                 // weights: Re<gout, A inp> = contract(A, W)
                 let mut w = vec![C::new(0.0, 0.0); 9];
-                dense_weights(&g, s, &gout, &inp, &mut w);
+                dense_weights(&g, s, &gout, &inp, &mut w, &mut ks);
                 assert!((contract(&m, &w, conj) - lhs.re).abs() < 1e-12);
                 // diagonal
                 let d = &m[..3];

@@ -6,14 +6,15 @@
 
 use num_complex::Complex64 as C;
 
-/// View complex data as interleaved reals.
-fn as_f64(v: &[C]) -> &[f64] {
+/// View complex data as interleaved reals (shared with the executor's kernels).
+pub(crate) fn as_f64(v: &[C]) -> &[f64] {
     // SAFETY: Complex64 is #[repr(C)] { re: f64, im: f64 }, so a slice of n complex numbers
     // is exactly 2n contiguous f64 with the same alignment requirements.
     unsafe { std::slice::from_raw_parts(v.as_ptr() as *const f64, v.len() * 2) }
 }
 
-fn as_f64_mut(v: &mut [C]) -> &mut [f64] {
+/// Mutable [`as_f64`].
+pub(crate) fn as_f64_mut(v: &mut [C]) -> &mut [f64] {
     // SAFETY: as in `as_f64`; the borrow is unique.
     unsafe { std::slice::from_raw_parts_mut(v.as_mut_ptr() as *mut f64, v.len() * 2) }
 }
@@ -70,6 +71,30 @@ pub fn gemm_j(a: &[C], b: &[C], bj: &[C], out: &mut [C], m: usize, k: usize, n: 
         }
     }
     body::<false>(a, b1, b2, o, m, k, 2 * n)
+}
+
+/// [`gemm_j`] without fused multiply-adds on any CPU (AVX2 when present, else baseline; the
+/// same products and sums in both, so bit-identical results everywhere): the executor's dense
+/// kernels, whose results must not depend on the machine (seeded training reproduces).
+pub(crate) fn gemm_j_exact(a: &[C], b: &[C], bj: &[C], out: &mut [C], m: usize, k: usize, n: usize) {
+    assert!(a.len() >= m * k && b.len() >= k * n && bj.len() >= k * n && out.len() >= m * n);
+    let (b1, b2) = (as_f64(&b[..k * n]), as_f64(&bj[..k * n]));
+    let o = as_f64_mut(&mut out[..m * n]);
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            unsafe { body_avx2_exact(a, b1, b2, o, m, k, 2 * n) };
+            return;
+        }
+    }
+    body::<false>(a, b1, b2, o, m, k, 2 * n)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn body_avx2_exact(a: &[C], b1: &[f64], b2: &[f64], out: &mut [f64], m: usize, k: usize, len: usize) {
+    body::<false>(a, b1, b2, out, m, k, len)
 }
 
 /// `out = a * b` (complex row-major), allocating the `J b` scratch: for tests and one-off use;
