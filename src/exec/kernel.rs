@@ -12,7 +12,7 @@
 //! = Re sum_{mn} dA[m][n] W[m][n]` with `W[m][n] = sum conj(g_out[..m..]) psi_in[..n..]`
 //! (one weight pass serves every real parameter of the gate).
 
-use crate::sim::kernel::{gemm_j_exact, swap_j};
+use crate::sim::kernel::{as_f64, gemm_j_exact, swap_j};
 use num_complex::Complex64 as C;
 
 /// Which entries of a map's matrix are stored and how they act.
@@ -380,7 +380,20 @@ fn diag_weights_impl(g: &Geometry, s: usize, gout: &[C], psi: &[C], w: &mut [C])
     }
 }
 
-/// `out = T inp` for a sector map (block data laid out as in `table`).
+/// Largest sector block gathered into a stack buffer (blocks have at most `c` entries);
+/// larger cutoffs fall back to indexing the state directly.
+const GATHER: usize = 64;
+
+/// `x[i] = v[base + el[i]]`.
+#[inline(always)]
+fn gather(v: &[C], base: usize, el: &[usize], x: &mut [C]) {
+    for (xi, &e) in x.iter_mut().zip(el) {
+        *xi = v[base + e];
+    }
+}
+
+/// `out = T inp` for a sector map (block data laid out as in `table`). Each block's input
+/// entries are gathered once into a contiguous vector, then every row is a dense dot.
 #[inline(always)]
 fn sector_apply_impl(
     table: &SectorTable,
@@ -390,26 +403,36 @@ fn sector_apply_impl(
     inp: &[C],
     out: &mut [C],
 ) {
+    let mut buf = [C::new(0.0, 0.0); GATHER];
     for &base in &offs.bases {
         for &(start, size, doff) in &table.blocks {
             let el = &offs.elem[start..start + size];
             let blk = &data[doff..doff + size * size];
-            for (row, &eo) in blk.chunks_exact(size).zip(el) {
-                let (mut a0, mut a1) = (C::new(0.0, 0.0), C::new(0.0, 0.0));
-                let mut pairs = row.iter().zip(el);
-                while let Some((u, &ei)) = pairs.next() {
-                    a0 += cj(*u, conj) * inp[base + ei];
-                    if let Some((u, &ei)) = pairs.next() {
-                        a1 += cj(*u, conj) * inp[base + ei];
-                    }
+            if size <= GATHER {
+                let x = &mut buf[..size];
+                gather(inp, base, el, x);
+                for (row, &eo) in blk.chunks_exact(size).zip(el) {
+                    out[base + eo] = if conj {
+                        dot::<true>(row, x)
+                    } else {
+                        dot::<false>(row, x)
+                    };
                 }
-                out[base + eo] = a0 + a1;
+                continue;
+            }
+            for (row, &eo) in blk.chunks_exact(size).zip(el) {
+                let mut acc = C::new(0.0, 0.0);
+                for (u, &ei) in row.iter().zip(el) {
+                    acc += cj(*u, conj) * inp[base + ei];
+                }
+                out[base + eo] = acc;
             }
         }
     }
 }
 
-/// `out = T^H inp` for a sector map.
+/// `out = T^H inp` for a sector map: per block `y = B^H x = sum_row x[row] conj(B[row][..])`
+/// (row axpys on the gathered block), scattered back.
 #[inline(always)]
 fn sector_adjoint_impl(
     table: &SectorTable,
@@ -419,10 +442,26 @@ fn sector_adjoint_impl(
     inp: &[C],
     out: &mut [C],
 ) {
+    let mut bx = [C::new(0.0, 0.0); GATHER];
+    let mut by = [C::new(0.0, 0.0); GATHER];
     for &base in &offs.bases {
         for &(start, size, doff) in &table.blocks {
             let el = &offs.elem[start..start + size];
             let blk = &data[doff..doff + size * size];
+            if size <= GATHER {
+                let (x, y) = (&mut bx[..size], &mut by[..size]);
+                gather(inp, base, el, x);
+                y.fill(C::new(0.0, 0.0));
+                for (row, xv) in blk.chunks_exact(size).zip(x.iter()) {
+                    for (yv, u) in y.iter_mut().zip(row) {
+                        *yv += cj(*u, !conj) * xv;
+                    }
+                }
+                for (yv, &ei) in y.iter().zip(el) {
+                    out[base + ei] = *yv;
+                }
+                continue;
+            }
             for (col, &ei) in el.iter().enumerate() {
                 let mut acc = C::new(0.0, 0.0);
                 for (row, &eo) in el.iter().enumerate() {
@@ -444,10 +483,19 @@ fn sector_weights_impl(
     w: &mut [C],
 ) {
     w.fill(C::new(0.0, 0.0));
+    let mut buf = [C::new(0.0, 0.0); GATHER];
     for &base in &offs.bases {
         for &(start, size, doff) in &table.blocks {
             let el = &offs.elem[start..start + size];
             let wb = &mut w[doff..doff + size * size];
+            if size <= GATHER {
+                let x = &mut buf[..size];
+                gather(psi, base, el, x);
+                for (wrow, &eo) in wb.chunks_exact_mut(size).zip(el) {
+                    axpy(gout[base + eo].conj(), x, wrow);
+                }
+                continue;
+            }
             for (wrow, &eo) in wb.chunks_exact_mut(size).zip(el) {
                 let go = gout[base + eo].conj();
                 for (wv, &ei) in wrow.iter_mut().zip(el) {
@@ -457,7 +505,6 @@ fn sector_weights_impl(
         }
     }
 }
-
 
 /// Public kernels: each runs its `_impl` body compiled for AVX2 when the CPU has it (checked
 /// at run time, so the binary stays portable), else the baseline build. Same arithmetic in
@@ -505,14 +552,30 @@ dispatch!(
     sector_weights => sector_weights_impl(table: &SectorTable, offs: &SectorOffsets, gout: &[C], psi: &[C], w: &mut [C]));
 
 /// `Re sum dA ∘ W` (with `conj`: `Re sum conj(dA) ∘ W`): a parameter derivative from weights.
+/// On interleaved reals `Re(a b) = ar br - ai bi` (`+ ai bi` for `conj(a) b`): eight lane sums
+/// of elementwise products, even lanes added and odd lanes subtracted (or added), in a fixed
+/// order so results do not depend on the build.
 pub fn contract(da: &[C], w: &[C], conj: bool) -> f64 {
-    da.iter()
-        .zip(w)
-        .map(|(a, b)| {
-            let a = cj(*a, conj);
-            a.re * b.re - a.im * b.im
-        })
-        .sum()
+    let n = da.len().min(w.len());
+    let (a, b) = (as_f64(&da[..n]), as_f64(&w[..n]));
+    let mut p = [0.0f64; 8];
+    let mut ac = a.chunks_exact(8);
+    let mut bc = b.chunks_exact(8);
+    for (x, y) in (&mut ac).zip(&mut bc) {
+        for j in 0..8 {
+            p[j] += x[j] * y[j];
+        }
+    }
+    for (j, (x, y)) in ac.remainder().iter().zip(bc.remainder()).enumerate() {
+        p[j] += x * y;
+    }
+    let even = (p[0] + p[2]) + (p[4] + p[6]);
+    let odd = (p[1] + p[3]) + (p[5] + p[7]);
+    if conj {
+        even + odd
+    } else {
+        even - odd
+    }
 }
 
 #[cfg(test)]
