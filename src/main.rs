@@ -60,12 +60,38 @@ struct RunArgs {
     max_bytes: usize,
 }
 
+/// Arguments of `cvc bench`.
+#[derive(clap::Args)]
+struct BenchArgs {
+    file: PathBuf,
+    /// Overrides the file's `cutoff_dim`.
+    #[arg(long)]
+    cutoff: Option<usize>,
+    /// Inputs per batched forward + gradient.
+    #[arg(long, default_value_t = 8)]
+    batch: usize,
+    /// Timed samples per figure.
+    #[arg(long, default_value_t = 50)]
+    samples: usize,
+    /// Seed of the params (`~ init`) and of the random inputs.
+    #[arg(long, default_value_t = 0)]
+    init_seed: u64,
+    #[arg(long, value_enum, default_value = "human")]
+    format: Format,
+    #[arg(long, value_enum)]
+    dialect: Option<DialectArg>,
+    #[arg(long, default_value_t = 1 << 30)]
+    max_bytes: usize,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Simulate a circuit: its outputs, per-mode <x>, <p>, <n>, variances and the norm.
     Run(RunArgs),
     /// As `run`, plus the Jacobian of every output with respect to every param (reverse mode).
     Grad(RunArgs),
+    /// Time forward, forward + gradient and a batch of forward + gradients (params from `~ init`).
+    Bench(BenchArgs),
     /// Train a circuit (or a classical MLP) as the actor of PPO agents on CartPole.
     Train(Box<cvc::rl::config::TrainArgs>),
     /// Learning-curve figures and summary tables of training runs.
@@ -133,6 +159,37 @@ fn print_diags(c: &cvc::Checked, format: Format, color: bool) {
 }
 
 /// `cvc run` / `cvc grad`: exit 0 on success, 1 on errors in the file or the flags.
+fn bench_command(a: BenchArgs) -> anyhow::Result<()> {
+    use cvc::exec::bench::{bench_program, BenchOptions};
+    let color = render::use_color(std::io::stderr().is_terminal());
+    let c = cvc::check(&a.file, &options(a.dialect, a.max_bytes as u64));
+    for d in c.diagnostics.iter().filter(|d| d.is_error()) {
+        eprint!("{}", render::render(d, &c.sources, color));
+    }
+    let Some(program) = c.program else {
+        std::process::exit(1);
+    };
+    let opts = BenchOptions {
+        cutoff: a.cutoff,
+        batch: a.batch,
+        samples: a.samples,
+        seed: a.init_seed,
+        max_bytes: a.max_bytes,
+        ..BenchOptions::default()
+    };
+    match bench_program(&program, &opts) {
+        Ok(r) => match a.format {
+            Format::Json => println!("{}", r.to_json()),
+            Format::Human => print!("{}", r.to_text()),
+        },
+        Err(e) => {
+            eprintln!("error: {}: {e}", a.file.display());
+            std::process::exit(1);
+        }
+    }
+    Ok(())
+}
+
 fn run_command(a: RunArgs, grad: bool) -> anyhow::Result<()> {
     use cvc::exec::cli::{parse_assignment, run_program, RunOptions};
     let color = render::use_color(std::io::stderr().is_terminal());
@@ -187,6 +244,7 @@ fn main() -> anyhow::Result<()> {
     match cli.command {
         Command::Run(a) => run_command(a, false),
         Command::Grad(a) => run_command(a, true),
+        Command::Bench(a) => bench_command(a),
         Command::Train(args) => train_command(*args),
         Command::Report(a) => std::process::exit(cvc::report::cli::report_main(&a)),
         Command::Draw(a) => std::process::exit(cvc::report::cli::draw_main(&a)),

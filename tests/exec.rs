@@ -439,3 +439,51 @@ fn blackbird_corpus_matches_fock_reference() {
     assert!(ok >= 80, "{ok} programs matched");
     assert_eq!(skipped.len(), 3);
 }
+
+/// `cvc bench --format json` reports every figure as a positive, finite number of
+/// microseconds (timings themselves are not asserted), with the requested settings.
+#[test]
+fn bench_subcommand_reports_positive_finite_figures() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_cvc"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args([
+            "bench",
+            "circuits/cartpole_single.cv",
+            "--samples",
+            "5",
+            "--batch",
+            "3",
+            "--format",
+            "json",
+        ])
+        .output()
+        .expect("run cvc");
+    assert!(
+        out.status.success(),
+        "cvc bench failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: J = serde_json::from_slice(&out.stdout).expect("bench prints JSON");
+    for fig in ["forward", "grad", "batch_grad"] {
+        for stat in ["", "_min", "_p10", "_p90", "_max"] {
+            let key = format!("{fig}{stat}_us");
+            let v = j[&key].as_f64().unwrap_or(f64::NAN);
+            assert!(v.is_finite() && v > 0.0, "{key} = {v} in {j}");
+        }
+        let f = |s: &str| j[format!("{fig}{s}_us")].as_f64().unwrap_or(f64::NAN);
+        assert!(f("_min") <= f("") && f("") <= f("_max"), "{fig}: {j}");
+    }
+    assert_eq!(j["cutoff"].as_u64(), Some(16));
+    assert_eq!(j["batch"].as_u64(), Some(3));
+    assert_eq!(j["samples"].as_u64(), Some(5));
+    assert_eq!(j["params"].as_u64(), Some(42));
+
+    // Bad settings are errors with a message, not panics.
+    let bad = std::process::Command::new(env!("CARGO_BIN_EXE_cvc"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["bench", "circuits/cartpole_single.cv", "--samples", "0"])
+        .output()
+        .expect("run cvc");
+    assert_eq!(bad.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--samples"));
+}

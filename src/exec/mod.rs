@@ -24,6 +24,7 @@
 
 pub mod adjoint;
 pub mod batch;
+pub mod bench;
 pub mod build;
 pub mod cli;
 pub mod compile;
