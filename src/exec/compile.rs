@@ -67,6 +67,21 @@ pub(crate) struct GateInst {
     pub u: usize,
     pub len: usize,
     pub d: usize,
+    /// A dense gate fused at bind time from bound components (see [`Fusion`]); its `args` are
+    /// the base's, then each left diagonal's, then each right diagonal's.
+    pub fuse: Option<Fusion>,
+}
+
+/// `U = diag(prod left) A diag(prod right)`: bound diagonal gates (Rgate, Kgate) merged into
+/// an adjacent bound dense gate `A` on the same mode (only gates on other modes, which
+/// commute with them, lie between), so they cost no pass over the state. Derivatives:
+/// `dU/d(arg of A) = L dA R`, `dU/d(arg of D_t) = (dD_t prod_{s != t} D_s) A R` (or on the
+/// right), exact products of the components' own matrices and derivatives.
+#[derive(Clone, Debug)]
+pub(crate) struct Fusion {
+    pub base: usize,
+    pub left: Vec<usize>,
+    pub right: Vec<usize>,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -342,6 +357,7 @@ impl Circuit {
                     u,
                     len,
                     d,
+                    fuse: None,
                 });
             }
             for &m in &op.modes {
@@ -388,8 +404,15 @@ impl Circuit {
             offsets.push((a, b, diff, SectorOffsets::new(&geom, a, b, t)));
             offsets.len() - 1
         };
+        let (absorbed, replaced) = plan_fusion(&mut gates_v, &mut mats_len, c);
         let mut kernels = Vec::new();
-        for (gi, gate) in gates_v.iter().enumerate() {
+        for (gi0, gate0) in gates_v.iter().enumerate().take(absorbed.len()) {
+            if absorbed[gi0] {
+                continue;
+            }
+            let gi = replaced[gi0].unwrap_or(gi0);
+            let gate = &gates_v[gi];
+            debug_assert_eq!(gate.modes, gate0.modes);
             let [m0, m1] = gate.modes;
             let mut push = |shape: KShape, conj: bool| {
                 kernels.push(KernelInst {
@@ -1007,8 +1030,13 @@ impl Circuit {
         self.tape
             .forward_subset(&leaves, &mut self.values, &self.bind_sched);
         let ctx = self.tables.ctx(self.cutoff);
-        for g in self.gates.iter().filter(|g| !g.input_dep) {
+        for g in self.gates.iter().filter(|g| !g.input_dep && g.fuse.is_none()) {
             build_gate(g, &self.values, &ctx, &mut self.mats, g.need_grad);
+        }
+        for g in &self.gates {
+            if let Some(f) = &g.fuse {
+                compose_fused(g, f, &self.gates, self.cutoff, &mut self.mats);
+            }
         }
         self.bound = true;
         Ok(())
@@ -1211,6 +1239,136 @@ pub(crate) fn outer_product(v: &[C], c: usize, out: &mut [C]) {
             }
         }
         n *= c;
+    }
+}
+
+/// Plans [`Fusion`]s: each bound diagonal gate joins the bound dense gate just before it on
+/// its mode (as a left factor, also when that neighbour is a diagonal already joined to one),
+/// else the bound dense gate just after it (right factor). Appends one fused gate per base
+/// (storage from `mats_len`); returns per original gate whether it was absorbed, and the
+/// fused gate that replaces a base.
+fn plan_fusion(
+    gates: &mut Vec<GateInst>,
+    mats_len: &mut usize,
+    c: usize,
+) -> (Vec<bool>, Vec<Option<usize>>) {
+    let n = gates.len();
+    let touches = |g: &GateInst, m: usize| {
+        g.modes[0] == m || (g.def.form.modes() == 2 && g.modes[1] == m)
+    };
+    let bound_dense = |g: &GateInst| g.def.form == Form::Dense && !g.input_dep;
+    let mut into: Vec<Option<(usize, bool)>> = vec![None; n];
+    for i in 0..n {
+        let g = &gates[i];
+        if g.def.form != Form::Diag || g.input_dep {
+            continue;
+        }
+        let m = g.modes[0];
+        let prev = (0..i).rev().find(|&j| touches(&gates[j], m));
+        let target = match prev {
+            Some(j) if bound_dense(&gates[j]) => Some((j, true)),
+            Some(j) => match into[j] {
+                Some((b, true)) => Some((b, true)),
+                _ => None,
+            },
+            None => None,
+        };
+        into[i] = target.or_else(|| {
+            let next = (i + 1..n).find(|&k| touches(&gates[k], m))?;
+            bound_dense(&gates[next]).then_some((next, false))
+        });
+    }
+    let mut absorbed = vec![false; n];
+    let mut replaced = vec![None; n];
+    for b in 0..n {
+        let left: Vec<usize> = (0..n).filter(|&i| into[i] == Some((b, true))).collect();
+        let right: Vec<usize> = (0..n).filter(|&i| into[i] == Some((b, false))).collect();
+        if left.is_empty() && right.is_empty() {
+            continue;
+        }
+        let base = &gates[b];
+        let mut args = base.args.clone();
+        let mut need_grad = base.need_grad;
+        for &t in left.iter().chain(&right) {
+            args.extend_from_slice(&gates[t].args);
+            need_grad |= gates[t].need_grad;
+            absorbed[t] = true;
+        }
+        let len = c * c;
+        let u = *mats_len;
+        let d = u + len;
+        *mats_len = d + len * args.len();
+        let fused = GateInst {
+            def: base.def,
+            modes: base.modes,
+            args,
+            input_dep: false,
+            need_grad,
+            u,
+            len,
+            d,
+            fuse: Some(Fusion { base: b, left, right }),
+        };
+        replaced[b] = Some(gates.len());
+        gates.push(fused);
+    }
+    (absorbed, replaced)
+}
+
+/// Writes fused gate `g`'s matrix and derivatives from its components' (already built).
+fn compose_fused(g: &GateInst, f: &Fusion, gates: &[GateInst], c: usize, mats: &mut [C]) {
+    let one = C::new(1.0, 0.0);
+    // prod_t D_t[n] over `list`, with D_t replaced by its `j`-th derivative when
+    // `swap == Some((t, j))`.
+    let prod = |mats: &[C], list: &[usize], swap: Option<(usize, usize)>, n: usize| {
+        list.iter().fold(one, |acc, &t| {
+            let h = &gates[t];
+            let v = match swap {
+                Some((st, j)) if st == t => mats[h.d + j * h.len + n],
+                _ => mats[h.u + n],
+            };
+            acc * v
+        })
+    };
+    let base = &gates[f.base];
+    // k == 0: the matrix; k >= 1: the derivative by fused arg k - 1, which differentiates the
+    // base matrix (its own args) or one diagonal factor (`lswap`/`rswap`).
+    for k in 0..=g.args.len() {
+        let (base_mat, lswap, rswap) = if k == 0 {
+            (base.u, None, None)
+        } else {
+            let a = k - 1;
+            if a < base.args.len() {
+                (base.d + a * base.len, None, None)
+            } else {
+                // Find the diagonal component that owns fused arg `a`.
+                let mut off = base.args.len();
+                let mut found = (base.u, None, None);
+                for (side, list) in [(true, &f.left), (false, &f.right)] {
+                    for &t in list.iter() {
+                        let na = gates[t].args.len();
+                        if (off..off + na).contains(&a) {
+                            let sw = Some((t, a - off));
+                            found = if side {
+                                (base.u, sw, None)
+                            } else {
+                                (base.u, None, sw)
+                            };
+                        }
+                        off += na;
+                    }
+                }
+                found
+            }
+        };
+        let dst = if k == 0 { g.u } else { g.d + (k - 1) * g.len };
+        for i in 0..c {
+            let l = prod(mats, &f.left, lswap, i);
+            for j in 0..c {
+                let r = prod(mats, &f.right, rswap, j);
+                mats[dst + i * c + j] = l * mats[base_mat + i * c + j] * r;
+            }
+        }
     }
 }
 

@@ -541,6 +541,22 @@ dispatch!(
 dispatch!(
     /// `W[n] = sum conj(gout[..n..]) psi[..n..]`.
     diag_weights => diag_weights_impl(g: &Geometry, s: usize, gout: &[C], psi: &[C], w: &mut [C]));
+/// `Re sum dA ∘ W` (with `conj`: `Re sum conj(dA) ∘ W`): a parameter derivative from weights.
+pub fn contract(da: &[C], w: &[C], conj: bool) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            #[target_feature(enable = "avx2")]
+            fn fast(da: &[C], w: &[C], conj: bool) -> f64 {
+                contract_impl(da, w, conj)
+            }
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            return unsafe { fast(da, w, conj) };
+        }
+    }
+    contract_impl(da, w, conj)
+}
+
 dispatch!(
     /// `out = T inp` for a sector map (block data laid out as in `table`).
     sector_apply => sector_apply_impl(table: &SectorTable, offs: &SectorOffsets, data: &[C], conj: bool, inp: &[C], out: &mut [C]));
@@ -555,7 +571,8 @@ dispatch!(
 /// On interleaved reals `Re(a b) = ar br - ai bi` (`+ ai bi` for `conj(a) b`): eight lane sums
 /// of elementwise products, even lanes added and odd lanes subtracted (or added), in a fixed
 /// order so results do not depend on the build.
-pub fn contract(da: &[C], w: &[C], conj: bool) -> f64 {
+#[inline(always)]
+fn contract_impl(da: &[C], w: &[C], conj: bool) -> f64 {
     let n = da.len().min(w.len());
     let (a, b) = (as_f64(&da[..n]), as_f64(&w[..n]));
     let mut p = [0.0f64; 8];
