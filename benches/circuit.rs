@@ -1,14 +1,74 @@
-//! Criterion benchmarks of the executor on the paper's two ansatzes at cutoff 16: forward
-//! (params bound), forward + gradient (VJP), and batches of 8 of each.
+//! Criterion benchmarks of the executor: the paper's two ansatzes at cutoff 16 (forward with
+//! params bound, forward + gradient, batches of 8, bind_params), and how forward + gradient
+//! scales with the cutoff (reupload circuit) and with the number of modes (a layer of
+//! Dgate/Sgate/Kgate per mode and BSgates between neighbours, cutoff 8).
+//!
+//! `cargo bench --bench circuit -- <filter>`; see docs/benchmarks_circuit.md.
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use cvc::exec::build::paper_program;
+use cvc::exec::cli::init_params;
 use cvc::exec::{Circuit, CompileOptions};
+use cvc::ir::program::Program;
 use std::hint::black_box;
+use std::time::Duration;
 
 const FIXTURE: &str = include_str!("../tests/fixtures/exec/paper_circuit.json");
+const REUPLOAD: &str = include_str!("../circuits/cartpole_reupload.cv");
 
-fn bench(c: &mut Criterion) {
+fn compiled(prog: &Program, cutoff: Option<usize>, params: &[f64]) -> Circuit {
+    let opts = CompileOptions {
+        cutoff,
+        ..CompileOptions::default()
+    };
+    let mut circ = match Circuit::compile(prog, &opts) {
+        Ok(c) => c,
+        Err(e) => panic!("compile: {e}"),
+    };
+    if let Err(e) = circ.bind_params(params) {
+        panic!("bind: {e}");
+    }
+    circ
+}
+
+fn program_from_source(name: &str, text: &str) -> Program {
+    let c = cvc::check_source(name, text, &cvc::Options::default());
+    match c.program {
+        Some(p) => p,
+        None => panic!("{name}: {:?}", c.diagnostics),
+    }
+}
+
+/// `modes` modes: per mode Dgate(s[k], 0), Sgate(th[k, 0], 0), Kgate(th[k, 1]); then
+/// BSgate(th[k, 2], th[k, 3]) on every neighbouring pair; outputs `<X_k>`.
+fn modes_source(modes: usize) -> String {
+    let mut s = format!(
+        "name scaling{modes}\nversion 1.0\ntarget fock (cutoff_dim=8)\n\ninput s[{modes}]\n\
+         param th[{modes}, 4] ~ normal(0.0, 0.3)\n\n"
+    );
+    for k in 0..modes {
+        s += &format!(
+            "Dgate(s[{k}], 0) | {k}\nSgate(th[{k}, 0], 0) | {k}\nKgate(th[{k}, 1]) | {k}\n"
+        );
+    }
+    for k in 0..modes.saturating_sub(1) {
+        s += &format!("BSgate(th[{k}, 2], th[{k}, 3]) | [{k}, {}]\n", k + 1);
+    }
+    let outs: Vec<String> = (0..modes).map(|k| format!("mean(X({k}))")).collect();
+    s += &format!("\noutput y = [{}]\n", outs.join(", "));
+    s
+}
+
+/// One forward + gradient of `circ` at a fixed input, cotangent 1 on every output.
+fn bench_grad(b: &mut criterion::Bencher, circ: &mut Circuit, x: &[f64]) {
+    let n_out = circ.output_len();
+    let mut out = vec![0.0; n_out];
+    let cot = vec![1.0; n_out];
+    let mut grad = vec![0.0; circ.param_count()];
+    b.iter(|| circ.eval_vjp(black_box(x), &cot, &mut out, &mut grad, None))
+}
+
+fn paper(c: &mut Criterion) {
     let fx: serde_json::Value = match serde_json::from_str(FIXTURE) {
         Ok(v) => v,
         Err(e) => panic!("fixture: {e}"),
@@ -24,12 +84,7 @@ fn bench(c: &mut Criterion) {
         let Some(prog) = paper_program(&fx["programs"][variant]["ops"], 54, 16) else {
             panic!("paper program")
         };
-        let Ok(mut circ) = Circuit::compile(&prog, &CompileOptions::default()) else {
-            panic!("compile")
-        };
-        if circ.bind_params(&params).is_err() {
-            panic!("bind");
-        }
+        let mut circ = compiled(&prog, None, &params);
         let n_out = circ.output_len();
         let x = [0.3, -0.7];
         let xs: Vec<f64> = (0..8)
@@ -61,9 +116,37 @@ fn bench(c: &mut Criterion) {
     }
 }
 
+fn scaling(c: &mut Criterion) {
+    let prog = program_from_source("cartpole_reupload.cv", REUPLOAD);
+    let theta = init_params(&prog, 7);
+    let mut g = c.benchmark_group("scaling_cutoff/reupload forward+grad");
+    for cutoff in [4, 8, 16, 24, 32, 40] {
+        let mut circ = compiled(&prog, Some(cutoff), &theta);
+        g.bench_with_input(BenchmarkId::from_parameter(cutoff), &cutoff, |b, _| {
+            bench_grad(b, &mut circ, &[0.3, -0.7])
+        });
+    }
+    g.finish();
+
+    let mut g = c.benchmark_group("scaling_modes/layer c8 forward+grad");
+    for modes in 1..=4 {
+        let prog = program_from_source(&format!("scaling{modes}.cv"), &modes_source(modes));
+        let theta = init_params(&prog, 7);
+        let mut circ = compiled(&prog, None, &theta);
+        let x: Vec<f64> = (0..modes).map(|k| 0.2 + 0.1 * k as f64).collect();
+        g.bench_with_input(BenchmarkId::from_parameter(modes), &modes, |b, _| {
+            bench_grad(b, &mut circ, &x)
+        });
+    }
+    g.finish();
+}
+
 criterion_group! {
     name = benches;
-    config = Criterion::default().sample_size(30).warm_up_time(std::time::Duration::from_millis(300)).measurement_time(std::time::Duration::from_secs(1));
-    targets = bench
+    config = Criterion::default()
+        .sample_size(20)
+        .warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(2));
+    targets = paper, scaling
 }
 criterion_main!(benches);

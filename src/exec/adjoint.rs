@@ -216,16 +216,40 @@ fn add_arg_derivs(gate: &GateInst, mats: &[C], w: &[C], conj: bool, adj: &mut [f
 
 /// `out[k c + n] = sum_{i: digit_k(i) = n} g[i] prod_{j != k} conj(v_j[digit_j(i)])`: the
 /// cotangent of mode vector `v_k` of a product state `psi = ⊗ v_j` with state cotangent `g`.
+/// The digits of `i` are kept as a running counter (last axis fastest), not recomputed.
 fn mode_cotangents(geom: &Geometry, v: &[C], g: &[C], out: &mut [C]) {
+    const MAX_AXES: usize = 64;
     let (c, modes) = (geom.c, geom.axes);
     out.fill(C::new(0.0, 0.0));
-    for (i, gi) in g.iter().enumerate() {
+    if modes == 0 || modes > MAX_AXES || c == 0 {
+        // More than 64 axes only fit in memory at cutoff 1, where every vector has one entry.
+        if c == 1 {
+            for k in 0..modes {
+                let mut z = g[0];
+                for j in (0..modes).filter(|&j| j != k) {
+                    z *= v[j].conj();
+                }
+                out[k] = z;
+            }
+        }
+        return;
+    }
+    let mut digit = [0usize; MAX_AXES];
+    for gi in g.iter() {
         for k in 0..modes {
             let mut z = *gi;
             for j in (0..modes).filter(|&j| j != k) {
-                z *= v[j * c + (i / geom.stride(j)) % c].conj();
+                z *= v[j * c + digit[j]].conj();
             }
-            out[k * c + (i / geom.stride(k)) % c] += z;
+            out[k * c + digit[k]] += z;
+        }
+        // Increment the counter, last axis fastest.
+        for d in digit[..modes].iter_mut().rev() {
+            *d += 1;
+            if *d < c {
+                break;
+            }
+            *d = 0;
         }
     }
 }
