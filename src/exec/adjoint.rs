@@ -209,6 +209,9 @@ fn kernel_adjoint(
 fn add_arg_derivs(gate: &GateInst, mats: &[C], w: &[C], conj: bool, adj: &mut [f64]) {
     let wl = gate.len;
     for (j, &arg) in gate.args.iter().enumerate() {
+        if !gate.live[j] {
+            continue;
+        }
         let d = &mats[gate.d + j * wl..gate.d + (j + 1) * wl];
         adj[arg as usize] += contract(d, w, conj);
     }

@@ -70,6 +70,9 @@ pub(crate) struct GateInst {
     /// A dense gate fused at bind time from bound components (see [`Fusion`]); its `args` are
     /// the base's, then each left diagonal's, then each right diagonal's.
     pub fuse: Option<Fusion>,
+    /// Per arg: it depends on a param or input (a constant arg's derivative is never used, so
+    /// the reverse pass skips its contraction).
+    pub live: Vec<bool>,
 }
 
 /// `U = diag(prod left) A diag(prod right)`: bound diagonal gates (Rgate, Kgate) merged into
@@ -338,6 +341,10 @@ impl Circuit {
                 let need_grad = ids
                     .iter()
                     .any(|&i| tape.deps(i).input || tape.deps(i).param);
+                let live: Vec<bool> = ids
+                    .iter()
+                    .map(|&i| tape.deps(i).input || tape.deps(i).param)
+                    .collect();
                 let len = data_len(def.form);
                 let u = mats_len;
                 let d = u + len;
@@ -358,6 +365,7 @@ impl Circuit {
                     len,
                     d,
                     fuse: None,
+                    live,
                 });
             }
             for &m in &op.modes {
@@ -1288,9 +1296,11 @@ fn plan_fusion(
         }
         let base = &gates[b];
         let mut args = base.args.clone();
+        let mut live = base.live.clone();
         let mut need_grad = base.need_grad;
         for &t in left.iter().chain(&right) {
             args.extend_from_slice(&gates[t].args);
+            live.extend_from_slice(&gates[t].live);
             need_grad |= gates[t].need_grad;
             absorbed[t] = true;
         }
@@ -1308,6 +1318,7 @@ fn plan_fusion(
             len,
             d,
             fuse: Some(Fusion { base: b, left, right }),
+            live,
         };
         replaced[b] = Some(gates.len());
         gates.push(fused);
@@ -1334,6 +1345,9 @@ fn compose_fused(g: &GateInst, f: &Fusion, gates: &[GateInst], c: usize, mats: &
     // k == 0: the matrix; k >= 1: the derivative by fused arg k - 1, which differentiates the
     // base matrix (its own args) or one diagonal factor (`lswap`/`rswap`).
     for k in 0..=g.args.len() {
+        if k > 0 && !g.live[k - 1] {
+            continue;
+        }
         let (base_mat, lswap, rswap) = if k == 0 {
             (base.u, None, None)
         } else {
