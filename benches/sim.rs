@@ -32,31 +32,27 @@ fn paper_ops(reupload: bool, theta: &[f64], x: &[f64; 2]) -> Vec<(Gate, Vec<usiz
                 ));
             }
         }
-        ops.push((
-            Gate::BSgate {
-                theta: nx(),
-                phi: nx(),
-            },
-            vec![0, 1],
-        ));
-        for k in 0..2 {
-            ops.push((Gate::Dgate { r: nx(), phi: nx() }, vec![k]));
-        }
-        for k in 0..2 {
-            ops.push((Gate::Rgate { phi: nx() }, vec![k]));
-        }
-        ops.push((
-            Gate::BSgate {
-                theta: nx(),
-                phi: nx(),
-            },
-            vec![0, 1],
-        ));
-        for k in 0..2 {
-            ops.push((Gate::Sgate { r: nx(), phi: nx() }, vec![k]));
-        }
-        for k in 0..2 {
-            ops.push((Gate::Rgate { phi: nx() }, vec![k]));
+        // Two halves: BSgate, then Dgate (first half) or Sgate (second) and Rgate on each mode.
+        for half in 0..2 {
+            ops.push((
+                Gate::BSgate {
+                    theta: nx(),
+                    phi: nx(),
+                },
+                vec![0, 1],
+            ));
+            for k in 0..2 {
+                let (r, phi) = (nx(), nx());
+                let g = if half == 0 {
+                    Gate::Dgate { r, phi }
+                } else {
+                    Gate::Sgate { r, phi }
+                };
+                ops.push((g, vec![k]));
+            }
+            for k in 0..2 {
+                ops.push((Gate::Rgate { phi: nx() }, vec![k]));
+            }
         }
         for k in 0..2 {
             ops.push((Gate::Kgate { kappa: nx() }, vec![k]));

@@ -177,7 +177,7 @@ fn kernel_weights(
         KShape::Diag { s } => diag_weights(geom, s, g, psi_in, w),
         KShape::Sector { offs, diff } => {
             let t = if diff { &tables.diff } else { &tables.sum };
-            sector_weights(t, &tables.offsets[offs], g, psi_in, w)
+            sector_weights(t, &tables.offsets[offs], g, psi_in, w, ks)
         }
     }
 }
@@ -200,7 +200,7 @@ fn kernel_adjoint(
         KShape::Diag { s } => diag_apply(geom, s, m, !conj, g, out),
         KShape::Sector { offs, diff } => {
             let t = if diff { &tables.diff } else { &tables.sum };
-            sector_adjoint(t, &tables.offsets[offs], m, conj, g, out)
+            sector_adjoint(t, &tables.offsets[offs], m, conj, g, out, ks)
         }
     }
 }

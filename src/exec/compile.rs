@@ -1214,7 +1214,7 @@ pub(crate) fn apply_kernel(
         KShape::Diag { s } => diag_apply(geom, s, m, conj, inp, out),
         KShape::Sector { offs, diff } => {
             let t = if diff { &tables.diff } else { &tables.sum };
-            sector_apply(t, &tables.offsets[offs], m, conj, inp, out)
+            sector_apply(t, &tables.offsets[offs], m, conj, inp, out, ks)
         }
     }
 }

@@ -210,6 +210,7 @@ fn effective(m: &[C], c: usize, conj: bool, adjoint: bool, transpose: bool, out:
 }
 
 /// Scratch length the dense kernels need for a state of `len` amplitudes at cutoff `c`.
+/// (also enough for the sector kernels, which need `2c`).
 pub fn dense_scratch_len(len: usize, c: usize) -> usize {
     3 * len + 2 * c * c
 }
@@ -380,10 +381,6 @@ fn diag_weights_impl(g: &Geometry, s: usize, gout: &[C], psi: &[C], w: &mut [C])
     }
 }
 
-/// Largest sector block gathered into a stack buffer (blocks have at most `c` entries);
-/// larger cutoffs fall back to indexing the state directly.
-const GATHER: usize = 64;
-
 /// `x[i] = v[base + el[i]]`.
 #[inline(always)]
 fn gather(v: &[C], base: usize, el: &[usize], x: &mut [C]) {
@@ -393,7 +390,7 @@ fn gather(v: &[C], base: usize, el: &[usize], x: &mut [C]) {
 }
 
 /// `out = T inp` for a sector map (block data laid out as in `table`). Each block's input
-/// entries are gathered once into a contiguous vector, then every row is a dense dot.
+/// entries are gathered once into `scratch` (at least `c` long), then every row is a dense dot.
 #[inline(always)]
 fn sector_apply_impl(
     table: &SectorTable,
@@ -402,37 +399,27 @@ fn sector_apply_impl(
     conj: bool,
     inp: &[C],
     out: &mut [C],
+    scratch: &mut [C],
 ) {
-    let mut buf = [C::new(0.0, 0.0); GATHER];
     for &base in &offs.bases {
         for &(start, size, doff) in &table.blocks {
             let el = &offs.elem[start..start + size];
             let blk = &data[doff..doff + size * size];
-            if size <= GATHER {
-                let x = &mut buf[..size];
-                gather(inp, base, el, x);
-                for (row, &eo) in blk.chunks_exact(size).zip(el) {
-                    out[base + eo] = if conj {
-                        dot::<true>(row, x)
-                    } else {
-                        dot::<false>(row, x)
-                    };
-                }
-                continue;
-            }
+            let x = &mut scratch[..size];
+            gather(inp, base, el, x);
             for (row, &eo) in blk.chunks_exact(size).zip(el) {
-                let mut acc = C::new(0.0, 0.0);
-                for (u, &ei) in row.iter().zip(el) {
-                    acc += cj(*u, conj) * inp[base + ei];
-                }
-                out[base + eo] = acc;
+                out[base + eo] = if conj {
+                    dot::<true>(row, x)
+                } else {
+                    dot::<false>(row, x)
+                };
             }
         }
     }
 }
 
 /// `out = T^H inp` for a sector map: per block `y = B^H x = sum_row x[row] conj(B[row][..])`
-/// (row axpys on the gathered block), scattered back.
+/// (row axpys on the block gathered into `scratch`, at least `2c` long), scattered back.
 #[inline(always)]
 fn sector_adjoint_impl(
     table: &SectorTable,
@@ -441,39 +428,30 @@ fn sector_adjoint_impl(
     conj: bool,
     inp: &[C],
     out: &mut [C],
+    scratch: &mut [C],
 ) {
-    let mut bx = [C::new(0.0, 0.0); GATHER];
-    let mut by = [C::new(0.0, 0.0); GATHER];
     for &base in &offs.bases {
         for &(start, size, doff) in &table.blocks {
             let el = &offs.elem[start..start + size];
             let blk = &data[doff..doff + size * size];
-            if size <= GATHER {
-                let (x, y) = (&mut bx[..size], &mut by[..size]);
-                gather(inp, base, el, x);
-                y.fill(C::new(0.0, 0.0));
-                for (row, xv) in blk.chunks_exact(size).zip(x.iter()) {
-                    for (yv, u) in y.iter_mut().zip(row) {
-                        *yv += cj(*u, !conj) * xv;
-                    }
+            let (x, rest) = scratch.split_at_mut(size);
+            let y = &mut rest[..size];
+            gather(inp, base, el, x);
+            y.fill(C::new(0.0, 0.0));
+            for (row, xv) in blk.chunks_exact(size).zip(x.iter()) {
+                for (yv, u) in y.iter_mut().zip(row) {
+                    *yv += cj(*u, !conj) * xv;
                 }
-                for (yv, &ei) in y.iter().zip(el) {
-                    out[base + ei] = *yv;
-                }
-                continue;
             }
-            for (col, &ei) in el.iter().enumerate() {
-                let mut acc = C::new(0.0, 0.0);
-                for (row, &eo) in el.iter().enumerate() {
-                    acc += cj(blk[row * size + col], !conj) * inp[base + eo];
-                }
-                out[base + ei] = acc;
+            for (yv, &ei) in y.iter().zip(el) {
+                out[base + ei] = *yv;
             }
         }
     }
 }
 
-/// Block weights `W[row][col] = sum conj(gout[row]) psi[col]` in the layout of the data.
+/// Block weights `W[row][col] = sum conj(gout[row]) psi[col]` in the layout of the data
+/// (`psi`'s block gathered into `scratch`, at least `c` long).
 #[inline(always)]
 fn sector_weights_impl(
     table: &SectorTable,
@@ -481,26 +459,17 @@ fn sector_weights_impl(
     gout: &[C],
     psi: &[C],
     w: &mut [C],
+    scratch: &mut [C],
 ) {
     w.fill(C::new(0.0, 0.0));
-    let mut buf = [C::new(0.0, 0.0); GATHER];
     for &base in &offs.bases {
         for &(start, size, doff) in &table.blocks {
             let el = &offs.elem[start..start + size];
             let wb = &mut w[doff..doff + size * size];
-            if size <= GATHER {
-                let x = &mut buf[..size];
-                gather(psi, base, el, x);
-                for (wrow, &eo) in wb.chunks_exact_mut(size).zip(el) {
-                    axpy(gout[base + eo].conj(), x, wrow);
-                }
-                continue;
-            }
+            let x = &mut scratch[..size];
+            gather(psi, base, el, x);
             for (wrow, &eo) in wb.chunks_exact_mut(size).zip(el) {
-                let go = gout[base + eo].conj();
-                for (wv, &ei) in wrow.iter_mut().zip(el) {
-                    *wv += go * psi[base + ei];
-                }
+                axpy(gout[base + eo].conj(), x, wrow);
             }
         }
     }
@@ -559,13 +528,13 @@ pub fn contract(da: &[C], w: &[C], conj: bool) -> f64 {
 
 dispatch!(
     /// `out = T inp` for a sector map (block data laid out as in `table`).
-    sector_apply => sector_apply_impl(table: &SectorTable, offs: &SectorOffsets, data: &[C], conj: bool, inp: &[C], out: &mut [C]));
+    sector_apply => sector_apply_impl(table: &SectorTable, offs: &SectorOffsets, data: &[C], conj: bool, inp: &[C], out: &mut [C], scratch: &mut [C]));
 dispatch!(
     /// `out = T^H inp` for a sector map.
-    sector_adjoint => sector_adjoint_impl(table: &SectorTable, offs: &SectorOffsets, data: &[C], conj: bool, inp: &[C], out: &mut [C]));
+    sector_adjoint => sector_adjoint_impl(table: &SectorTable, offs: &SectorOffsets, data: &[C], conj: bool, inp: &[C], out: &mut [C], scratch: &mut [C]));
 dispatch!(
     /// Block weights `W[row][col] = sum conj(gout[row]) psi[col]` in the layout of the data.
-    sector_weights => sector_weights_impl(table: &SectorTable, offs: &SectorOffsets, gout: &[C], psi: &[C], w: &mut [C]));
+    sector_weights => sector_weights_impl(table: &SectorTable, offs: &SectorOffsets, gout: &[C], psi: &[C], w: &mut [C], scratch: &mut [C]));
 
 /// `Re sum dA ∘ W` (with `conj`: `Re sum conj(dA) ∘ W`): a parameter derivative from weights.
 /// On interleaved reals `Re(a b) = ar br - ai bi` (`+ ai bi` for `conj(a) b`): eight lane sums
@@ -684,6 +653,7 @@ mod tests {
             let t = SectorTable::new(3, diff);
             assert_eq!(t.pairs.len(), 9);
             let data = rnd(&mut r, t.data_len);
+            let mut ks = vec![C::new(0.0, 0.0); dense_scratch_len(g.len, 3)];
             for (a, b) in [(2usize, 0usize), (0, 1)] {
                 let offs = SectorOffsets::new(&g, a, b, &t);
                 for conj in [false, true] {
@@ -695,15 +665,15 @@ mod tests {
                         }
                     };
                     let mut out = vec![C::new(0.0, 0.0); g.len];
-                    sector_apply(&t, &offs, &data, conj, &inp, &mut out);
+                    sector_apply(&t, &offs, &data, conj, &inp, &mut out, &mut ks);
                     close(&out, &naive(&g, &f, &inp));
                     let mut adj = vec![C::new(0.0, 0.0); g.len];
-                    sector_adjoint(&t, &offs, &data, conj, &gout, &mut adj);
+                    sector_adjoint(&t, &offs, &data, conj, &gout, &mut adj, &mut ks);
                     let lhs: C = gout.iter().zip(&out).map(|(x, y)| x.conj() * y).sum();
                     let rhs: C = adj.iter().zip(&inp).map(|(x, y)| x.conj() * y).sum();
                     assert!((lhs - rhs).norm() < 1e-12);
                     let mut w = vec![C::new(0.0, 0.0); t.data_len];
-                    sector_weights(&t, &offs, &gout, &inp, &mut w);
+                    sector_weights(&t, &offs, &gout, &inp, &mut w, &mut ks);
                     assert!((contract(&data, &w, conj) - lhs.re).abs() < 1e-12);
                 }
             }
