@@ -363,7 +363,12 @@ fn train_command(args: cvc::rl::config::TrainArgs) -> anyhow::Result<()> {
 }
 
 /// `cvc eval`: replays a checkpoint's policy.
-fn eval_command(checkpoint: &std::path::Path, episodes: usize, greedy: bool, seed: u64) -> anyhow::Result<()> {
+fn eval_command(
+    checkpoint: &std::path::Path,
+    episodes: usize,
+    greedy: bool,
+    seed: u64,
+) -> anyhow::Result<()> {
     let r = cvc::rl::train::eval(checkpoint, episodes, greedy, seed)?;
     for (i, ret) in r.returns.iter().enumerate() {
         println!("episode {}: return {}", i + 1, ret);

@@ -227,12 +227,12 @@ fn mode_cotangents(geom: &Geometry, v: &[C], g: &[C], out: &mut [C]) {
     if modes == 0 || modes > MAX_AXES || c == 0 {
         // More than 64 axes only fit in memory at cutoff 1, where every vector has one entry.
         if c == 1 {
-            for k in 0..modes {
+            for (k, o) in out.iter_mut().enumerate().take(modes) {
                 let mut z = g[0];
                 for j in (0..modes).filter(|&j| j != k) {
                     z *= v[j].conj();
                 }
-                out[k] = z;
+                *o = z;
             }
         }
         return;

@@ -57,7 +57,7 @@ impl Circuit {
             // Without inputs a batch is a single evaluation.
             return Ok(1);
         }
-        if n % ni != 0 {
+        if !n.is_multiple_of(ni) {
             return Err(ExecError::Length {
                 what: "batch input values (a multiple of the input count)",
                 expected: ni * n.div_ceil(ni),

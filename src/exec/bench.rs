@@ -143,7 +143,7 @@ pub fn bench_program(program: &Program, opts: &BenchOptions) -> Result<BenchRepo
     circ.bind_params(&theta)?;
     let (ni, no, np) = (circ.input_count(), circ.output_len(), circ.param_count());
 
-    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0x6265_6e63_68);
+    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0x0062_656e_6368);
     let pool = opts.samples + 1;
     let pool_in: Vec<f64> = (0..pool * ni * opts.batch)
         .map(|_| 2.0 * rng.random::<f64>() - 1.0)
@@ -265,6 +265,9 @@ mod tests {
     fn spread_quantiles_by_nearest_rank() {
         let mut v: Vec<f64> = (0..11).rev().map(f64::from).collect();
         let s = Spread::of(&mut v);
-        assert_eq!((s.min, s.p10, s.median, s.p90, s.max), (0.0, 1.0, 5.0, 9.0, 10.0));
+        assert_eq!(
+            (s.min, s.p10, s.median, s.p90, s.max),
+            (0.0, 1.0, 5.0, 9.0, 10.0)
+        );
     }
 }

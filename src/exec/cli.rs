@@ -18,6 +18,9 @@ pub enum CliError {
     Params(String),
 }
 
+/// One output's Jacobian: per param name, the rows `d out[i] / d param[..]`.
+pub type Jacobian = Vec<(String, Vec<Vec<f64>>)>;
+
 /// What to run.
 #[derive(Clone, Debug, Default)]
 pub struct RunOptions {
@@ -42,7 +45,7 @@ pub struct RunReport {
     pub modes: Vec<ModeStats>,
     pub norm: f64,
     /// Per output, per param: rows `d out[i] / d param[j]`.
-    pub jacobian: Option<Vec<(String, Vec<(String, Vec<Vec<f64>>)>)>>,
+    pub jacobian: Option<Vec<(String, Jacobian)>>,
 }
 
 /// Parses `NAME=v1,v2,...`.

@@ -1038,7 +1038,11 @@ impl Circuit {
         self.tape
             .forward_subset(&leaves, &mut self.values, &self.bind_sched);
         let ctx = self.tables.ctx(self.cutoff);
-        for g in self.gates.iter().filter(|g| !g.input_dep && g.fuse.is_none()) {
+        for g in self
+            .gates
+            .iter()
+            .filter(|g| !g.input_dep && g.fuse.is_none())
+        {
             build_gate(g, &self.values, &ctx, &mut self.mats, g.need_grad);
         }
         for g in &self.gates {
@@ -1092,7 +1096,16 @@ impl Circuit {
                 kept.copy_from_slice(v);
                 let mat = &self.mats[g.u..g.u + g.len];
                 let ks = &mut self.ks;
-                apply_kernel(&pre.geom, &self.tables, one_axis(k.shape), mat, k.conj, kept, v, ks);
+                apply_kernel(
+                    &pre.geom,
+                    &self.tables,
+                    one_axis(k.shape),
+                    mat,
+                    k.conj,
+                    kept,
+                    v,
+                    ks,
+                );
             }
             outer_product(&pre.v, c, &mut self.states[p * len..(p + 1) * len]);
         } else {
@@ -1104,7 +1117,16 @@ impl Circuit {
             let out = &mut rest[..len];
             let g = &self.gates[k.gate];
             let m = &self.mats[g.u..g.u + g.len];
-            apply_kernel(&self.geom, &self.tables, k.shape, m, k.conj, inp, out, &mut self.ks);
+            apply_kernel(
+                &self.geom,
+                &self.tables,
+                k.shape,
+                m,
+                k.conj,
+                inp,
+                out,
+                &mut self.ks,
+            );
         }
     }
 
@@ -1261,9 +1283,8 @@ fn plan_fusion(
     c: usize,
 ) -> (Vec<bool>, Vec<Option<usize>>) {
     let n = gates.len();
-    let touches = |g: &GateInst, m: usize| {
-        g.modes[0] == m || (g.def.form.modes() == 2 && g.modes[1] == m)
-    };
+    let touches =
+        |g: &GateInst, m: usize| g.modes[0] == m || (g.def.form.modes() == 2 && g.modes[1] == m);
     let bound_dense = |g: &GateInst| g.def.form == Form::Dense && !g.input_dep;
     let mut into: Vec<Option<(usize, bool)>> = vec![None; n];
     for i in 0..n {
@@ -1317,7 +1338,11 @@ fn plan_fusion(
             u,
             len,
             d,
-            fuse: Some(Fusion { base: b, left, right }),
+            fuse: Some(Fusion {
+                base: b,
+                left,
+                right,
+            }),
             live,
         };
         replaced[b] = Some(gates.len());

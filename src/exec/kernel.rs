@@ -282,7 +282,14 @@ pub fn dense_adjoint(
 /// `W[m][n] = sum conj(gout[..m..]) psi[..n..]` on the axis of stride `s` (overwritten), as
 /// one GEMM `W = conj(G) P^T` where `G`, `P` are `gout`, `psi` viewed as `c x (len / c)`
 /// matrices (axis `s` as rows, every other index as columns, in the same order).
-pub fn dense_weights(g: &Geometry, s: usize, gout: &[C], psi: &[C], w: &mut [C], scratch: &mut [C]) {
+pub fn dense_weights(
+    g: &Geometry,
+    s: usize,
+    gout: &[C],
+    psi: &[C],
+    w: &mut [C],
+    scratch: &mut [C],
+) {
     let c = g.c;
     let len = gout.len().min(psi.len());
     let cols = len / c;

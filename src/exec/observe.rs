@@ -144,7 +144,7 @@ impl Observables {
                 let kg = Geometry::new(c, self.modes);
                 let s = kg.stride(k);
                 let dim = kg.len;
-                for base in (0..dim).filter(|i| (i / s) % c == 0) {
+                for base in (0..dim).filter(|i| (i / s).is_multiple_of(c)) {
                     for m in 0..c {
                         let i = base + m * s;
                         for n in 0..c {
@@ -231,7 +231,7 @@ impl Observables {
                 let kg = Geometry::new(c, self.modes);
                 let s = kg.stride(k);
                 let dim = kg.len;
-                for base in (0..dim).filter(|i| (i / s) % c == 0) {
+                for base in (0..dim).filter(|i| (i / s).is_multiple_of(c)) {
                     for m in 0..c {
                         for n in 0..c {
                             g[(base + m * s) * dim + base + n * s] += b[m * c + n];

@@ -27,7 +27,15 @@ pub fn swap_j(src: &[C], dst: &mut [C]) {
 }
 
 #[inline(always)]
-fn body<const FMA: bool>(a: &[C], b1: &[f64], b2: &[f64], out: &mut [f64], m: usize, k: usize, len: usize) {
+fn body<const FMA: bool>(
+    a: &[C],
+    b1: &[f64],
+    b2: &[f64],
+    out: &mut [f64],
+    m: usize,
+    k: usize,
+    len: usize,
+) {
     for i in 0..m {
         let orow = &mut out[i * len..(i + 1) * len];
         orow.fill(0.0);
@@ -64,7 +72,8 @@ pub fn gemm_j(a: &[C], b: &[C], bj: &[C], out: &mut [C], m: usize, k: usize, n: 
     let o = as_f64_mut(&mut out[..m * n]);
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
             // SAFETY: the CPU supports the features the function was compiled for.
             unsafe { body_avx2(a, b1, b2, o, m, k, 2 * n) };
             return;
@@ -76,7 +85,15 @@ pub fn gemm_j(a: &[C], b: &[C], bj: &[C], out: &mut [C], m: usize, k: usize, n: 
 /// [`gemm_j`] without fused multiply-adds on any CPU (AVX2 when present, else baseline; the
 /// same products and sums in both, so bit-identical results everywhere): the executor's dense
 /// kernels, whose results must not depend on the machine (seeded training reproduces).
-pub(crate) fn gemm_j_exact(a: &[C], b: &[C], bj: &[C], out: &mut [C], m: usize, k: usize, n: usize) {
+pub(crate) fn gemm_j_exact(
+    a: &[C],
+    b: &[C],
+    bj: &[C],
+    out: &mut [C],
+    m: usize,
+    k: usize,
+    n: usize,
+) {
     assert!(a.len() >= m * k && b.len() >= k * n && bj.len() >= k * n && out.len() >= m * n);
     let (b1, b2) = (as_f64(&b[..k * n]), as_f64(&bj[..k * n]));
     let o = as_f64_mut(&mut out[..m * n]);
@@ -93,7 +110,15 @@ pub(crate) fn gemm_j_exact(a: &[C], b: &[C], bj: &[C], out: &mut [C], m: usize, 
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn body_avx2_exact(a: &[C], b1: &[f64], b2: &[f64], out: &mut [f64], m: usize, k: usize, len: usize) {
+fn body_avx2_exact(
+    a: &[C],
+    b1: &[f64],
+    b2: &[f64],
+    out: &mut [f64],
+    m: usize,
+    k: usize,
+    len: usize,
+) {
     body::<false>(a, b1, b2, out, m, k, len)
 }
 
@@ -112,8 +137,12 @@ mod tests {
     #[test]
     fn gemm_matches_naive_product() {
         let (m, k, n) = (3, 4, 5);
-        let a: Vec<C> = (0..m * k).map(|i| C::new(i as f64 * 0.3 - 1.0, (i as f64).sin())).collect();
-        let b: Vec<C> = (0..k * n).map(|i| C::new((i as f64).cos(), 0.1 * i as f64)).collect();
+        let a: Vec<C> = (0..m * k)
+            .map(|i| C::new(i as f64 * 0.3 - 1.0, (i as f64).sin()))
+            .collect();
+        let b: Vec<C> = (0..k * n)
+            .map(|i| C::new((i as f64).cos(), 0.1 * i as f64))
+            .collect();
         let mut o = vec![C::default(); m * n];
         gemm(&a, &b, &mut o, m, k, n);
         for i in 0..m {
