@@ -21,6 +21,13 @@
 //! through the tape into params and inputs. Density matrices (used when the program has a
 //! loss channel, or on request) run through the same kernels (`U` on the ket axes, `conj(U)`
 //! on the bra axes). All buffers are allocated at compile time.
+//!
+//! Work saved without changing results beyond rounding: bound diagonal gates (Rgate, Kgate)
+//! are folded into an adjacent bound dense gate at bind time (`compile::Fusion`); the leading
+//! one-mode gates of a pure circuit act on a product state and run on per-mode vectors
+//! (`compile::Prefix`); dense kernels are complex GEMMs on the simulator's shared kernel
+//! (`sim::kernel`, without FMA so results do not depend on the CPU); constant gate arguments
+//! get no derivative contraction. [`bench`] times the three figures of `cvc bench`.
 
 pub mod adjoint;
 pub mod batch;
