@@ -487,3 +487,65 @@ fn bench_subcommand_reports_positive_finite_figures() {
     assert_eq!(bad.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--samples"));
 }
+
+/// Bound Rgate/Kgate fused into neighbouring dense gates (before and after them, chained, on
+/// a mode that also carries input-dependent gates), after a product-state prefix on three
+/// modes: outputs agree between the pure run (fusion + prefix) and the density-matrix run,
+/// and the Jacobian agrees with central finite differences.
+#[test]
+fn fused_gates_and_product_prefix_keep_values_and_gradients() {
+    let src = "name fuse\nversion 1.0\ntarget fock (cutoff_dim=6)\n\ninput s[2]\n\
+               param th[12] ~ normal(0.0, 0.1)\n\n\
+               Rgate(th[0]) | 0\nDgate(th[1], th[2]) | 0\nRgate(th[3]) | 0\nKgate(th[4]) | 0\n\
+               Dgate(s[0], 0.4) | 1\nKgate(th[5]) | 2\nSgate(th[6], 0.1) | 2\n\
+               BSgate(th[7], th[8]) | [0, 1]\nKgate(0.3) | 1\nRgate(th[9]) | 1\n\
+               Sgate(0.2, th[10]) | 1\nDgate(s[1], 0) | 0\nRgate(th[11]) | 0\n\
+               BSgate(0.5, 0.1) | [1, 2]\n\n\
+               output y = [mean(X(0)), mean(P(1)), mean(N(2)), var(X(1))]\n";
+    let checked = cvc::check_source("fuse.cv", src, &cvc::Options::default());
+    let prog = checked.program.expect("program");
+    let params: Vec<f64> = (0..12).map(|i| 0.35 * ((i as f64) * 1.7).sin()).collect();
+    let x = [0.4, -0.3];
+    let run = |mixed: bool| {
+        let opts = CompileOptions {
+            mixed,
+            ..CompileOptions::default()
+        };
+        let mut c = Circuit::compile(&prog, &opts).expect("compile");
+        c.bind_params(&params).expect("bind");
+        let n_out = c.output_len();
+        let mut out = vec![0.0; n_out];
+        let mut jac = vec![0.0; n_out * 12];
+        c.jacobian(&x, &mut out, &mut jac, None).expect("jacobian");
+        (c, out, jac)
+    };
+    let (mut pure, out, jac) = run(false);
+    let (_, out_m, jac_m) = run(true);
+    for (a, b) in out.iter().zip(&out_m) {
+        assert!((a - b).abs() < 1e-12, "pure {a} vs mixed {b}");
+    }
+    for (a, b) in jac.iter().zip(&jac_m) {
+        assert!((a - b).abs() < 1e-10, "pure {a} vs mixed {b}");
+    }
+    let n_out = out.len();
+    let h = 1e-5;
+    for j in 0..12 {
+        let mut p = params.clone();
+        let mut f = |v: f64| {
+            p[j] = v;
+            pure.bind_params(&p).expect("bind");
+            let mut o = vec![0.0; n_out];
+            pure.eval(&x, &mut o).expect("eval");
+            o
+        };
+        let (up, dn) = (f(params[j] + h), f(params[j] - h));
+        for i in 0..n_out {
+            let fd = (up[i] - dn[i]) / (2.0 * h);
+            let an = jac[i * 12 + j];
+            assert!(
+                (fd - an).abs() < 1e-6 * (1.0 + fd.abs()),
+                "out {i} wrt th[{j}]: fd {fd} vs reverse {an}"
+            );
+        }
+    }
+}
