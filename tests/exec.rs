@@ -549,3 +549,58 @@ fn fused_gates_and_product_prefix_keep_values_and_gradients() {
         }
     }
 }
+
+/// Counts heap allocations of the current thread (tests run on several threads).
+struct CountingAlloc;
+
+thread_local! {
+    static ALLOCS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
+// SAFETY: forwards every call to the system allocator unchanged; only counts.
+unsafe impl std::alloc::GlobalAlloc for CountingAlloc {
+    unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
+        let _ = ALLOCS.try_with(|n| n.set(n.get() + 1));
+        unsafe { std::alloc::System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: std::alloc::Layout) {
+        unsafe { std::alloc::System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: CountingAlloc = CountingAlloc;
+
+/// Once compiled and bound, `eval`, `eval_vjp` and `eval_vjp_batch` allocate nothing.
+#[test]
+fn evaluation_does_not_allocate() {
+    let path = std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/circuits/cartpole_reupload.cv"
+    ));
+    let prog = cvc::compile(path, &cvc::Options::default()).expect("program");
+    let mut c = Circuit::compile(&prog, &CompileOptions::default()).expect("compile");
+    let theta = cvc::exec::cli::init_params(&prog, 3);
+    c.bind_params(&theta).expect("bind");
+    let n_out = c.output_len();
+    let (mut out, cot) = (vec![0.0; n_out], vec![1.0; n_out]);
+    let mut grad = vec![0.0; c.param_count()];
+    let xs: Vec<f64> = (0..8).flat_map(|i| [0.1 * i as f64, -0.2]).collect();
+    let (cots, mut outs) = (vec![1.0; 8 * n_out], vec![0.0; 8 * n_out]);
+    let before = ALLOCS.with(|n| n.get());
+    for k in 0..5 {
+        let x = [0.1 * k as f64, -0.3];
+        c.eval(&x, &mut out).expect("eval");
+        c.eval_vjp(&x, &cot, &mut out, &mut grad, None)
+            .expect("vjp");
+    }
+    c.eval_vjp_batch(&xs, &cots, &mut outs, &mut grad, None)
+        .expect("batch");
+    let after = ALLOCS.with(|n| n.get());
+    assert_eq!(after - before, 0, "allocations during evaluation");
+    // The counter sees this thread's allocations.
+    let probe = std::hint::black_box(vec![0u8; 16]);
+    assert!(ALLOCS.with(|n| n.get()) > after);
+    drop(probe);
+    assert!(out.iter().chain(&grad).all(|v| v.is_finite()));
+}
