@@ -2,7 +2,9 @@
 //! axpy streams on interleaved (re, im) rows — `(ar + i ai) y = ar y + ai (J y)` with
 //! `J (yr, yi) = (-yi, yr)` — so the inner loop is pure real fused multiply-adds without
 //! shuffles. Compiled twice (generic, and with AVX2+FMA enabled) and dispatched at run time,
-//! since the default x86-64 target has only SSE2.
+//! since the default x86-64 target has only SSE2. The executor's dense kernels share the same
+//! body through [`gemm_j_exact`], built with AVX2 but without FMA so that their results are
+//! bit-identical on every CPU.
 
 use num_complex::Complex64 as C;
 
