@@ -436,3 +436,168 @@ fn blackbird_corpus_matches_fock_reference() {
     assert_eq!(ok, compared, "{ok} of {compared} programs matched");
     assert!(ok >= 84, "{ok} programs matched");
 }
+
+/// `cvc bench --format json` reports every figure as a positive, finite number of
+/// microseconds (timings themselves are not asserted), with the requested settings.
+#[test]
+fn bench_subcommand_reports_positive_finite_figures() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_cvc"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args([
+            "bench",
+            "circuits/cartpole_single.cv",
+            "--samples",
+            "5",
+            "--batch",
+            "3",
+            "--format",
+            "json",
+        ])
+        .output()
+        .expect("run cvc");
+    assert!(
+        out.status.success(),
+        "cvc bench failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: J = serde_json::from_slice(&out.stdout).expect("bench prints JSON");
+    for fig in ["forward", "grad", "batch_grad"] {
+        for stat in ["", "_min", "_p10", "_p90", "_max"] {
+            let key = format!("{fig}{stat}_us");
+            let v = j[&key].as_f64().unwrap_or(f64::NAN);
+            assert!(v.is_finite() && v > 0.0, "{key} = {v} in {j}");
+        }
+        let f = |s: &str| j[format!("{fig}{s}_us")].as_f64().unwrap_or(f64::NAN);
+        assert!(f("_min") <= f("") && f("") <= f("_max"), "{fig}: {j}");
+    }
+    assert_eq!(j["cutoff"].as_u64(), Some(16));
+    assert_eq!(j["batch"].as_u64(), Some(3));
+    assert_eq!(j["samples"].as_u64(), Some(5));
+    assert_eq!(j["params"].as_u64(), Some(42));
+
+    // Bad settings are errors with a message, not panics.
+    let bad = std::process::Command::new(env!("CARGO_BIN_EXE_cvc"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["bench", "circuits/cartpole_single.cv", "--samples", "0"])
+        .output()
+        .expect("run cvc");
+    assert_eq!(bad.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--samples"));
+}
+
+/// Bound Rgate/Kgate fused into neighbouring dense gates (before and after them, chained, on
+/// a mode that also carries input-dependent gates), after a product-state prefix on three
+/// modes: outputs agree between the pure run (fusion + prefix) and the density-matrix run,
+/// and the Jacobian agrees with central finite differences.
+#[test]
+fn fused_gates_and_product_prefix_keep_values_and_gradients() {
+    let src = "name fuse\nversion 1.0\ntarget fock (cutoff_dim=6)\n\ninput s[2]\n\
+               param th[12] ~ normal(0.0, 0.1)\n\n\
+               Rgate(th[0]) | 0\nDgate(th[1], th[2]) | 0\nRgate(th[3]) | 0\nKgate(th[4]) | 0\n\
+               Dgate(s[0], 0.4) | 1\nKgate(th[5]) | 2\nSgate(th[6], 0.1) | 2\n\
+               BSgate(th[7], th[8]) | [0, 1]\nKgate(0.3) | 1\nRgate(th[9]) | 1\n\
+               Sgate(0.2, th[10]) | 1\nDgate(s[1], 0) | 0\nRgate(th[11]) | 0\n\
+               BSgate(0.5, 0.1) | [1, 2]\n\n\
+               output y = [mean(X(0)), mean(P(1)), mean(N(2)), var(X(1))]\n";
+    let checked = cvc::check_source("fuse.cv", src, &cvc::Options::default());
+    let prog = checked.program.expect("program");
+    let params: Vec<f64> = (0..12).map(|i| 0.35 * ((i as f64) * 1.7).sin()).collect();
+    let x = [0.4, -0.3];
+    let run = |mixed: bool| {
+        let opts = CompileOptions {
+            mixed,
+            ..CompileOptions::default()
+        };
+        let mut c = Circuit::compile(&prog, &opts).expect("compile");
+        c.bind_params(&params).expect("bind");
+        let n_out = c.output_len();
+        let mut out = vec![0.0; n_out];
+        let mut jac = vec![0.0; n_out * 12];
+        c.jacobian(&x, &mut out, &mut jac, None).expect("jacobian");
+        (c, out, jac)
+    };
+    let (mut pure, out, jac) = run(false);
+    let (_, out_m, jac_m) = run(true);
+    for (a, b) in out.iter().zip(&out_m) {
+        assert!((a - b).abs() < 1e-12, "pure {a} vs mixed {b}");
+    }
+    for (a, b) in jac.iter().zip(&jac_m) {
+        assert!((a - b).abs() < 1e-10, "pure {a} vs mixed {b}");
+    }
+    let n_out = out.len();
+    let h = 1e-5;
+    for j in 0..12 {
+        let mut p = params.clone();
+        let mut f = |v: f64| {
+            p[j] = v;
+            pure.bind_params(&p).expect("bind");
+            let mut o = vec![0.0; n_out];
+            pure.eval(&x, &mut o).expect("eval");
+            o
+        };
+        let (up, dn) = (f(params[j] + h), f(params[j] - h));
+        for i in 0..n_out {
+            let fd = (up[i] - dn[i]) / (2.0 * h);
+            let an = jac[i * 12 + j];
+            assert!(
+                (fd - an).abs() < 1e-6 * (1.0 + fd.abs()),
+                "out {i} wrt th[{j}]: fd {fd} vs reverse {an}"
+            );
+        }
+    }
+}
+
+/// Counts heap allocations of the current thread (tests run on several threads).
+struct CountingAlloc;
+
+thread_local! {
+    static ALLOCS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
+// SAFETY: forwards every call to the system allocator unchanged; only counts.
+unsafe impl std::alloc::GlobalAlloc for CountingAlloc {
+    unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
+        let _ = ALLOCS.try_with(|n| n.set(n.get() + 1));
+        unsafe { std::alloc::System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: std::alloc::Layout) {
+        unsafe { std::alloc::System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: CountingAlloc = CountingAlloc;
+
+/// Once compiled and bound, `eval`, `eval_vjp` and `eval_vjp_batch` allocate nothing.
+#[test]
+fn evaluation_does_not_allocate() {
+    let path = std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/circuits/cartpole_reupload.cv"
+    ));
+    let prog = cvc::compile(path, &cvc::Options::default()).expect("program");
+    let mut c = Circuit::compile(&prog, &CompileOptions::default()).expect("compile");
+    let theta = cvc::exec::cli::init_params(&prog, 3);
+    c.bind_params(&theta).expect("bind");
+    let n_out = c.output_len();
+    let (mut out, cot) = (vec![0.0; n_out], vec![1.0; n_out]);
+    let mut grad = vec![0.0; c.param_count()];
+    let xs: Vec<f64> = (0..8).flat_map(|i| [0.1 * i as f64, -0.2]).collect();
+    let (cots, mut outs) = (vec![1.0; 8 * n_out], vec![0.0; 8 * n_out]);
+    let before = ALLOCS.with(|n| n.get());
+    for k in 0..5 {
+        let x = [0.1 * k as f64, -0.3];
+        c.eval(&x, &mut out).expect("eval");
+        c.eval_vjp(&x, &cot, &mut out, &mut grad, None)
+            .expect("vjp");
+    }
+    c.eval_vjp_batch(&xs, &cots, &mut outs, &mut grad, None)
+        .expect("batch");
+    let after = ALLOCS.with(|n| n.get());
+    assert_eq!(after - before, 0, "allocations during evaluation");
+    // The counter sees this thread's allocations.
+    let probe = std::hint::black_box(vec![0u8; 16]);
+    assert!(ALLOCS.with(|n| n.get()) > after);
+    drop(probe);
+    assert!(out.iter().chain(&grad).all(|v| v.is_finite()));
+}

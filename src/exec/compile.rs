@@ -67,6 +67,24 @@ pub(crate) struct GateInst {
     pub u: usize,
     pub len: usize,
     pub d: usize,
+    /// A dense gate fused at bind time from bound components (see [`Fusion`]); its `args` are
+    /// the base's, then each left diagonal's, then each right diagonal's.
+    pub fuse: Option<Fusion>,
+    /// Per arg: it depends on a param or input (a constant arg's derivative is never used, so
+    /// the reverse pass skips its contraction).
+    pub live: Vec<bool>,
+}
+
+/// `U = diag(prod left) A diag(prod right)`: bound diagonal gates (Rgate, Kgate) merged into
+/// an adjacent bound dense gate `A` on the same mode (only gates on other modes, which
+/// commute with them, lie between), so they cost no pass over the state. Derivatives:
+/// `dU/d(arg of A) = L dA R`, `dU/d(arg of D_t) = (dD_t prod_{s != t} D_s) A R` (or on the
+/// right), exact products of the components' own matrices and derivatives.
+#[derive(Clone, Debug)]
+pub(crate) struct Fusion {
+    pub base: usize,
+    pub left: Vec<usize>,
+    pub right: Vec<usize>,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -146,6 +164,30 @@ pub struct Circuit {
     pub(crate) param_names: Vec<String>,
     /// Reusable cotangent buffer for `jacobian`.
     pub(crate) obs_adj_cot: Vec<f64>,
+    /// Product-state prefix: the leading one-mode kernels of a pure circuit act on a product
+    /// state `v_0 ⊗ ... ⊗ v_{M-1}`, so they run on the `c`-vectors `v_k` (`c^2` work instead of
+    /// `c^(M+1)`), and the full state is formed once after them (`states[prefix]`); the
+    /// kept states `states[..prefix]` are not written.
+    pub(crate) prefix: Prefix,
+    /// Scratch of the dense kernels ([`crate::exec::kernel::dense_scratch_len`]).
+    pub(crate) ks: Vec<C>,
+}
+
+/// Buffers of the product-state prefix (see [`Circuit::prefix`]).
+pub(crate) struct Prefix {
+    /// Number of leading kernels run per mode (0: none).
+    pub len: usize,
+    /// One-axis geometry of a mode vector.
+    pub geom: Geometry,
+    /// Initial mode kets, `modes * c`.
+    pub init: Vec<C>,
+    /// Current mode vectors `v_k` (forward), `modes * c`.
+    pub v: Vec<C>,
+    /// Input vector of each prefix kernel (kept for the weights), `len * c`.
+    pub kept: Vec<C>,
+    /// Mode cotangents `g_k` (reverse), `modes * c`, and a scratch vector of `c`.
+    pub g: Vec<C>,
+    pub tmp: Vec<C>,
 }
 
 fn value_f64(op: &str, v: &Value) -> Result<f64, ExecError> {
@@ -299,6 +341,10 @@ impl Circuit {
                 let need_grad = ids
                     .iter()
                     .any(|&i| tape.deps(i).input || tape.deps(i).param);
+                let live: Vec<bool> = ids
+                    .iter()
+                    .map(|&i| tape.deps(i).input || tape.deps(i).param)
+                    .collect();
                 let len = data_len(def.form);
                 let u = mats_len;
                 let d = u + len;
@@ -318,6 +364,8 @@ impl Circuit {
                     u,
                     len,
                     d,
+                    fuse: None,
+                    live,
                 });
             }
             for &m in &op.modes {
@@ -364,8 +412,15 @@ impl Circuit {
             offsets.push((a, b, diff, SectorOffsets::new(&geom, a, b, t)));
             offsets.len() - 1
         };
+        let (absorbed, replaced) = plan_fusion(&mut gates_v, &mut mats_len, c);
         let mut kernels = Vec::new();
-        for (gi, gate) in gates_v.iter().enumerate() {
+        for (gi0, gate0) in gates_v.iter().enumerate().take(absorbed.len()) {
+            if absorbed[gi0] {
+                continue;
+            }
+            let gi = replaced[gi0].unwrap_or(gi0);
+            let gate = &gates_v[gi];
+            debug_assert_eq!(gate.modes, gate0.modes);
             let [m0, m1] = gate.modes;
             let mut push = |shape: KShape, conj: bool| {
                 kernels.push(KernelInst {
@@ -468,6 +523,38 @@ impl Circuit {
         }
 
         let init = product_state(&init_modes, c, mixed);
+        // Leading one-mode kernels of a pure circuit run on mode vectors (see `Prefix`).
+        let prefix_len = if mixed {
+            0
+        } else {
+            kernels
+                .iter()
+                .take_while(|k| matches!(k.shape, KShape::Dense { .. } | KShape::Diag { .. }))
+                .count()
+        };
+        let mut prefix_init = Vec::new();
+        if prefix_len > 0 {
+            for m in &init_modes {
+                match m {
+                    ModeInit::Ket(v) => prefix_init.extend_from_slice(v),
+                    ModeInit::Rho(_) => {
+                        return Err(ExecError::Unsupported {
+                            op: "initial state".to_string(),
+                            why: "internal: a mixed preparation in a pure circuit".to_string(),
+                        })
+                    }
+                }
+            }
+        }
+        let prefix = Prefix {
+            len: prefix_len,
+            geom: Geometry::new(c, 1),
+            v: vec![C::new(0.0, 0.0); prefix_init.len()],
+            g: vec![C::new(0.0, 0.0); prefix_init.len()],
+            init: prefix_init,
+            kept: vec![C::new(0.0, 0.0); prefix_len * c],
+            tmp: vec![C::new(0.0, 0.0); c],
+        };
 
         let slots: Vec<ObsSlot> = tape.observables().to_vec();
         let obs = Observables::new(&slots, modes, c, mixed);
@@ -523,6 +610,8 @@ impl Circuit {
             active,
             param_names,
             obs_adj_cot: Vec::new(),
+            prefix,
+            ks: vec![C::new(0.0, 0.0); crate::exec::kernel::dense_scratch_len(len, c)],
             gates: gates_v,
             geom,
             tape,
@@ -987,8 +1076,17 @@ impl Circuit {
         self.tape
             .forward_subset(&leaves, &mut self.values, &self.bind_sched);
         let ctx = self.tables.ctx(self.cutoff);
-        for g in self.gates.iter().filter(|g| !g.input_dep) {
+        for g in self
+            .gates
+            .iter()
+            .filter(|g| !g.input_dep && g.fuse.is_none())
+        {
             build_gate(g, &self.values, &ctx, &mut self.mats, g.need_grad);
+        }
+        for g in &self.gates {
+            if let Some(f) = &g.fuse {
+                compose_fused(g, f, &self.gates, self.cutoff, &mut self.mats);
+            }
         }
         self.bound = true;
         Ok(())
@@ -1019,28 +1117,54 @@ impl Circuit {
         Ok(())
     }
 
-    /// Runs the kernels from the initial state, keeping every intermediate state.
+    /// Runs the kernels from the initial state, keeping every intermediate state (after the
+    /// product-state prefix, which runs on mode vectors).
     pub(crate) fn run_states(&mut self) {
         let len = self.geom.len;
-        self.states[..len].copy_from_slice(&self.init);
-        for (i, k) in self.kernels.iter().enumerate() {
+        let p = self.prefix.len;
+        if p > 0 {
+            let c = self.cutoff;
+            let pre = &mut self.prefix;
+            pre.v.copy_from_slice(&pre.init);
+            for (i, k) in self.kernels[..p].iter().enumerate() {
+                let g = &self.gates[k.gate];
+                let m = g.modes[0];
+                let v = &mut pre.v[m * c..(m + 1) * c];
+                let kept = &mut pre.kept[i * c..(i + 1) * c];
+                kept.copy_from_slice(v);
+                let mat = &self.mats[g.u..g.u + g.len];
+                let ks = &mut self.ks;
+                apply_kernel(
+                    &pre.geom,
+                    &self.tables,
+                    one_axis(k.shape),
+                    mat,
+                    k.conj,
+                    kept,
+                    v,
+                    ks,
+                );
+            }
+            outer_product(&pre.v, c, &mut self.states[p * len..(p + 1) * len]);
+        } else {
+            self.states[..len].copy_from_slice(&self.init);
+        }
+        for (i, k) in self.kernels.iter().enumerate().skip(p) {
             let (done, rest) = self.states.split_at_mut((i + 1) * len);
             let inp = &done[i * len..];
             let out = &mut rest[..len];
             let g = &self.gates[k.gate];
             let m = &self.mats[g.u..g.u + g.len];
-            match k.shape {
-                KShape::Dense { s } => dense_apply(&self.geom, s, m, k.conj, inp, out),
-                KShape::Diag { s } => diag_apply(&self.geom, s, m, k.conj, inp, out),
-                KShape::Sector { offs, diff } => {
-                    let t = if diff {
-                        &self.tables.diff
-                    } else {
-                        &self.tables.sum
-                    };
-                    sector_apply(t, &self.tables.offsets[offs], m, k.conj, inp, out)
-                }
-            }
+            apply_kernel(
+                &self.geom,
+                &self.tables,
+                k.shape,
+                m,
+                k.conj,
+                inp,
+                out,
+                &mut self.ks,
+            );
         }
     }
 
@@ -1131,6 +1255,198 @@ pub(crate) fn check_len(what: &'static str, expected: usize, got: usize) -> Resu
         });
     }
     Ok(())
+}
+
+/// `out = A inp` for kernel shape `shape` with matrix data `m` (`conj`: conj(A)).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn apply_kernel(
+    geom: &Geometry,
+    tables: &Tables,
+    shape: KShape,
+    m: &[C],
+    conj: bool,
+    inp: &[C],
+    out: &mut [C],
+    ks: &mut [C],
+) {
+    match shape {
+        KShape::Dense { s } => dense_apply(geom, s, m, conj, inp, out, ks),
+        KShape::Diag { s } => diag_apply(geom, s, m, conj, inp, out),
+        KShape::Sector { offs, diff } => {
+            let t = if diff { &tables.diff } else { &tables.sum };
+            sector_apply(t, &tables.offsets[offs], m, conj, inp, out, ks)
+        }
+    }
+}
+
+/// A one-mode kernel shape moved onto a one-axis (mode vector) geometry: stride 1.
+pub(crate) fn one_axis(shape: KShape) -> KShape {
+    match shape {
+        KShape::Dense { .. } => KShape::Dense { s: 1 },
+        KShape::Diag { .. } => KShape::Diag { s: 1 },
+        other => other,
+    }
+}
+
+/// `out = v_0 ⊗ v_1 ⊗ ... ` for mode vectors of length `c` stored one after another (mode 0
+/// the slowest axis), built in place from the back: entry `j` of the product of the first
+/// `k` modes spreads to entries `j c .. j c + c - 1`, all at or after `j`.
+pub(crate) fn outer_product(v: &[C], c: usize, out: &mut [C]) {
+    let modes = v.len() / c.max(1);
+    if modes == 0 {
+        return;
+    }
+    out[..c].copy_from_slice(&v[..c]);
+    let mut n = c;
+    for k in 1..modes {
+        let vk = &v[k * c..(k + 1) * c];
+        for j in (0..n).rev() {
+            let a = out[j];
+            for (o, x) in out[j * c..(j + 1) * c].iter_mut().zip(vk) {
+                *o = a * x;
+            }
+        }
+        n *= c;
+    }
+}
+
+/// Plans [`Fusion`]s: each bound diagonal gate joins the bound dense gate just before it on
+/// its mode (as a left factor, also when that neighbour is a diagonal already joined to one),
+/// else the bound dense gate just after it (right factor). Appends one fused gate per base
+/// (storage from `mats_len`); returns per original gate whether it was absorbed, and the
+/// fused gate that replaces a base.
+fn plan_fusion(
+    gates: &mut Vec<GateInst>,
+    mats_len: &mut usize,
+    c: usize,
+) -> (Vec<bool>, Vec<Option<usize>>) {
+    let n = gates.len();
+    let touches =
+        |g: &GateInst, m: usize| g.modes[0] == m || (g.def.form.modes() == 2 && g.modes[1] == m);
+    let bound_dense = |g: &GateInst| g.def.form == Form::Dense && !g.input_dep;
+    let mut into: Vec<Option<(usize, bool)>> = vec![None; n];
+    for i in 0..n {
+        let g = &gates[i];
+        if g.def.form != Form::Diag || g.input_dep {
+            continue;
+        }
+        let m = g.modes[0];
+        let prev = (0..i).rev().find(|&j| touches(&gates[j], m));
+        let target = match prev {
+            Some(j) if bound_dense(&gates[j]) => Some((j, true)),
+            Some(j) => match into[j] {
+                Some((b, true)) => Some((b, true)),
+                _ => None,
+            },
+            None => None,
+        };
+        into[i] = target.or_else(|| {
+            let next = (i + 1..n).find(|&k| touches(&gates[k], m))?;
+            bound_dense(&gates[next]).then_some((next, false))
+        });
+    }
+    let mut absorbed = vec![false; n];
+    let mut replaced = vec![None; n];
+    for b in 0..n {
+        let left: Vec<usize> = (0..n).filter(|&i| into[i] == Some((b, true))).collect();
+        let right: Vec<usize> = (0..n).filter(|&i| into[i] == Some((b, false))).collect();
+        if left.is_empty() && right.is_empty() {
+            continue;
+        }
+        let base = &gates[b];
+        let mut args = base.args.clone();
+        let mut live = base.live.clone();
+        let mut need_grad = base.need_grad;
+        for &t in left.iter().chain(&right) {
+            args.extend_from_slice(&gates[t].args);
+            live.extend_from_slice(&gates[t].live);
+            need_grad |= gates[t].need_grad;
+            absorbed[t] = true;
+        }
+        let len = c * c;
+        let u = *mats_len;
+        let d = u + len;
+        *mats_len = d + len * args.len();
+        let fused = GateInst {
+            def: base.def,
+            modes: base.modes,
+            args,
+            input_dep: false,
+            need_grad,
+            u,
+            len,
+            d,
+            fuse: Some(Fusion {
+                base: b,
+                left,
+                right,
+            }),
+            live,
+        };
+        replaced[b] = Some(gates.len());
+        gates.push(fused);
+    }
+    (absorbed, replaced)
+}
+
+/// Writes fused gate `g`'s matrix and derivatives from its components' (already built).
+fn compose_fused(g: &GateInst, f: &Fusion, gates: &[GateInst], c: usize, mats: &mut [C]) {
+    let one = C::new(1.0, 0.0);
+    // prod_t D_t[n] over `list`, with D_t replaced by its `j`-th derivative when
+    // `swap == Some((t, j))`.
+    let prod = |mats: &[C], list: &[usize], swap: Option<(usize, usize)>, n: usize| {
+        list.iter().fold(one, |acc, &t| {
+            let h = &gates[t];
+            let v = match swap {
+                Some((st, j)) if st == t => mats[h.d + j * h.len + n],
+                _ => mats[h.u + n],
+            };
+            acc * v
+        })
+    };
+    let base = &gates[f.base];
+    // k == 0: the matrix; k >= 1: the derivative by fused arg k - 1, which differentiates the
+    // base matrix (its own args) or one diagonal factor (`lswap`/`rswap`).
+    for k in 0..=g.args.len() {
+        if k > 0 && !g.live[k - 1] {
+            continue;
+        }
+        let (base_mat, lswap, rswap) = if k == 0 {
+            (base.u, None, None)
+        } else {
+            let a = k - 1;
+            if a < base.args.len() {
+                (base.d + a * base.len, None, None)
+            } else {
+                // Find the diagonal component that owns fused arg `a`.
+                let mut off = base.args.len();
+                let mut found = (base.u, None, None);
+                for (side, list) in [(true, &f.left), (false, &f.right)] {
+                    for &t in list.iter() {
+                        let na = gates[t].args.len();
+                        if (off..off + na).contains(&a) {
+                            let sw = Some((t, a - off));
+                            found = if side {
+                                (base.u, sw, None)
+                            } else {
+                                (base.u, None, sw)
+                            };
+                        }
+                        off += na;
+                    }
+                }
+                found
+            }
+        };
+        let dst = if k == 0 { g.u } else { g.d + (k - 1) * g.len };
+        for i in 0..c {
+            let l = prod(mats, &f.left, lswap, i);
+            for j in 0..c {
+                let r = prod(mats, &f.right, rswap, j);
+                mats[dst + i * c + j] = l * mats[base_mat + i * c + j] * r;
+            }
+        }
+    }
 }
 
 /// Builds gate `g`'s matrix (and derivatives) from the current node values.
