@@ -27,7 +27,10 @@ fn main() -> anyhow::Result<()> {
     let obs = vec![0.05; circuit.input_count()];
     let mut logits = vec![0.0; n_out];
     circuit.eval(&obs, &mut logits)?;
-    println!("{path}: {} params, logits {logits:?}", circuit.param_count());
+    println!(
+        "{path}: {} params, logits {logits:?}",
+        circuit.param_count()
+    );
 
     // d(logits[0] - logits[1]) / d theta by one reverse pass.
     let mut cot = vec![0.0; n_out];

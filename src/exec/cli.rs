@@ -309,7 +309,10 @@ impl RunReport {
         };
         match self.shots {
             Some(n) => {
-                let _ = writeln!(s, "outputs ({n}-shot estimates; norm and any jacobian exact)");
+                let _ = writeln!(
+                    s,
+                    "outputs ({n}-shot estimates; norm and any jacobian exact)"
+                );
             }
             None => {
                 let _ = writeln!(s, "outputs");
@@ -320,7 +323,10 @@ impl RunReport {
             let _ = writeln!(s, "  {n:<w$}  [{}]", fmt_vals(v));
         }
         let _ = match self.shots {
-            Some(n) => writeln!(s, "\nmodes (hbar = 2, {n}-shot estimates on the normalised state)"),
+            Some(n) => writeln!(
+                s,
+                "\nmodes (hbar = 2, {n}-shot estimates on the normalised state)"
+            ),
             None => writeln!(s, "\nmodes (hbar = 2, unnormalised state)"),
         };
         let _ = writeln!(
