@@ -6,6 +6,7 @@ use cvc::sim::apply::Which;
 use cvc::sim::{Gate, Ket, Simulator};
 use num_complex::Complex64 as C;
 use std::hint::black_box;
+use std::time::Duration;
 
 const CUTOFF: usize = 16;
 
@@ -151,5 +152,13 @@ fn bench_gates(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench_forward, bench_gates);
+// Short runs (about a minute for the whole file): 40-odd functions of microseconds each.
+criterion_group! {
+    name = benches;
+    config = Criterion::default()
+        .sample_size(20)
+        .warm_up_time(Duration::from_millis(300))
+        .measurement_time(Duration::from_secs(1));
+    targets = bench_forward, bench_gates
+}
 criterion_main!(benches);
