@@ -601,3 +601,76 @@ fn evaluation_does_not_allocate() {
     drop(probe);
     assert!(out.iter().chain(&grad).all(|v| v.is_finite()));
 }
+
+/// `eval_vjp_batch` (and `eval_batch`) give outputs and a parameter gradient bit-identical
+/// (`to_bits`) to a loop of `eval_vjp` (`eval`) over the same samples, accumulating into the
+/// gradient in the same order: seeded training must reproduce whatever the batch path does.
+#[test]
+fn batch_is_bit_identical_to_single_evaluations() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let mixed_src = "name mix\nversion 1.0\ntarget fock (cutoff_dim=6)\n\ninput s[2]\n\
+                     param th[8] ~ normal(0.0, 0.1)\n\n\
+                     Sgate(0.3, 0) | 0\nDgate(s[0], 0.5) | 0\nDgate(s[1], 0) | 1\n\
+                     BSgate(th[0], th[1]) | [0, 1]\nRgate(th[2]) | 0\nKgate(th[3]) | 1\n\
+                     LossChannel(0.9) | 0\nSgate(th[4], th[5]) | 1\nDgate(s[0], th[6]) | 1\n\
+                     BSgate(th[7], 0.2) | [0, 1]\nLossChannel(0.8) | 1\n\n\
+                     output y = [mean(X(0)), mean(P(1)), var(X(1))]\n";
+    let mut progs = Vec::new();
+    for name in ["cartpole_single.cv", "cartpole_reupload.cv"] {
+        let path = std::path::Path::new(root).join("circuits").join(name);
+        let prog = cvc::compile(&path, &cvc::Options::default()).expect("program");
+        progs.push((name.to_string(), prog));
+    }
+    let checked = cvc::check_source("mix.cv", mixed_src, &cvc::Options::default());
+    progs.push(("mixed".to_string(), checked.program.expect("program")));
+    for (name, prog) in &progs {
+        let mut c = Circuit::compile(prog, &CompileOptions::default()).expect("compile");
+        if name == "mixed" {
+            assert!(
+                c.is_mixed(),
+                "the loss channels make a density-matrix circuit"
+            );
+        }
+        let theta = cvc::exec::cli::init_params(prog, 5);
+        c.bind_params(&theta).expect("bind");
+        let (ni, no, np) = (c.input_count(), c.output_len(), c.param_count());
+        for b in [1usize, 3, 8] {
+            let xs: Vec<f64> = (0..b * ni)
+                .map(|i| 1.3 * ((i as f64) * 0.77 + 0.1).sin())
+                .collect();
+            let cots: Vec<f64> = (0..b * no)
+                .map(|i| ((i as f64) * 1.31 + 0.4).cos())
+                .collect();
+            // Start from a nonzero gradient: the batch adds into it.
+            let g0: Vec<f64> = (0..np).map(|j| 1e-3 * j as f64).collect();
+            let (mut outs, mut grad) = (vec![0.0; b * no], g0.clone());
+            let mut gin = vec![0.5; b * ni];
+            c.eval_vjp_batch(&xs, &cots, &mut outs, &mut grad, Some(&mut gin))
+                .expect("batch");
+            let (mut outs1, mut grad1) = (vec![0.0; b * no], g0.clone());
+            let mut gin1 = vec![0.5; b * ni];
+            for k in 0..b {
+                c.eval_vjp(
+                    &xs[k * ni..(k + 1) * ni],
+                    &cots[k * no..(k + 1) * no],
+                    &mut outs1[k * no..(k + 1) * no],
+                    &mut grad1,
+                    Some(&mut gin1[k * ni..(k + 1) * ni]),
+                )
+                .expect("vjp");
+            }
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&outs), bits(&outs1), "{name} B={b}: outputs");
+            assert_eq!(
+                bits(&grad),
+                bits(&grad1),
+                "{name} B={b}: parameter gradient"
+            );
+            assert_eq!(bits(&gin), bits(&gin1), "{name} B={b}: input gradients");
+            let mut fwd = vec![0.0; b * no];
+            c.eval_batch(&xs, &mut fwd).expect("eval_batch");
+            assert_eq!(bits(&fwd), bits(&outs1), "{name} B={b}: eval_batch outputs");
+            assert!(grad.iter().all(|v| v.is_finite()));
+        }
+    }
+}
