@@ -3,8 +3,8 @@
 
 use crate::exec::compile::{check_len, one_axis, Circuit, GateInst, KShape, Tables};
 use crate::exec::kernel::{
-    contract, dense_adjoint, dense_weights, diag_apply, diag_weights, sector_adjoint,
-    sector_weights, Geometry,
+    contract, dense_adjoint, dense_apply_prepared, dense_prepared_len, dense_weights, diag_apply,
+    diag_weights, sector_adjoint, sector_weights, Geometry,
 };
 use crate::exec::ExecError;
 use crate::ir::tape::LeafGrads;
@@ -117,9 +117,17 @@ impl Circuit {
                 if i == 0 {
                     break;
                 }
-                let m = &self.mats[gate.u..gate.u + gate.len];
                 let (g, g2, ks) = (&self.g, &mut self.g2, &mut self.ks);
-                kernel_adjoint(&self.geom, &self.tables, k.shape, m, k.conj, g, g2, ks);
+                let at = self.prep_at[i];
+                if let (KShape::Dense { s }, true) = (k.shape, at != usize::MAX) {
+                    // The adjoint's prepared matrices follow the forward ones.
+                    let plen = dense_prepared_len(self.cutoff);
+                    let pre = &self.prep[at + plen..at + 2 * plen];
+                    dense_apply_prepared(&self.geom, s, pre, g, g2, ks);
+                } else {
+                    let m = &self.mats[gate.u..gate.u + gate.len];
+                    kernel_adjoint(&self.geom, &self.tables, k.shape, m, k.conj, g, g2, ks);
+                }
                 std::mem::swap(&mut self.g, &mut self.g2);
             }
             if p > 0 {

@@ -4,7 +4,8 @@
 
 use crate::exec::gates::{self, Ctx, Form, GateDef};
 use crate::exec::kernel::{
-    dense_apply, diag_apply, sector_apply, Geometry, SectorOffsets, SectorTable,
+    dense_apply, dense_apply_prepared, dense_prepare, dense_prepared_len, diag_apply, sector_apply,
+    Geometry, SectorOffsets, SectorTable,
 };
 use crate::exec::observe::Observables;
 use crate::exec::ExecError;
@@ -171,6 +172,12 @@ pub struct Circuit {
     pub(crate) prefix: Prefix,
     /// Scratch of the dense kernels ([`crate::exec::kernel::dense_scratch_len`]).
     pub(crate) ks: Vec<C>,
+    /// Prepared matrices ([`crate::exec::kernel::dense_prepare`]) of the bound dense kernels
+    /// after the prefix, forward then adjoint, made by `bind_params`: the transposes,
+    /// conjugates and `J` copies of a bound matrix are the same at every evaluation.
+    pub(crate) prep: Vec<C>,
+    /// Per kernel, the offset of its prepared matrices in `prep` (`usize::MAX`: none).
+    pub(crate) prep_at: Vec<usize>,
 }
 
 /// Buffers of the product-state prefix (see [`Circuit::prefix`]).
@@ -565,6 +572,21 @@ impl Circuit {
         let n_free = tape.free_names.len();
         let n_states = kernels.len() + 1;
         let len = geom.len;
+        let plen = crate::exec::kernel::dense_prepared_len(c);
+        let mut n_prep = 0;
+        let prep_at: Vec<usize> = kernels
+            .iter()
+            .enumerate()
+            .map(|(i, k)| {
+                let bound = !gates_v[k.gate].input_dep;
+                if i >= prefix.len && bound && matches!(k.shape, KShape::Dense { .. }) {
+                    n_prep += 1;
+                    (n_prep - 1) * 2 * plen
+                } else {
+                    usize::MAX
+                }
+            })
+            .collect();
         Ok(Circuit {
             modes,
             cutoff: c,
@@ -612,6 +634,8 @@ impl Circuit {
             obs_adj_cot: Vec::new(),
             prefix,
             ks: vec![C::new(0.0, 0.0); crate::exec::kernel::dense_scratch_len(len, c)],
+            prep: vec![C::new(0.0, 0.0); n_prep * 2 * plen],
+            prep_at,
             gates: gates_v,
             geom,
             tape,
@@ -1088,6 +1112,16 @@ impl Circuit {
                 compose_fused(g, f, &self.gates, self.cutoff, &mut self.mats);
             }
         }
+        let (c, plen) = (self.cutoff, dense_prepared_len(self.cutoff));
+        for (k, &at) in self.kernels.iter().zip(&self.prep_at) {
+            if let (KShape::Dense { s }, true) = (k.shape, at != usize::MAX) {
+                let g = &self.gates[k.gate];
+                let m = &self.mats[g.u..g.u + g.len];
+                let (fwd, adj) = self.prep[at..at + 2 * plen].split_at_mut(plen);
+                dense_prepare(c, s, m, k.conj, false, fwd);
+                dense_prepare(c, s, m, k.conj, true, adj);
+            }
+        }
         self.bound = true;
         Ok(())
     }
@@ -1153,6 +1187,12 @@ impl Circuit {
             let (done, rest) = self.states.split_at_mut((i + 1) * len);
             let inp = &done[i * len..];
             let out = &mut rest[..len];
+            let at = self.prep_at[i];
+            if let (KShape::Dense { s }, true) = (k.shape, at != usize::MAX) {
+                let pre = &self.prep[at..at + dense_prepared_len(self.cutoff)];
+                dense_apply_prepared(&self.geom, s, pre, inp, out, &mut self.ks);
+                continue;
+            }
             let g = &self.gates[k.gate];
             let m = &self.mats[g.u..g.u + g.len];
             apply_kernel(

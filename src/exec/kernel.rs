@@ -215,9 +215,57 @@ pub fn dense_scratch_len(len: usize, c: usize) -> usize {
     3 * len + 2 * c * c
 }
 
-/// `out = E inp` on the axis of stride `s`, `E` as in [`effective`], as complex GEMMs on the
-/// shared [`gemm_j_exact`] kernel: the last axis (`s = 1`) is `OUT (B x c) = IN E^T`, one
-/// product over all `B = len / c` rows; any other axis is `OUT_b (c x s) = E IN_b` per block.
+/// Length of a dense kernel's prepared matrices (see [`dense_prepare`]).
+pub fn dense_prepared_len(c: usize) -> usize {
+    2 * c * c
+}
+
+/// The matrices [`dense_apply_prepared`] multiplies by for matrix data `m` on the axis of
+/// stride `s` (`adjoint`: for [`dense_adjoint`]): `E` as in [`effective`], transposed and
+/// followed by `J E^T` for the last axis (`s = 1`). A bound gate's prepared matrices do not
+/// change between evaluations, so the executor makes them once per `bind_params`.
+pub fn dense_prepare(c: usize, s: usize, m: &[C], conj: bool, adjoint: bool, out: &mut [C]) {
+    let (e, ej) = out[..2 * c * c].split_at_mut(c * c);
+    if s == 1 {
+        effective(m, c, conj, adjoint, true, e);
+        swap_j(e, ej);
+    } else {
+        effective(m, c, conj, adjoint, false, e);
+    }
+}
+
+/// `out = E inp` on the axis of stride `s` with `pre` from [`dense_prepare`], as complex
+/// GEMMs on the shared [`gemm_j_exact`] kernel: the last axis (`s = 1`) is
+/// `OUT (B x c) = IN E^T`, one product over all `B = len / c` rows; any other axis is
+/// `OUT_b (c x s) = E IN_b` per block. `scratch`: at least the state length.
+pub fn dense_apply_prepared(
+    g: &Geometry,
+    s: usize,
+    pre: &[C],
+    inp: &[C],
+    out: &mut [C],
+    scratch: &mut [C],
+) {
+    let c = g.c;
+    let len = inp.len().min(out.len());
+    let (e, ej) = pre[..2 * c * c].split_at(c * c);
+    if s == 1 {
+        gemm_j_exact(inp, e, ej, out, len / c, c, c);
+    } else {
+        let jin = &mut scratch[..len];
+        swap_j(&inp[..len], jin);
+        let block = c * s;
+        for ((ib, jb), ob) in inp[..len]
+            .chunks_exact(block)
+            .zip(jin.chunks_exact(block))
+            .zip(out.chunks_exact_mut(block))
+        {
+            gemm_j_exact(e, ib, jb, ob, c, c, s);
+        }
+    }
+}
+
+/// [`dense_prepare`] into the front of `scratch`, then [`dense_apply_prepared`].
 #[allow(clippy::too_many_arguments)]
 fn dense_mul(
     g: &Geometry,
@@ -229,27 +277,9 @@ fn dense_mul(
     out: &mut [C],
     scratch: &mut [C],
 ) {
-    let c = g.c;
-    let len = inp.len().min(out.len());
-    let (e, rest) = scratch.split_at_mut(c * c);
-    if s == 1 {
-        let ej = &mut rest[..c * c];
-        effective(m, c, conj, adjoint, true, e);
-        swap_j(e, ej);
-        gemm_j_exact(inp, e, ej, out, len / c, c, c);
-    } else {
-        let jin = &mut rest[..len];
-        effective(m, c, conj, adjoint, false, e);
-        swap_j(&inp[..len], jin);
-        let block = c * s;
-        for ((ib, jb), ob) in inp[..len]
-            .chunks_exact(block)
-            .zip(jin.chunks_exact(block))
-            .zip(out.chunks_exact_mut(block))
-        {
-            gemm_j_exact(e, ib, jb, ob, c, c, s);
-        }
-    }
+    let (pre, rest) = scratch.split_at_mut(dense_prepared_len(g.c));
+    dense_prepare(g.c, s, m, conj, adjoint, pre);
+    dense_apply_prepared(g, s, pre, inp, out, rest);
 }
 
 /// `out = A inp` for a dense `c x c` matrix on the axis of stride `s` (`conj`: conj(A));
