@@ -568,7 +568,8 @@ unsafe impl std::alloc::GlobalAlloc for CountingAlloc {
 #[global_allocator]
 static GLOBAL: CountingAlloc = CountingAlloc;
 
-/// Once compiled and bound, `eval`, `eval_vjp` and `eval_vjp_batch` allocate nothing.
+/// Once compiled and bound, `eval`, `eval_vjp` allocate nothing, nor do `eval_vjp_batch` and
+/// `eval_batch` once a batch of the largest size has run.
 #[test]
 fn evaluation_does_not_allocate() {
     let path = std::path::Path::new(concat!(
@@ -584,6 +585,10 @@ fn evaluation_does_not_allocate() {
     let mut grad = vec![0.0; c.param_count()];
     let xs: Vec<f64> = (0..8).flat_map(|i| [0.1 * i as f64, -0.2]).collect();
     let (cots, mut outs) = (vec![1.0; 8 * n_out], vec![0.0; 8 * n_out]);
+    // The batch buffers are sized on the first use of a batch size; smaller batches reuse them.
+    c.eval_vjp_batch(&xs, &cots, &mut outs, &mut grad, None)
+        .expect("batch");
+    let mut gin = vec![0.0; 6];
     let before = ALLOCS.with(|n| n.get());
     for k in 0..5 {
         let x = [0.1 * k as f64, -0.3];
@@ -591,6 +596,12 @@ fn evaluation_does_not_allocate() {
         c.eval_vjp(&x, &cot, &mut out, &mut grad, None)
             .expect("vjp");
     }
+    c.eval_vjp_batch(&xs, &cots, &mut outs, &mut grad, None)
+        .expect("batch");
+    let (x3, c3) = (&xs[..6], &cots[..3 * n_out]);
+    c.eval_vjp_batch(x3, c3, &mut outs[..3 * n_out], &mut grad, Some(&mut gin))
+        .expect("batch of 3");
+    c.eval_batch(&xs, &mut outs).expect("eval_batch");
     c.eval_vjp_batch(&xs, &cots, &mut outs, &mut grad, None)
         .expect("batch");
     let after = ALLOCS.with(|n| n.get());
