@@ -65,7 +65,7 @@ impl Circuit {
         cots: &[f64],
         outs: &mut [f64],
         grad_params: &mut [f64],
-        mut grad_inputs: Option<&mut [f64]>,
+        grad_inputs: Option<&mut [f64]>,
     ) -> Result<(), ExecError> {
         let (ni, no) = (self.n_inputs, self.out_nodes.len());
         let b = self.batch_size(inputs.len())?;
@@ -76,7 +76,7 @@ impl Circuit {
             check_len("batch input gradient slots", b * ni, gi.len())?;
         }
         self.batch_forward(inputs, outs, b, true)?;
-        self.batch_reverse(cots, grad_params, grad_inputs.as_deref_mut());
+        self.batch_reverse(cots, grad_params, grad_inputs);
         Ok(())
     }
 
