@@ -171,7 +171,7 @@ impl Circuit {
 }
 
 /// `W` of kernel `shape` (see [`crate::exec::kernel`]): `Re <g_out, dA psi_in> = contract(dA, W)`.
-pub(crate) fn kernel_weights(
+fn kernel_weights(
     geom: &Geometry,
     tables: &Tables,
     shape: KShape,
@@ -192,7 +192,7 @@ pub(crate) fn kernel_weights(
 
 /// `out = A^H g` for kernel `shape` with matrix data `m`.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn kernel_adjoint(
+fn kernel_adjoint(
     geom: &Geometry,
     tables: &Tables,
     shape: KShape,
@@ -228,7 +228,7 @@ fn add_arg_derivs(gate: &GateInst, mats: &[C], w: &[C], conj: bool, adj: &mut [f
 /// `out[k c + n] = sum_{i: digit_k(i) = n} g[i] prod_{j != k} conj(v_j[digit_j(i)])`: the
 /// cotangent of mode vector `v_k` of a product state `psi = ⊗ v_j` with state cotangent `g`.
 /// The digits of `i` are kept as a running counter (last axis fastest), not recomputed.
-pub(crate) fn mode_cotangents(geom: &Geometry, v: &[C], g: &[C], out: &mut [C]) {
+fn mode_cotangents(geom: &Geometry, v: &[C], g: &[C], out: &mut [C]) {
     const MAX_AXES: usize = 64;
     let (c, modes) = (geom.c, geom.axes);
     out.fill(C::new(0.0, 0.0));

@@ -178,8 +178,6 @@ pub struct Circuit {
     pub(crate) prep: Vec<C>,
     /// Per kernel, the offset of its prepared matrices in `prep` (`usize::MAX`: none).
     pub(crate) prep_at: Vec<usize>,
-    /// Per-sample buffers of `eval_batch` / `eval_vjp_batch` (sized on first use).
-    pub(crate) batch: crate::exec::batch::Batch,
 }
 
 /// Buffers of the product-state prefix (see [`Circuit::prefix`]).
@@ -638,7 +636,6 @@ impl Circuit {
             ks: vec![C::new(0.0, 0.0); crate::exec::kernel::dense_scratch_len(len, c)],
             prep: vec![C::new(0.0, 0.0); n_prep * 2 * plen],
             prep_at,
-            batch: Default::default(),
             gates: gates_v,
             geom,
             tape,
@@ -1160,18 +1157,6 @@ impl Circuit {
         let len = self.geom.len;
         let p = self.prefix.len;
         if p > 0 {
-            self.run_prefix();
-        } else {
-            self.states[..len].copy_from_slice(&self.init);
-        }
-        self.run_kernels();
-    }
-
-    /// The product-state prefix on mode vectors, then their product into `states[p]`.
-    pub(crate) fn run_prefix(&mut self) {
-        let len = self.geom.len;
-        let p = self.prefix.len;
-        {
             let c = self.cutoff;
             let pre = &mut self.prefix;
             pre.v.copy_from_slice(&pre.init);
@@ -1195,13 +1180,9 @@ impl Circuit {
                 );
             }
             outer_product(&pre.v, c, &mut self.states[p * len..(p + 1) * len]);
+        } else {
+            self.states[..len].copy_from_slice(&self.init);
         }
-    }
-
-    /// The kernels after the prefix, keeping every intermediate state.
-    fn run_kernels(&mut self) {
-        let len = self.geom.len;
-        let p = self.prefix.len;
         for (i, k) in self.kernels.iter().enumerate().skip(p) {
             let (done, rest) = self.states.split_at_mut((i + 1) * len);
             let inp = &done[i * len..];

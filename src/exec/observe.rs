@@ -85,7 +85,7 @@ pub struct Observables {
     used_modes: Vec<bool>,
     /// Workspaces: per mode `R_k`, per term expectation and adjoint, per mode accumulated B.
     r: Vec<Vec<C>>,
-    pub(crate) e: Vec<f64>,
+    e: Vec<f64>,
     e_adj: Vec<f64>,
     b: Vec<Vec<C>>,
     scratch: Vec<C>,
