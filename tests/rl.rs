@@ -528,6 +528,14 @@ fn tmpdir(name: &str) -> PathBuf {
     d
 }
 
+/// Run options with `n` worker threads and no interruption.
+fn jobs(n: usize) -> RunOptions {
+    RunOptions {
+        jobs: n,
+        interrupt_after: None,
+    }
+}
+
 fn small_cfg(agents: usize, episodes: usize) -> Config {
     Config {
         policy: "mlp:8".into(),
@@ -583,14 +591,7 @@ fn assert_same_run(a: &Path, b: &Path, agents: usize) {
 fn seeded_run_is_repeatable_and_independent_of_jobs() {
     let cfg = small_cfg(3, 20);
     let (a, b, c) = (tmpdir("jobs1"), tmpdir("jobs2"), tmpdir("jobs1b"));
-    let o1 = RunOptions {
-        jobs: 1,
-        interrupt_after: None,
-    };
-    let o2 = RunOptions {
-        jobs: 2,
-        interrupt_after: None,
-    };
+    let (o1, o2) = (jobs(1), jobs(2));
     let sa = train::train(&cfg, &a, &o1, &NoProgress).expect("run");
     train::train(&cfg, &b, &o2, &NoProgress).expect("run");
     train::train(&cfg, &c, &o1, &NoProgress).expect("run");
@@ -847,14 +848,7 @@ fn photonic_cfg(agents: usize, episodes: usize) -> Config {
 fn photonic_run_is_repeatable_across_jobs_and_resume() {
     let cfg = photonic_cfg(2, 4);
     let (a, b, k) = (tmpdir("ph_jobs1"), tmpdir("ph_jobs2"), tmpdir("ph_killed"));
-    let o1 = RunOptions {
-        jobs: 1,
-        interrupt_after: None,
-    };
-    let o2 = RunOptions {
-        jobs: 2,
-        interrupt_after: None,
-    };
+    let (o1, o2) = (jobs(1), jobs(2));
     let summary = train::train(&cfg, &a, &o1, &NoProgress).expect("photonic run");
     train::train(&cfg, &b, &o2, &NoProgress).expect("photonic run");
     assert_same_run(&a, &b, 2);

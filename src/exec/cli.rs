@@ -81,7 +81,12 @@ fn std_normal(rng: &mut ChaCha8Rng) -> f64 {
 /// The flat parameter vector from every param's `~ init`, drawn in declaration order from a
 /// ChaCha8 generator seeded with `seed`.
 pub fn init_params(program: &Program, seed: u64) -> Vec<f64> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    init_params_with(program, &mut ChaCha8Rng::seed_from_u64(seed))
+}
+
+/// The flat parameter vector from every param's `~ init`, in declaration order (row-major
+/// within a param), drawn from `rng` (a training agent passes its own generator).
+pub fn init_params_with(program: &Program, rng: &mut ChaCha8Rng) -> Vec<f64> {
     let mut out = Vec::with_capacity(program.param_count());
     for p in &program.params {
         let n: usize = p.shape.iter().product();
@@ -89,7 +94,7 @@ pub fn init_params(program: &Program, seed: u64) -> Vec<f64> {
             out.push(match p.init {
                 ParamInit::Zeros => 0.0,
                 ParamInit::Const(v) => v,
-                ParamInit::Normal { mean, std } => mean + std * std_normal(&mut rng),
+                ParamInit::Normal { mean, std } => mean + std * std_normal(rng),
                 ParamInit::Uniform { low, high } => low + (high - low) * rng.random::<f64>(),
             });
         }

@@ -4,8 +4,7 @@
 use super::policy::PolicyModel;
 use crate::diag::render;
 use crate::exec::{Circuit, CompileOptions};
-use crate::ir::program::{ParamInit, Program};
-use rand::RngExt;
+use crate::ir::program::Program;
 use rand_chacha::ChaCha8Rng;
 
 /// The paper's re-uploading circuit, embedded so `cvc train` with no file trains it.
@@ -31,31 +30,9 @@ pub fn compile_source(name: &str, text: &str) -> Result<Program, String> {
     }
 }
 
-/// A standard normal draw (Box-Muller; `1 - u` keeps the log argument in (0, 1]). The same
-/// transform as `cvc run --init-seed`, but drawn from the agent's generator.
-fn std_normal(rng: &mut ChaCha8Rng) -> f64 {
-    let u1: f64 = 1.0 - rng.random::<f64>();
-    let u2: f64 = rng.random::<f64>();
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-}
-
-/// The flat parameter vector drawn from every param's `~ init`, in declaration order
-/// (row-major within a param), from `rng`.
-pub fn init_params_with(program: &Program, rng: &mut ChaCha8Rng) -> Vec<f64> {
-    let mut out = Vec::with_capacity(program.param_count());
-    for p in &program.params {
-        let n: usize = p.shape.iter().product();
-        for _ in 0..n {
-            out.push(match p.init {
-                ParamInit::Zeros => 0.0,
-                ParamInit::Const(v) => v,
-                ParamInit::Normal { mean, std } => mean + std * std_normal(rng),
-                ParamInit::Uniform { low, high } => low + (high - low) * rng.random::<f64>(),
-            });
-        }
-    }
-    out
-}
+/// Params drawn from their `~ init` with an agent's generator (the same draws as
+/// `cvc run --init-seed`).
+pub use crate::exec::cli::init_params_with;
 
 /// A compiled circuit acting as the policy: `logits = out[logits_offset .. + num_actions]`.
 pub struct CircuitPolicy {
