@@ -796,3 +796,32 @@ fn measurements_go_last_unless_fed_forward() {
     let bs = l.placed.iter().find(|q| q.name == "BS").unwrap();
     assert_eq!((bs.lo, bs.hi, bs.modes.clone()), (0, 2, vec![2, 0]));
 }
+
+#[test]
+fn draw_cli_picks_svg_from_the_out_extension() {
+    let dir = temp_dir("draw_cli");
+    let file = concat!(env!("CARGO_MANIFEST_DIR"), "/circuits/cartpole_single.cv");
+    let run = |out: &Path, extra: &[&str]| {
+        let st = std::process::Command::new(env!("CARGO_BIN_EXE_cvc"))
+            .arg("draw")
+            .arg(file)
+            .arg("--out")
+            .arg(out)
+            .args(extra)
+            .status()
+            .expect("run cvc draw");
+        assert!(st.success());
+        std::fs::read_to_string(out).expect("drawing")
+    };
+    let svg = run(&dir.join("c.svg"), &[]);
+    let doc = roxmltree::Document::parse(&svg).expect("the .svg output is SVG");
+    assert_eq!(doc.root_element().tag_name().name(), "svg");
+    let txt = run(&dir.join("c.txt"), &[]);
+    assert!(
+        txt.contains("q0:") && !txt.contains("<svg"),
+        "text by default"
+    );
+    let forced = run(&dir.join("d.txt"), &["--format", "svg"]);
+    assert!(forced.contains("<svg"), "--format wins over the extension");
+    let _ = std::fs::remove_dir_all(dir);
+}

@@ -35,8 +35,9 @@ pub enum ReportFilter {
 pub struct DrawArgs {
     /// The circuit file (.cv or .xbb).
     pub file: PathBuf,
-    #[arg(long, value_enum, default_value_t = DrawFormat::Txt)]
-    pub format: DrawFormat,
+    /// Default: `svg` when `--out` ends in `.svg`, else `txt`.
+    #[arg(long, value_enum)]
+    pub format: Option<DrawFormat>,
     /// Write here instead of standard output.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -85,7 +86,17 @@ pub fn draw_main(args: &DrawArgs) -> i32 {
             return 1;
         }
     };
-    let drawing = match args.format {
+    let is_svg_path = args
+        .out
+        .as_ref()
+        .and_then(|p| p.extension())
+        .is_some_and(|e| e.eq_ignore_ascii_case("svg"));
+    let format = args.format.unwrap_or(if is_svg_path {
+        DrawFormat::Svg
+    } else {
+        DrawFormat::Txt
+    });
+    let drawing = match format {
         DrawFormat::Svg => draw::to_svg(prog),
         DrawFormat::Txt => draw::to_text(prog),
     };
