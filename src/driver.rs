@@ -37,6 +37,8 @@ pub struct Checked {
     pub program: Option<Program>,
     /// Errors and warnings, in source order.
     pub diagnostics: Vec<Diagnostic>,
+    /// The root file's `target` line, where lints about the cutoff point.
+    pub target_span: Option<Span>,
 }
 
 impl Checked {
@@ -114,6 +116,7 @@ pub fn check(path: &Path, opts: &Options) -> Checked {
                     "E0001",
                     format!("cannot read `{name}`: {e}"),
                 )],
+                target_span: None,
             }
         }
     }
@@ -266,6 +269,7 @@ fn check_source_at(
     let first_span = root_ast
         .and_then(|f| f.stmts.first().map(|s| s.span))
         .unwrap_or(Span::new(root, 0, 0));
+    let target_span = header_span("target");
     let errors = syntax_errors || low.has_errors;
     if !errors {
         let tspan = header_span("target").unwrap_or(first_span);
@@ -299,5 +303,6 @@ fn check_source_at(
         dialect,
         program: (!has_errors).then_some(low.program),
         diagnostics: diags,
+        target_span,
     }
 }

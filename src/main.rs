@@ -130,6 +130,13 @@ enum Command {
         /// Refuse programs whose state (cutoff^modes * 16 bytes) exceeds this.
         #[arg(long, default_value_t = cvc::sema::lints::DEFAULT_MAX_STATE_BYTES)]
         max_state_bytes: u64,
+        /// Also run each clean file at its initial parameters over a grid of inputs and warn
+        /// (W0011) when the state loses more than 1% of its norm to the cutoff.
+        #[arg(long)]
+        simulate: bool,
+        /// Seed of the ChaCha8 generator that draws params from their `~ init` (--simulate).
+        #[arg(long, default_value_t = 0)]
+        init_seed: u64,
     },
     /// Lower a circuit to the flat IR and print it.
     Lower {
@@ -263,12 +270,20 @@ fn main() -> anyhow::Result<()> {
             dialect,
             deny_warnings,
             max_state_bytes,
+            simulate,
+            init_seed,
         } => {
             let opts = options(dialect, max_state_bytes);
             let color = render::use_color(std::io::stderr().is_terminal());
             let (mut errors, mut warnings) = (false, false);
             for f in &files {
-                let c = cvc::check(f, &opts);
+                let mut c = cvc::check(f, &opts);
+                // Only a file without errors has a program to run; the lint is a warning like
+                // the others, so it goes through the same renderers and --deny-warnings.
+                if let (true, Some(p)) = (simulate, &c.program) {
+                    let ds = cvc::exec::norm_lint::norm_lint(p, init_seed, c.target_span);
+                    c.diagnostics.extend(ds);
+                }
                 print_diags(&c, format, color);
                 errors |= c.has_errors();
                 warnings |= c.has_warnings();

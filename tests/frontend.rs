@@ -386,8 +386,17 @@ fn docs_list_every_code_and_fixtures_cover_them() {
     }
     // and the other way: every code the front end can emit is documented and has a fixture
     // (E0001 is about the file system, E0106 is unreachable with the lexer's number patterns)
-    let fixtures: Vec<String> = error_fixtures().iter().map(|p| expectation(p).0).collect();
-    let mut sources = vec!["src/driver.rs".to_string(), "src/ir/lower.rs".to_string()];
+    let fixtures: Vec<String> = error_fixtures()
+        .iter()
+        .chain(&simulate_fixtures())
+        .map(|p| expectation(p).0)
+        .collect();
+    // norm_lint.rs is the one lint outside the front end (it runs the circuit, `--simulate`)
+    let mut sources = vec![
+        "src/driver.rs".to_string(),
+        "src/ir/lower.rs".to_string(),
+        "src/exec/norm_lint.rs".to_string(),
+    ];
     for dir in ["src/syntax", "src/sema"] {
         for e in std::fs::read_dir(dir).expect(dir) {
             sources.push(e.expect("entry").path().display().to_string());
@@ -412,6 +421,99 @@ fn docs_list_every_code_and_fixtures_cover_them() {
         }
     }
     assert!(seen.len() >= 59, "found only {seen:?} in the sources");
+}
+
+/// Fixtures of the `--simulate` lint (W0011), which `check` alone does not run.
+fn simulate_fixtures() -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(Path::new(FIX).join("simulate"))
+        .expect("simulate dir")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn simulate_fixtures_report_their_code_at_their_place() {
+    let fixtures = simulate_fixtures();
+    assert!(!fixtures.is_empty());
+    let docs = std::fs::read_to_string("docs/diagnostics.md").expect("docs/diagnostics.md");
+    for path in fixtures {
+        let (code, line, col) = expectation(&path);
+        let file_name = path.file_name().and_then(|s| s.to_str()).unwrap_or("");
+        let c = check(&path, &Options::default());
+        assert!(
+            c.diagnostics.is_empty(),
+            "{file_name}: clean without the lint"
+        );
+        let p = c.program.as_ref().expect("program");
+        let ds = cvc::exec::norm_lint::norm_lint(p, 0, c.target_span);
+        let first = ds
+            .first()
+            .unwrap_or_else(|| panic!("{file_name}: no diagnostic"));
+        let json: J = serde_json::from_str(&render::render_json(first, &c.sources)).expect("json");
+        assert_eq!(json["code"], J::from(code.clone()), "{file_name}: {json}");
+        assert_eq!(json["line"], J::from(line), "{file_name}: {json}");
+        assert_eq!(json["column"], J::from(col), "{file_name}: {json}");
+        assert!(!first.is_error());
+        assert!(docs.contains(&format!("## {code}")), "docs lack {code}");
+        let rendered: String = ds
+            .iter()
+            .map(|d| render::render(d, &c.sources, false))
+            .collect();
+        let mut settings = insta::Settings::clone_current();
+        settings.set_snapshot_path("snapshots");
+        settings.set_prepend_module_to_snapshot(false);
+        settings.bind(|| insta::assert_snapshot!(file_name.replace('.', "_"), rendered));
+    }
+}
+
+#[test]
+fn cli_simulate_warns_about_the_norm_lost_to_the_cutoff() {
+    let reupload = "circuits/cartpole_reupload.cv";
+    let (rc, out, err) = cvc(&["check", "--simulate", reupload]);
+    assert_eq!(rc, 0, "{err}");
+    assert!(
+        err.contains("[W0011] Warning")
+            && err.contains("of its norm to the cutoff 16 over 25 inputs"),
+        "{err}"
+    );
+    assert!(out.contains("ok (1 warning): 2 modes"), "{out}");
+    assert_eq!(
+        cvc(&["check", "--simulate", "--deny-warnings", reupload]).0,
+        2
+    );
+    // the same diagnostic through the JSON renderer, pointing at the `target` line
+    let (rc, out, _) = cvc(&["check", "--simulate", "--format", "json", reupload]);
+    assert_eq!(rc, 0);
+    let j: J = serde_json::from_str(out.trim()).expect("one JSON object");
+    assert_eq!(j["code"], J::from("W0011"));
+    assert_eq!(j["severity"], J::from("warning"));
+    assert_eq!(j["line"], J::from(27));
+    // without --simulate the circuit is not run
+    let (rc, out, err) = cvc(&["check", "--deny-warnings", reupload]);
+    assert_eq!(rc, 0);
+    assert!(
+        !err.contains("W0011") && !out.contains("warning"),
+        "{out}{err}"
+    );
+    // a state well inside its cutoff, and a circuit the executor cannot run, get nothing
+    let dir = std::env::temp_dir().join(format!("cvc_simulate_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let inside = dir.join("inside.cv");
+    std::fs::write(
+        &inside,
+        "name inside\nversion 1.0\ntarget fock (cutoff_dim=20)\n\nSgate(0.1) | 0\n",
+    )
+    .expect("write");
+    let inside = inside.display().to_string();
+    let (rc, out, err) = cvc(&["check", "--simulate", "--deny-warnings", &inside]);
+    assert_eq!(rc, 0, "{out}{err}");
+    assert!(!err.contains("W0011"), "{err}");
+    let tdm = format!("{FIX}/errors/W0020_tdm.xbb");
+    let (_, _, err) = cvc(&["check", "--simulate", &tdm]);
+    assert!(err.contains("W0020") && !err.contains("W0011"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
 }
 
 // ---------------------------------------------------------------- semantics

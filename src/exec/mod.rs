@@ -37,6 +37,7 @@ pub mod cli;
 pub mod compile;
 pub mod gates;
 pub mod kernel;
+pub mod norm_lint;
 pub mod observe;
 pub mod shots;
 
