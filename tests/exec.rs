@@ -685,3 +685,253 @@ fn batch_is_bit_identical_to_single_evaluations() {
         }
     }
 }
+
+/// `float array NAME[rows, cols] =` lines for a row-major matrix.
+fn bb_array(name: &str, rows: usize, cols: usize, a: &[f64]) -> String {
+    let mut s = format!("float array {name}[{rows}, {cols}] =\n");
+    for r in 0..rows {
+        let row: Vec<String> = a[r * cols..(r + 1) * cols]
+            .iter()
+            .map(|x| format!("{x:e}"))
+            .collect();
+        s.push_str(&format!("    {}\n", row.join(", ")));
+    }
+    s
+}
+
+fn mat4(a: &[f64], b: &[f64]) -> Vec<f64> {
+    let mut o = vec![0.0; 16];
+    for i in 0..4 {
+        for j in 0..4 {
+            o[i * 4 + j] = (0..4).map(|k| a[i * 4 + k] * b[k * 4 + j]).sum();
+        }
+    }
+    o
+}
+
+fn tr4(a: &[f64]) -> Vec<f64> {
+    (0..16).map(|k| a[(k % 4) * 4 + k / 4]).collect()
+}
+
+/// Gaussian(V, r) preparations (hbar = 2, xxpp): (name, modes, V, r). One-mode pure
+/// squeezed-like (diagonal and rotated, SF's two Squeezed shortcuts), one-mode thermal
+/// V = (2n + 1) I (SF's Thermal shortcut), two-mode squeezed vacuum (pure, correlated) and a
+/// mixed correlated two-mode V = S0 (D ⊕ D) S0^T (the general Williamson path).
+fn gaussian_cases() -> Vec<(&'static str, usize, Vec<f64>, Vec<f64>)> {
+    let sq = 0.15f64;
+    let (a, b) = ((-2.0 * sq).exp(), (2.0 * sq).exp());
+    let t = 0.4f64;
+    let (ct, st) = (t.cos(), t.sin());
+    // R diag(a, b) R^T for a rotation R by t.
+    let rot = vec![
+        a * ct * ct + b * st * st,
+        (a - b) * ct * st,
+        (a - b) * ct * st,
+        a * st * st + b * ct * ct,
+    ];
+    let (ch, sh) = ((2.0 * sq).cosh(), (2.0 * sq).sinh());
+    let tmsv = vec![
+        ch, sh, 0.0, 0.0, sh, ch, 0.0, 0.0, 0.0, 0.0, ch, -sh, 0.0, 0.0, -sh, ch,
+    ];
+    // S0 = BS(0.5) Sgate(0.2 on mode 1) in xxpp; D = diag(1.3, 1.1).
+    let (c, s) = (0.5f64.cos(), 0.5f64.sin());
+    let bs = vec![
+        c, -s, 0.0, 0.0, s, c, 0.0, 0.0, 0.0, 0.0, c, -s, 0.0, 0.0, s, c,
+    ];
+    let mut sqm = vec![0.0; 16];
+    for (k, x) in [1.0, (-0.2f64).exp(), 1.0, 0.2f64.exp()].iter().enumerate() {
+        sqm[k * 4 + k] = *x;
+    }
+    let s0 = mat4(&bs, &sqm);
+    let mut dd = vec![0.0; 16];
+    for (k, x) in [1.3, 1.1, 1.3, 1.1].iter().enumerate() {
+        dd[k * 4 + k] = *x;
+    }
+    let mixed = mat4(&s0, &mat4(&dd, &tr4(&s0)));
+    vec![
+        ("squeezed_diag", 1, vec![a, 0.0, 0.0, b], vec![0.3, -0.2]),
+        ("squeezed_rot", 1, rot, vec![-0.1, 0.25]),
+        ("thermal", 1, vec![2.0, 0.0, 0.0, 2.0], vec![0.1, 0.4]),
+        ("tmsv", 2, tmsv, vec![0.2, -0.1, 0.0, 0.3]),
+        ("mixed2", 2, mixed, vec![0.3, 0.0, 0.0, -0.2]),
+    ]
+}
+
+fn gaussian_source(modes: usize, v: &[f64], r: &[f64], body: &str) -> String {
+    let d = 2 * modes;
+    let mode_list: Vec<String> = (0..modes).map(|m| m.to_string()).collect();
+    format!(
+        "name g\nversion 1.0\ntarget fock (cutoff_dim=6)\n\n{}\n{}\nGaussian(V, r) | [{}]\n{body}",
+        bb_array("V", d, d, v),
+        bb_array("r", 1, d, r),
+        mode_list.join(", ")
+    )
+}
+
+/// Gaussian(V, r) through `cvc run` (the executor) gives the reference simulator's density
+/// matrix statistics (same decomposition, 1e-10, also where truncation bites), and at a
+/// cutoff where truncation is negligible the variances and means of V and r themselves.
+#[test]
+fn gaussian_preparation_matches_reference_and_covariance() {
+    use cvc::exec::cli::{run_program, RunOptions};
+    use cvc::sim::dm::{run_dm, SimOp};
+    use cvc::sim::observe::mode_stats_dm;
+    use num_complex::Complex64 as C;
+    for (what, modes, v, r) in gaussian_cases() {
+        let src = gaussian_source(modes, &v, &r, "");
+        let checked = cvc::check_source("t.xbb", &src, &cvc::Options::default());
+        let prog = checked
+            .program
+            .unwrap_or_else(|| panic!("{what}: {:?}", checked.diagnostics));
+        let d = 2 * modes;
+        for (cutoff, exact) in [(6, false), (if modes == 1 { 30 } else { 22 }, true)] {
+            let opts = RunOptions {
+                cutoff: Some(cutoff),
+                ..RunOptions::default()
+            };
+            let rep = run_program(&prog, &opts).unwrap_or_else(|e| panic!("{what}: {e}"));
+            let op = SimOp {
+                name: "Gaussian".into(),
+                params: r.clone(),
+                array: Some(v.iter().map(|&x| C::new(x, 0.0)).collect()),
+                modes: (0..modes).collect(),
+            };
+            let dm = run_dm(&[op], modes, cutoff).unwrap();
+            let tag = format!("{what} cutoff {cutoff}");
+            assert_eq!(rep.modes.len(), modes, "{tag}");
+            assert!((rep.norm - dm.trace()).abs() < 1e-10, "{tag}: norm");
+            for (i, m) in rep.modes.iter().enumerate() {
+                let s = mode_stats_dm(&dm, i);
+                for (k, got, want) in [
+                    ("x", m.x, s.mean_x),
+                    ("p", m.p, s.mean_p),
+                    ("var_x", m.var_x, s.var_x),
+                    ("var_p", m.var_p, s.var_p),
+                    ("n", m.n, s.mean_n),
+                ] {
+                    assert!(
+                        (got - want).abs() < 1e-10,
+                        "{tag} mode {i} {k}: {got} vs {want}"
+                    );
+                }
+                if exact {
+                    let (vx, vp) = (v[i * d + i], v[(modes + i) * d + modes + i]);
+                    // <n> = (var_x + var_p + x^2 + p^2) / 4 - 1/2 (hbar = 2).
+                    let (x, p) = (r[i], r[modes + i]);
+                    let n = (vx + vp + x * x + p * p) / 4.0 - 0.5;
+                    for (k, got, want) in [
+                        ("x", m.x, x),
+                        ("p", m.p, p),
+                        ("var_x", m.var_x, vx),
+                        ("var_p", m.var_p, vp),
+                        ("n", m.n, n),
+                    ] {
+                        assert!(
+                            (got - want).abs() < 1e-6,
+                            "{tag} mode {i} {k}: {got} vs V/r {want}"
+                        );
+                    }
+                    assert!((rep.norm - 1.0).abs() < 1e-6, "{tag}: norm {}", rep.norm);
+                }
+            }
+        }
+    }
+}
+
+/// Gates after a Gaussian(V, r) preparation stay differentiable: reverse-mode gradients
+/// against central finite differences (pure and mixed preparations).
+#[test]
+fn gaussian_preparation_then_gates_gradients_match_finite_differences() {
+    let body = "Dgate(th[0], 0.3) | 0\nSgate(th[1], th[2]) | 1\nBSgate(0.4, 0.1) | [0, 1]\n\n\
+                output y = [mean(X(0)), mean(N(1)), var(P(0)), mean(P(1))]\n";
+    for (what, modes, v, r) in gaussian_cases() {
+        if modes != 2 {
+            continue;
+        }
+        let src = gaussian_source(modes, &v, &r, body).replace(
+            "\nfloat array V",
+            "\nparam th[3] ~ normal(0.0, 0.1)\n\nfloat array V",
+        );
+        let checked = cvc::check_source("t.xbb", &src, &cvc::Options::default());
+        let prog = checked
+            .program
+            .unwrap_or_else(|| panic!("{what}: {:?}\n{src}", checked.diagnostics));
+        let mut c = Circuit::compile(&prog, &CompileOptions::default()).expect("compile");
+        assert_eq!(c.is_mixed(), what == "mixed2", "{what}");
+        let params = [0.25, 0.18, -0.4];
+        c.bind_params(&params).unwrap();
+        let n_out = c.output_len();
+        let mut out = vec![0.0; n_out];
+        let mut jac = vec![0.0; n_out * 3];
+        c.jacobian(&[], &mut out, &mut jac, None).unwrap();
+        let h = 1e-5;
+        for j in 0..3 {
+            let mut p = params;
+            let mut f = |x: f64| {
+                p[j] = x;
+                c.bind_params(&p).unwrap();
+                let mut o = vec![0.0; n_out];
+                c.eval(&[], &mut o).unwrap();
+                o
+            };
+            let (up, dn) = (f(params[j] + h), f(params[j] - h));
+            for i in 0..n_out {
+                let fd = (up[i] - dn[i]) / (2.0 * h);
+                let an = jac[i * 3 + j];
+                assert!(
+                    (fd - an).abs() < 1e-6 * (1.0 + fd.abs()),
+                    "{what} out {i} wrt th[{j}]: fd {fd} vs reverse {an}"
+                );
+                assert!(an.is_finite());
+            }
+        }
+    }
+}
+
+/// Bad Gaussian arguments are `BadArgument` errors naming the op, never panics.
+#[test]
+fn gaussian_preparation_rejects_bad_covariances() {
+    use cvc::exec::ExecError;
+    let mut reached = 0;
+    for (what, modes, v, r) in [
+        ("not positive", 1, vec![-1.0, 0.0, 0.0, 1.0], vec![0.0, 0.0]),
+        ("not symmetric", 1, vec![1.0, 0.5, 0.0, 1.0], vec![0.0, 0.0]),
+        (
+            "wrong size",
+            2,
+            vec![1.0, 0.0, 0.0, 1.0],
+            vec![0.0, 0.0, 0.0, 0.0],
+        ),
+        (
+            "wrong means",
+            1,
+            vec![1.0, 0.0, 0.0, 1.0],
+            vec![0.0, 0.0, 0.0],
+        ),
+    ] {
+        let vd = (v.len() as f64).sqrt() as usize;
+        let mode_list: Vec<String> = (0..modes).map(|m| m.to_string()).collect();
+        let src = format!(
+            "name g\nversion 1.0\ntarget fock (cutoff_dim=5)\n\n{}\n{}\nGaussian(V, r) | [{}]\n",
+            bb_array("V", vd, vd, &v),
+            bb_array("r", 1, r.len(), &r),
+            mode_list.join(", ")
+        );
+        let checked = cvc::check_source("t.xbb", &src, &cvc::Options::default());
+        let Some(prog) = checked.program else {
+            // The front end already refused it: also fine (no panic).
+            continue;
+        };
+        match Circuit::compile(&prog, &CompileOptions::default()) {
+            Err(ExecError::BadArgument { op, why }) => {
+                assert_eq!(op, "Gaussian", "{what}: {why}");
+                assert!(!why.is_empty());
+                reached += 1;
+            }
+            Err(e) => panic!("{what}: wrong error {e}"),
+            Ok(_) => panic!("{what}: accepted"),
+        }
+    }
+    // Positivity and symmetry are the executor's to check (the front end sees shapes only).
+    assert!(reached >= 2, "{reached}");
+}

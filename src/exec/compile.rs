@@ -12,6 +12,7 @@ use crate::exec::ExecError;
 use crate::ir::program::{Arg, ObservableKind, Program, Stat, Value};
 use crate::ir::tape::{Leaves, NodeId, ObsSlot, Tape};
 use crate::sim::gates as simg;
+use crate::sim::gaussian::Step as GaussStep;
 use num_complex::Complex64 as C;
 
 /// Options of [`Circuit::compile`].
@@ -252,8 +253,27 @@ impl Circuit {
             return Err(ExecError::BadCutoff);
         }
         let modes = program.modes.max(1);
+        // Gaussian(V, r) preparations, decomposed up front: a mixed V (thermal factors) makes
+        // the whole state a density matrix.
+        let gauss: Vec<Option<Vec<GaussStep>>> = program
+            .ops
+            .iter()
+            .map(|o| {
+                if o.name == "Gaussian" {
+                    gaussian_steps(o).map(Some)
+                } else {
+                    Ok(None)
+                }
+            })
+            .collect::<Result<_, _>>()?;
+        let gauss_mixed = gauss
+            .iter()
+            .flatten()
+            .flatten()
+            .any(|s| matches!(s, GaussStep::Thermal { .. }));
         // Channels and mixed preparations need a density matrix.
         let mixed = opts.mixed
+            || gauss_mixed
             || program.ops.iter().any(|o| {
                 matches!(o.name.as_str(), "Thermal" | "DensityMatrix")
                     || gates::lookup(&o.name).is_some_and(|d| d.form == Form::Channel)
@@ -287,7 +307,7 @@ impl Circuit {
         };
         let mut has_vgate = false;
 
-        for op in &program.ops {
+        for (oi, op) in program.ops.iter().enumerate() {
             let name = op.name.as_str();
             let unsupported = |why: &str| ExecError::Unsupported {
                 op: name.to_string(),
@@ -317,7 +337,41 @@ impl Circuit {
                 }
                 continue;
             }
-            let parts = expand(&mut tape, op)?;
+            let parts = match &gauss[oi] {
+                Some(steps) => {
+                    // Gaussian(V, r): the per-mode states of the Williamson decomposition
+                    // become the initial product state, its GaussianTransform(S) and
+                    // Xgate/Zgate factors are constant gates (see `gaussian_steps`).
+                    for (i, &m) in op.modes.iter().enumerate() {
+                        if touched[m] {
+                            return Err(unsupported(
+                                "a preparation on a mode already acted on (would need a reset)",
+                            ));
+                        }
+                        if op.modes[..i].contains(&m) {
+                            return Err(bad(format!("mode {m} listed twice")));
+                        }
+                    }
+                    let mut factors = Vec::new();
+                    for st in steps {
+                        match st {
+                            GaussStep::Prep { mode, prep } => {
+                                let mut k = vec![C::new(0.0, 0.0); c];
+                                prep.ket(c, &mut k).map_err(|e| bad(e.to_string()))?;
+                                init_modes[op.modes[*mode]] = ModeInit::Ket(k);
+                            }
+                            GaussStep::Thermal { mode, nbar } => {
+                                let rho = crate::sim::dm::thermal_rho(*nbar, c)
+                                    .map_err(|e| bad(e.to_string()))?;
+                                init_modes[op.modes[*mode]] = ModeInit::Rho(rho);
+                            }
+                            GaussStep::Gate(f) => factors.push(*f),
+                        }
+                    }
+                    factor_parts(&mut tape, name, &op.modes, Ok(factors))?
+                }
+                None => expand(&mut tape, op)?,
+            };
             let prep = matches!(name, "Coherent" | "Squeezed" | "DisplacedSqueezed");
             for &m in &op.modes {
                 if prep && touched[m] {
@@ -751,6 +805,94 @@ fn constant_preparation(
     }))
 }
 
+/// `Gaussian(V, r, decomp=True, tol=1e-6)` as SF 0.23's Fock backends run it
+/// (`Gaussian._decompose`, hbar = 2, xxpp ordering), via [`crate::sim::gaussian::decompose`]:
+/// the Williamson decomposition `V = S (D ⊕ D) S^T`, per mode Vacuum or
+/// Thermal((d_i - 1) / 2), GaussianTransform(S) (Bloch-Messiah), then Xgate(r_x) and
+/// Zgate(r_p) as Dgates; with SF's shortcuts (pure diagonal / per-mode block-diagonal V as
+/// Squeezed states, mixed diagonal V with equal variances as Thermal states). V and r are
+/// constants, so every factor is a constant gate.
+fn gaussian_steps(op: &crate::ir::program::Op) -> Result<Vec<GaussStep>, ExecError> {
+    let bad = |why: String| ExecError::BadArgument {
+        op: op.name.clone(),
+        why,
+    };
+    let m = op.modes.len();
+    let d = 2 * m;
+    let names = ["V", "r", "decomp", "tol"];
+    if op.args.len() > names.len() {
+        return Err(bad(format!(
+            "takes at most 4 arguments (V, r, decomp, tol), got {}",
+            op.args.len()
+        )));
+    }
+    let mut a: Vec<Option<&Arg>> = op.args.iter().map(Some).collect();
+    a.resize(names.len(), None);
+    for (k, v) in &op.kwargs {
+        match names.iter().position(|n| n == k) {
+            Some(i) => a[i] = Some(v),
+            None => return Err(bad(format!("unknown keyword argument `{k}`"))),
+        }
+    }
+    let array = |i: usize| -> Result<Option<&crate::ir::program::Array>, ExecError> {
+        match a[i] {
+            None => Ok(None),
+            Some(Arg::Value(Value::Array(x))) => Ok(Some(x)),
+            Some(other) => Err(bad(format!(
+                "`{}` must be a constant array, got {other:?}",
+                names[i]
+            ))),
+        }
+    };
+    let v = array(0)?.ok_or_else(|| bad("needs a covariance matrix `V`".to_string()))?;
+    if m == 0 || v.data.len() != d * d || (v.shape.len() == 2 && v.shape != [d, d]) {
+        return Err(bad(format!(
+            "needs a {d}x{d} covariance matrix for {m} mode(s), got shape {:?}",
+            v.shape
+        )));
+    }
+    let r = match array(1)? {
+        None => Vec::new(),
+        Some(x) => {
+            if x.data.len() != d {
+                return Err(bad(format!(
+                    "vector of means `r` must have {d} entries, got {}",
+                    x.data.len()
+                )));
+            }
+            x.data
+                .iter()
+                .map(|z| {
+                    if z.im == 0.0 && z.re.is_finite() {
+                        Ok(z.re)
+                    } else {
+                        Err(bad(format!("means must be real and finite, got {z}")))
+                    }
+                })
+                .collect::<Result<Vec<f64>, _>>()?
+        }
+    };
+    match a[2] {
+        None | Some(Arg::Value(Value::Bool(true))) => {}
+        Some(Arg::Value(Value::Bool(false))) => {
+            return Err(ExecError::Unsupported {
+                op: op.name.clone(),
+                why: "decomp=False (SF's Fock backends need the decomposition)".to_string(),
+            })
+        }
+        Some(other) => return Err(bad(format!("`decomp` must be a boolean, got {other:?}"))),
+    }
+    let tol = match a[3] {
+        None => 1e-6,
+        Some(Arg::Value(x)) => value_f64(&op.name, x)?,
+        Some(other) => return Err(bad(format!("`tol` must be a constant, got {other:?}"))),
+    };
+    crate::sim::gaussian::decompose(&v.data, &r, m, tol).map_err(|e| {
+        let s = e.to_string();
+        bad(s.strip_prefix("Gaussian: ").unwrap_or(&s).to_string())
+    })
+}
+
 /// The product of the per-mode initial states: a ket, or `rho = ⊗ rho_k` (kets as
 /// projectors) laid out as `rho[i * c^M + j]`.
 fn product_state(init: &[ModeInit], c: usize, mixed: bool) -> Vec<C> {
@@ -836,6 +978,7 @@ fn factor_parts(
     for fac in factors {
         let (gate, ids) = match fac.gate {
             Gate::Rgate { phi } => ("Rgate", vec![tape.constant(phi)]),
+            Gate::Dgate { r, phi } => ("Dgate", vec![tape.constant(r), tape.constant(phi)]),
             Gate::Sgate { r, phi } => ("Sgate", vec![tape.constant(r), tape.constant(phi)]),
             Gate::BSgate { theta, phi } => {
                 ("BSgate", vec![tape.constant(theta), tape.constant(phi)])

@@ -47,10 +47,10 @@
 //! * [`sample`]: seeded finite-shot homodyne sampling ([`sample::HomodyneSampler`]).
 //! * [`kernel`]: the dense complex kernel (AVX2+FMA when the CPU has it).
 //! * [`gaussian`]: the Gaussian(V, r) preparation as SF's Williamson decomposition (density
-//!   matrix runner only).
+//!   matrix runner here; the differentiable executor compiles the same decomposition into
+//!   its initial state and constant gates, `exec::compile`).
 //!
-//! Not implemented: Gaussian in the differentiable executor, derivatives of
-//! ThermalLossChannel.
+//! Not implemented: derivatives of ThermalLossChannel.
 //!
 //! Gradient convention everywhere: for a real loss L, `g = dL/dpsi^*` with
 //! `dL = 2 Re <g, dpsi>`.
