@@ -169,17 +169,27 @@ fn print_diags(c: &cvc::Checked, format: Format, color: bool) {
     }
 }
 
-/// `cvc run` / `cvc grad`: exit 0 on success, 1 on errors in the file or the flags.
-fn bench_command(a: BenchArgs) -> anyhow::Result<()> {
-    use cvc::exec::bench::{bench_program, BenchOptions};
+/// The file's IR; on errors in the file, renders them (as `cvc check` does) and exits 1.
+fn compile_or_exit(
+    file: &std::path::Path,
+    dialect: Option<DialectArg>,
+    max_bytes: usize,
+) -> cvc::ir::program::Program {
     let color = render::use_color(std::io::stderr().is_terminal());
-    let c = cvc::check(&a.file, &options(a.dialect, a.max_bytes as u64));
+    let c = cvc::check(file, &options(dialect, max_bytes as u64));
     for d in c.diagnostics.iter().filter(|d| d.is_error()) {
         eprint!("{}", render::render(d, &c.sources, color));
     }
-    let Some(program) = c.program else {
-        std::process::exit(1);
-    };
+    match c.program {
+        Some(p) => p,
+        None => std::process::exit(1),
+    }
+}
+
+/// `cvc bench`: exit 0 on success, 1 on errors in the file or the flags.
+fn bench_command(a: BenchArgs) -> anyhow::Result<()> {
+    use cvc::exec::bench::{bench_program, BenchOptions};
+    let program = compile_or_exit(&a.file, a.dialect, a.max_bytes);
     let opts = BenchOptions {
         cutoff: a.cutoff,
         batch: a.batch,
@@ -201,16 +211,10 @@ fn bench_command(a: BenchArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// `cvc run` / `cvc grad`: exit 0 on success, 1 on errors in the file or the flags.
 fn run_command(a: RunArgs, grad: bool) -> anyhow::Result<()> {
     use cvc::exec::cli::{parse_assignment, run_program, RunOptions};
-    let color = render::use_color(std::io::stderr().is_terminal());
-    let c = cvc::check(&a.file, &options(a.dialect, a.max_bytes as u64));
-    for d in c.diagnostics.iter().filter(|d| d.is_error()) {
-        eprint!("{}", render::render(d, &c.sources, color));
-    }
-    let Some(program) = c.program else {
-        std::process::exit(1);
-    };
+    let program = compile_or_exit(&a.file, a.dialect, a.max_bytes);
     let fail = |e: &dyn std::fmt::Display| -> ! {
         eprintln!("error: {e}");
         std::process::exit(1);
