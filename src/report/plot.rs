@@ -125,6 +125,40 @@ fn draw_solved<DB: DrawingBackend>(
     Ok(())
 }
 
+/// A panel over episodes `1..n` and returns `lo..hi`, with the shared axes and mesh style.
+#[allow(clippy::too_many_arguments)]
+fn episode_chart<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    caption: String,
+    caption_size: u32,
+    margin: u32,
+    y_desc: String,
+    n: f64,
+    lo: f64,
+    hi: f64,
+) -> Result<Chart<'a, DB>, ReportError> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", caption_size))
+        .margin(margin)
+        .margin_right(28)
+        .x_label_area_size(45)
+        .y_label_area_size(62)
+        .build_cartesian_2d(1f64..n, lo..hi)
+        .map_err(perr)?;
+    chart
+        .configure_mesh()
+        .x_desc("episode")
+        .y_desc(y_desc)
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .y_label_formatter(&|y| format!("{y:.0}"))
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 16))
+        .light_line_style(WHITE)
+        .draw()
+        .map_err(perr)?;
+    Ok(chart)
+}
+
 fn draw_run<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     stats: &RunStats,
@@ -142,25 +176,16 @@ fn draw_run<DB: DrawingBackend>(
 
     // Left: mean of the kept agents' raw returns, ±1σ across agents.
     let (lo, hi) = y_range(&[(&stats.mean, &stats.std)]);
-    let mut chart = ChartBuilder::on(&left)
-        .caption("Mean return of kept agents ± 1σ", ("sans-serif", 18))
-        .margin(12)
-        .margin_right(28)
-        .x_label_area_size(45)
-        .y_label_area_size(62)
-        .build_cartesian_2d(1f64..n, lo..hi)
-        .map_err(perr)?;
-    chart
-        .configure_mesh()
-        .x_desc("episode")
-        .y_desc("return")
-        .x_label_formatter(&|x| format!("{x:.0}"))
-        .y_label_formatter(&|y| format!("{y:.0}"))
-        .label_style(("sans-serif", 14))
-        .axis_desc_style(("sans-serif", 16))
-        .light_line_style(WHITE)
-        .draw()
-        .map_err(perr)?;
+    let mut chart = episode_chart(
+        &left,
+        "Mean return of kept agents ± 1σ".into(),
+        18,
+        12,
+        "return".into(),
+        n,
+        lo,
+        hi,
+    )?;
     if !stats.kept.is_empty() {
         chart
             .draw_series(std::iter::once(Polygon::new(
@@ -201,28 +226,16 @@ fn draw_run<DB: DrawingBackend>(
         .map(|(m, s)| (m.as_slice(), s.as_slice()))
         .collect();
     let (lo, hi) = y_range(&curves);
-    let mut chart = ChartBuilder::on(&right)
-        .caption(
-            format!("Moving average (window {}) per agent ± σ", stats.window),
-            ("sans-serif", 18),
-        )
-        .margin(12)
-        .margin_right(28)
-        .x_label_area_size(45)
-        .y_label_area_size(62)
-        .build_cartesian_2d(1f64..n, lo..hi)
-        .map_err(perr)?;
-    chart
-        .configure_mesh()
-        .x_desc("episode")
-        .y_desc(format!("return, MA{}", stats.window))
-        .x_label_formatter(&|x| format!("{x:.0}"))
-        .y_label_formatter(&|y| format!("{y:.0}"))
-        .label_style(("sans-serif", 14))
-        .axis_desc_style(("sans-serif", 16))
-        .light_line_style(WHITE)
-        .draw()
-        .map_err(perr)?;
+    let mut chart = episode_chart(
+        &right,
+        format!("Moving average (window {}) per agent ± σ", stats.window),
+        18,
+        12,
+        format!("return, MA{}", stats.window),
+        n,
+        lo,
+        hi,
+    )?;
     for (k, (m, s)) in curves.iter().enumerate() {
         let c = PALETTE[k % PALETTE.len()];
         chart
@@ -270,28 +283,16 @@ fn draw_compare<DB: DrawingBackend>(
         .map(|(_, m, s)| (m.as_slice(), s.as_slice()))
         .collect();
     let (lo, hi) = y_range(&refs);
-    let mut chart = ChartBuilder::on(root)
-        .caption(
-            format!("Comparison: mean MA{window} of kept agents ± 1σ"),
-            ("sans-serif", 22),
-        )
-        .margin(14)
-        .margin_right(28)
-        .x_label_area_size(45)
-        .y_label_area_size(62)
-        .build_cartesian_2d(1f64..n, lo..hi)
-        .map_err(perr)?;
-    chart
-        .configure_mesh()
-        .x_desc("episode")
-        .y_desc(format!("return, MA{window}"))
-        .x_label_formatter(&|x| format!("{x:.0}"))
-        .y_label_formatter(&|y| format!("{y:.0}"))
-        .label_style(("sans-serif", 14))
-        .axis_desc_style(("sans-serif", 16))
-        .light_line_style(WHITE)
-        .draw()
-        .map_err(perr)?;
+    let mut chart = episode_chart(
+        root,
+        format!("Comparison: mean MA{window} of kept agents ± 1σ"),
+        22,
+        14,
+        format!("return, MA{window}"),
+        n,
+        lo,
+        hi,
+    )?;
     for (k, (_, m, s)) in series.iter().enumerate() {
         let c = PALETTE[k % PALETTE.len()];
         chart

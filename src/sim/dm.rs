@@ -75,25 +75,31 @@ fn mode_stride(dm: &DensityMatrix, mode: usize) -> usize {
     dm.cutoff.pow((dm.modes - 1 - mode) as u32)
 }
 
+/// Entry `(i, j)` of LossChannel(T) applied to `rho` (`deriv`: of its T-derivative), on the
+/// mode of stride `s`: `sum_l K_l(m, m') rho[m+l, m'+l]` with `(m, m')` the mode's digits of
+/// `(i, j)` and the coefficients of `loss::coef`.
+fn loss_entry(rho: &DensityMatrix, s: usize, t: f64, i: usize, j: usize, deriv: bool) -> C {
+    let (c, dim) = (rho.cutoff, rho.dim());
+    let (mi, mj) = ((i / s) % c, (j / s) % c);
+    let lmax = (c - 1 - mi).min(c - 1 - mj);
+    let mut acc = ZERO;
+    for l in 0..=lmax {
+        let (k, dk) = loss::coef(t, l, mi, mj);
+        acc += rho.data[(i + l * s) * dim + j + l * s] * if deriv { dk } else { k };
+    }
+    acc
+}
+
 /// LossChannel(T) on `mode`, in place (0 <= T <= 1).
 pub fn loss(dm: &mut DensityMatrix, mode: usize, t: f64) -> Result<(), SimError> {
     check_t(t)?;
     super::run::check_modes(&[mode], dm.modes, 1)?;
-    let c = dm.cutoff;
     let dim = dm.dim();
     let s = mode_stride(dm, mode);
     // new[m, m'] reads old[m+l, m'+l] (l >= 0): ascending (m, m') order is safe in place.
     for i in 0..dim {
-        let mi = (i / s) % c;
         for j in 0..dim {
-            let mj = (j / s) % c;
-            let lmax = (c - 1 - mi).min(c - 1 - mj);
-            let mut acc = ZERO;
-            for l in 0..=lmax {
-                let (k, _) = loss::coef(t, l, mi, mj);
-                acc += dm.data[(i + l * s) * dim + j + l * s] * k;
-            }
-            dm.data[i * dim + j] = acc;
+            dm.data[i * dim + j] = loss_entry(dm, s, t, i, j, false);
         }
     }
     Ok(())
@@ -102,21 +108,12 @@ pub fn loss(dm: &mut DensityMatrix, mode: usize, t: f64) -> Result<(), SimError>
 /// d N_T(rho) / dT of LossChannel on `mode` for the input `rho`, into `out`.
 pub fn d_loss(dm: &DensityMatrix, mode: usize, t: f64, out: &mut [C]) -> Result<(), SimError> {
     check_t(t)?;
-    let c = dm.cutoff;
     let dim = dm.dim();
     let s = mode_stride(dm, mode);
     assert_eq!(out.len(), dm.data.len());
     for i in 0..dim {
-        let mi = (i / s) % c;
         for j in 0..dim {
-            let mj = (j / s) % c;
-            let lmax = (c - 1 - mi).min(c - 1 - mj);
-            let mut acc = ZERO;
-            for l in 0..=lmax {
-                let (_, dk) = loss::coef(t, l, mi, mj);
-                acc += dm.data[(i + l * s) * dim + j + l * s] * dk;
-            }
-            out[i * dim + j] = acc;
+            out[i * dim + j] = loss_entry(dm, s, t, i, j, true);
         }
     }
     Ok(())
