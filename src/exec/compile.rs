@@ -5,7 +5,7 @@
 use crate::exec::gates::{self, Ctx, Form, GateDef};
 use crate::exec::kernel::{
     dense_apply, dense_apply_prepared, dense_prepare, dense_prepared_len, diag_apply, sector_apply,
-    Geometry, SectorOffsets, SectorTable,
+    sector_apply_transposed, sector_transpose, Geometry, SectorOffsets, SectorTable,
 };
 use crate::exec::observe::Observables;
 use crate::exec::ExecError;
@@ -633,9 +633,16 @@ impl Circuit {
             .enumerate()
             .map(|(i, k)| {
                 let bound = !gates_v[k.gate].input_dep;
-                if i >= prefix.len && bound && matches!(k.shape, KShape::Dense { .. }) {
-                    n_prep += 1;
-                    (n_prep - 1) * 2 * plen
+                // Dense: forward and adjoint matrices; sector: the transposed blocks.
+                let need = match k.shape {
+                    KShape::Dense { .. } => 2 * plen,
+                    KShape::Sector { diff: false, .. } => tables_sum.data_len,
+                    KShape::Sector { diff: true, .. } => tables_diff.data_len,
+                    KShape::Diag { .. } => 0,
+                };
+                if i >= prefix.len && bound && need > 0 {
+                    n_prep += need;
+                    n_prep - need
                 } else {
                     usize::MAX
                 }
@@ -688,7 +695,7 @@ impl Circuit {
             obs_adj_cot: Vec::new(),
             prefix,
             ks: vec![C::new(0.0, 0.0); crate::exec::kernel::dense_scratch_len(len, c)],
-            prep: vec![C::new(0.0, 0.0); n_prep * 2 * plen],
+            prep: vec![C::new(0.0, 0.0); n_prep],
             prep_at,
             gates: gates_v,
             geom,
@@ -1257,12 +1264,26 @@ impl Circuit {
         }
         let (c, plen) = (self.cutoff, dense_prepared_len(self.cutoff));
         for (k, &at) in self.kernels.iter().zip(&self.prep_at) {
-            if let (KShape::Dense { s }, true) = (k.shape, at != usize::MAX) {
-                let g = &self.gates[k.gate];
-                let m = &self.mats[g.u..g.u + g.len];
-                let (fwd, adj) = self.prep[at..at + 2 * plen].split_at_mut(plen);
-                dense_prepare(c, s, m, k.conj, false, fwd);
-                dense_prepare(c, s, m, k.conj, true, adj);
+            if at == usize::MAX {
+                continue;
+            }
+            let g = &self.gates[k.gate];
+            let m = &self.mats[g.u..g.u + g.len];
+            match k.shape {
+                KShape::Dense { s } => {
+                    let (fwd, adj) = self.prep[at..at + 2 * plen].split_at_mut(plen);
+                    dense_prepare(c, s, m, k.conj, false, fwd);
+                    dense_prepare(c, s, m, k.conj, true, adj);
+                }
+                KShape::Sector { diff, .. } => {
+                    let t = if diff {
+                        &self.tables.diff
+                    } else {
+                        &self.tables.sum
+                    };
+                    sector_transpose(t, m, &mut self.prep[at..at + t.data_len]);
+                }
+                KShape::Diag { .. } => {}
             }
         }
         self.bound = true;
@@ -1331,10 +1352,24 @@ impl Circuit {
             let inp = &done[i * len..];
             let out = &mut rest[..len];
             let at = self.prep_at[i];
-            if let (KShape::Dense { s }, true) = (k.shape, at != usize::MAX) {
-                let pre = &self.prep[at..at + dense_prepared_len(self.cutoff)];
-                dense_apply_prepared(&self.geom, s, pre, inp, out, &mut self.ks);
-                continue;
+            match (k.shape, at != usize::MAX) {
+                (KShape::Dense { s }, true) => {
+                    let pre = &self.prep[at..at + dense_prepared_len(self.cutoff)];
+                    dense_apply_prepared(&self.geom, s, pre, inp, out, &mut self.ks);
+                    continue;
+                }
+                (KShape::Sector { offs, diff }, true) => {
+                    let t = if diff {
+                        &self.tables.diff
+                    } else {
+                        &self.tables.sum
+                    };
+                    let pre = &self.prep[at..at + t.data_len];
+                    let offs = &self.tables.offsets[offs];
+                    sector_apply_transposed(t, offs, pre, k.conj, inp, out, &mut self.ks);
+                    continue;
+                }
+                _ => {}
             }
             let g = &self.gates[k.gate];
             let m = &self.mats[g.u..g.u + g.len];

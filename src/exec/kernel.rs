@@ -12,7 +12,7 @@
 //! = Re sum_{mn} dA[m][n] W[m][n]` with `W[m][n] = sum conj(g_out[..m..]) psi_in[..n..]`
 //! (one weight pass serves every real parameter of the gate).
 
-use crate::sim::kernel::{as_f64, gemm_j_exact, swap_j};
+use crate::sim::kernel::{as_f64, as_f64_mut, gemm_j, swap_j};
 use num_complex::Complex64 as C;
 
 /// Which entries of a map's matrix are stored and how they act.
@@ -158,41 +158,68 @@ fn cj(z: C, conj: bool) -> C {
     }
 }
 
-/// `sum_k op(u_k) x_k` with `op` = identity or conj (`CJ`), with two independent
-/// accumulators so the sum is not one serial dependency chain.
+/// `sum_k op(u_k) x_k` with `op` = identity or conj (`CJ`), on interleaved reals in eight
+/// lanes: `p[j] += u[j] x[j]` and `q[j] += u[j] x[j ^ 1]` by fused multiply-adds (LLVM turns
+/// the lane arrays into AVX2 registers and `x[j ^ 1]` into an in-register swap), then
+/// `u x = (sum_even p - sum_odd p) + i sum q` and `conj(u) x = sum p + i (sum_even q -
+/// sum_odd q)`, each in one fixed order, so the result does not depend on the build.
 #[inline(always)]
 fn dot<const CJ: bool>(u: &[C], x: &[C]) -> C {
     let n = u.len().min(x.len());
-    let (u, x) = (&u[..n], &x[..n]);
-    let (mut r0, mut i0, mut r1, mut i1) = (0.0, 0.0, 0.0, 0.0);
-    let mut uc = u.chunks_exact(2);
-    let mut xc = x.chunks_exact(2);
+    let (u, x) = (as_f64(&u[..n]), as_f64(&x[..n]));
+    let (mut p, mut q) = ([0.0f64; 8], [0.0f64; 8]);
+    let mut uc = u.chunks_exact(8);
+    let mut xc = x.chunks_exact(8);
     for (a, b) in (&mut uc).zip(&mut xc) {
-        let (ai0, ai1) = if CJ {
-            (-a[0].im, -a[1].im)
-        } else {
-            (a[0].im, a[1].im)
-        };
-        r0 += a[0].re * b[0].re - ai0 * b[0].im;
-        i0 += a[0].re * b[0].im + ai0 * b[0].re;
-        r1 += a[1].re * b[1].re - ai1 * b[1].im;
-        i1 += a[1].re * b[1].im + ai1 * b[1].re;
+        for j in 0..8 {
+            p[j] = a[j].mul_add(b[j], p[j]);
+            q[j] = a[j].mul_add(b[j ^ 1], q[j]);
+        }
     }
-    if let (Some(a), Some(b)) = (uc.remainder().first(), xc.remainder().first()) {
-        let ai = if CJ { -a.im } else { a.im };
-        r0 += a.re * b.re - ai * b.im;
-        i0 += a.re * b.im + ai * b.re;
+    let (a, b) = (uc.remainder(), xc.remainder());
+    for j in 0..a.len().min(b.len()) {
+        p[j] = a[j].mul_add(b[j], p[j]);
+        q[j] = a[j].mul_add(b[j ^ 1], q[j]);
     }
-    C::new(r0 + r1, i0 + i1)
+    let even = |v: &[f64; 8]| (v[0] + v[2]) + (v[4] + v[6]);
+    let odd = |v: &[f64; 8]| (v[1] + v[3]) + (v[5] + v[7]);
+    if CJ {
+        C::new(even(&p) + odd(&p), even(&q) - odd(&q))
+    } else {
+        C::new(even(&p) - odd(&p), even(&q) + odd(&q))
+    }
 }
 
-/// `out += a * x` elementwise.
+/// `out[j] = fma(direct[j % 2], v[j], fma(swapped[j % 2], v[j ^ 1], out[j]))` on
+/// interleaved reals, in eight-lane chunks (see [`dot`]): every complex axpy below is this
+/// with the right coefficients.
+#[inline(always)]
+fn axpy_lanes(direct: [f64; 2], swapped: [f64; 2], v: &[C], out: &mut [C]) {
+    let n = v.len().min(out.len());
+    let (v, o) = (as_f64(&v[..n]), as_f64_mut(&mut out[..n]));
+    let mut vc = v.chunks_exact(8);
+    let mut oc = o.chunks_exact_mut(8);
+    for (a, y) in (&mut vc).zip(&mut oc) {
+        for j in 0..8 {
+            y[j] = direct[j & 1].mul_add(a[j], swapped[j & 1].mul_add(a[j ^ 1], y[j]));
+        }
+    }
+    let (a, y) = (vc.remainder(), oc.into_remainder());
+    for j in 0..a.len().min(y.len()) {
+        y[j] = direct[j & 1].mul_add(a[j], swapped[j & 1].mul_add(a[j ^ 1], y[j]));
+    }
+}
+
+/// `out += a * x` elementwise: `re += ar xr - ai xi`, `im += ar xi + ai xr`.
 #[inline(always)]
 fn axpy(a: C, x: &[C], out: &mut [C]) {
-    for (o, v) in out.iter_mut().zip(x) {
-        o.re += a.re * v.re - a.im * v.im;
-        o.im += a.re * v.im + a.im * v.re;
-    }
+    axpy_lanes([a.re, a.re], [-a.im, a.im], x, out)
+}
+
+/// `out += conj(u) * a` elementwise: `re += ar ur + ai ui`, `im += ai ur - ar ui`.
+#[inline(always)]
+fn axpy_conj(a: C, u: &[C], out: &mut [C]) {
+    axpy_lanes([a.re, -a.re], [a.im, a.im], u, out)
 }
 
 /// The `c x c` matrix a dense kernel multiplies by: `A`, `conj(A)` (`conj`), `A^H`
@@ -209,10 +236,10 @@ fn effective(m: &[C], c: usize, conj: bool, adjoint: bool, transpose: bool, out:
     }
 }
 
-/// Scratch length the dense kernels need for a state of `len` amplitudes at cutoff `c`.
-/// (also enough for the sector kernels, which need `2c`).
+/// Scratch length the dense kernels need for a state of `len` amplitudes at cutoff `c`
+/// (also enough for the sector kernels: [`sector_scratch_len`]).
 pub fn dense_scratch_len(len: usize, c: usize) -> usize {
-    3 * len + 2 * c * c
+    (3 * len + 2 * c * c).max(sector_scratch_len(c))
 }
 
 /// Length of a dense kernel's prepared matrices (see [`dense_prepare`]).
@@ -235,7 +262,7 @@ pub fn dense_prepare(c: usize, s: usize, m: &[C], conj: bool, adjoint: bool, out
 }
 
 /// `out = E inp` on the axis of stride `s` with `pre` from [`dense_prepare`], as complex
-/// GEMMs on the shared [`gemm_j_exact`] kernel: the last axis (`s = 1`) is
+/// GEMMs on the shared [`gemm_j`] kernel: the last axis (`s = 1`) is
 /// `OUT (B x c) = IN E^T`, one product over all `B = len / c` rows; any other axis is
 /// `OUT_b (c x s) = E IN_b` per block. `scratch`: at least the state length.
 pub fn dense_apply_prepared(
@@ -250,7 +277,7 @@ pub fn dense_apply_prepared(
     let len = inp.len().min(out.len());
     let (e, ej) = pre[..2 * c * c].split_at(c * c);
     if s == 1 {
-        gemm_j_exact(inp, e, ej, out, len / c, c, c);
+        gemm_j(inp, e, ej, out, len / c, c, c);
     } else {
         let jin = &mut scratch[..len];
         swap_j(&inp[..len], jin);
@@ -260,7 +287,7 @@ pub fn dense_apply_prepared(
             .zip(jin.chunks_exact(block))
             .zip(out.chunks_exact_mut(block))
         {
-            gemm_j_exact(e, ib, jb, ob, c, c, s);
+            gemm_j(e, ib, jb, ob, c, c, s);
         }
     }
 }
@@ -342,7 +369,7 @@ pub fn dense_weights(
         }
     }
     swap_j(pt, ptj);
-    gemm_j_exact(cg, pt, ptj, w, c, cols, c);
+    gemm_j(cg, pt, ptj, w, c, cols, c);
 }
 
 /// As [`dense_weights`] but only the entries with `|m - n| <= band` (the rest are left 0):
@@ -363,7 +390,13 @@ fn dense_weights_banded_impl(
         for m in 0..c {
             let grow = &gb[m * s..(m + 1) * s];
             for n in m.saturating_sub(band)..(m + band + 1).min(c) {
-                w[m * c + n] += dot::<true>(grow, &pb[n * s..(n + 1) * s]);
+                let prow = &pb[n * s..(n + 1) * s];
+                w[m * c + n] += if s >= 8 {
+                    dot::<true>(grow, prow)
+                } else {
+                    // Too short for lanes (the last axis: s = 1).
+                    grow.iter().zip(prow).map(|(x, y)| x.conj() * y).sum()
+                };
             }
         }
     }
@@ -426,13 +459,32 @@ fn gather(v: &[C], base: usize, el: &[usize], x: &mut [C]) {
     }
 }
 
-/// `out = T inp` for a sector map (block data laid out as in `table`). Each block's input
-/// entries are gathered once into `scratch` (at least `c` long), then every row is a dense dot.
+/// The blocks of sector data `data` (laid out as in `table`) each transposed, into `out`:
+/// what [`sector_apply_transposed`] multiplies by. A bound gate's blocks do not change between
+/// evaluations, so the executor transposes them once per `bind_params`.
+pub fn sector_transpose(table: &SectorTable, data: &[C], out: &mut [C]) {
+    for &(_, size, doff) in &table.blocks {
+        let (src, dst) = (
+            &data[doff..doff + size * size],
+            &mut out[doff..doff + size * size],
+        );
+        for r in 0..size {
+            for c in 0..size {
+                dst[c * size + r] = src[r * size + c];
+            }
+        }
+    }
+}
+
+/// `out = T inp` for a sector map given its transposed blocks `data_t` (see
+/// [`sector_transpose`]): per block the input entries are gathered once into `scratch` (at
+/// least `2c` long), then `y = B x = sum_col x[col] B^T[col][..]` as row axpys (no horizontal
+/// sums), scattered back.
 #[inline(always)]
-fn sector_apply_impl(
+fn sector_apply_transposed_impl(
     table: &SectorTable,
     offs: &SectorOffsets,
-    data: &[C],
+    data_t: &[C],
     conj: bool,
     inp: &[C],
     out: &mut [C],
@@ -441,18 +493,45 @@ fn sector_apply_impl(
     for &base in &offs.bases {
         for &(start, size, doff) in &table.blocks {
             let el = &offs.elem[start..start + size];
-            let blk = &data[doff..doff + size * size];
-            let x = &mut scratch[..size];
+            let blk = &data_t[doff..doff + size * size];
+            let (x, rest) = scratch.split_at_mut(size);
+            let y = &mut rest[..size];
             gather(inp, base, el, x);
-            for (row, &eo) in blk.chunks_exact(size).zip(el) {
-                out[base + eo] = if conj {
-                    dot::<true>(row, x)
+            y.fill(C::new(0.0, 0.0));
+            for (col, xv) in blk.chunks_exact(size).zip(x.iter()) {
+                if conj {
+                    axpy_conj(*xv, col, y);
                 } else {
-                    dot::<false>(row, x)
-                };
+                    axpy(*xv, col, y);
+                }
+            }
+            for (yv, &eo) in y.iter().zip(el) {
+                out[base + eo] = *yv;
             }
         }
     }
+}
+
+/// Scratch [`sector_apply`] needs at cutoff `c`: the transposed blocks plus `2c`.
+pub fn sector_scratch_len(c: usize) -> usize {
+    SectorTable::new(c, false).data_len + 2 * c
+}
+
+/// `out = T inp` for a sector map (block data laid out as in `table`): the blocks are
+/// transposed into `scratch` (at least [`sector_scratch_len`]) and applied by
+/// [`sector_apply_transposed`].
+pub fn sector_apply(
+    table: &SectorTable,
+    offs: &SectorOffsets,
+    data: &[C],
+    conj: bool,
+    inp: &[C],
+    out: &mut [C],
+    scratch: &mut [C],
+) {
+    let (data_t, rest) = scratch.split_at_mut(table.data_len);
+    sector_transpose(table, data, data_t);
+    sector_apply_transposed(table, offs, data_t, conj, inp, out, rest)
 }
 
 /// `out = T^H inp` for a sector map: per block `y = B^H x = sum_row x[row] conj(B[row][..])`
@@ -476,8 +555,10 @@ fn sector_adjoint_impl(
             gather(inp, base, el, x);
             y.fill(C::new(0.0, 0.0));
             for (row, xv) in blk.chunks_exact(size).zip(x.iter()) {
-                for (yv, u) in y.iter_mut().zip(row) {
-                    *yv += cj(*u, !conj) * xv;
+                if conj {
+                    axpy(*xv, row, y);
+                } else {
+                    axpy_conj(*xv, row, y);
                 }
             }
             for (yv, &ei) in y.iter().zip(el) {
@@ -512,21 +593,24 @@ fn sector_weights_impl(
     }
 }
 
-/// Public kernels: each runs its `_impl` body compiled for AVX2 when the CPU has it (checked
-/// at run time, so the binary stays portable), else the baseline build. Same arithmetic in
-/// both (no FMA contraction), so results do not depend on the CPU.
+/// Public kernels: each runs its `_impl` body compiled for AVX2+FMA when the CPU has them
+/// (checked at run time, so the binary stays portable), else the baseline build. Same
+/// arithmetic in both (every `mul_add` is a correctly rounded fused multiply-add, in hardware
+/// or in libm), so results do not depend on the CPU.
 macro_rules! dispatch {
     ($(#[$doc:meta])* $name:ident => $imp:ident ( $($arg:ident : $ty:ty),* )) => {
         $(#[$doc])*
         pub fn $name($($arg: $ty),*) {
             #[cfg(target_arch = "x86_64")]
             {
-                if std::arch::is_x86_feature_detected!("avx2") {
-                    #[target_feature(enable = "avx2")]
+                if std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
+                {
+                    #[target_feature(enable = "avx2,fma")]
                     fn fast($($arg: $ty),*) {
                         $imp($($arg),*)
                     }
-                    // SAFETY: the CPU supports AVX2 (checked just above).
+                    // SAFETY: the CPU supports AVX2 and FMA (checked just above).
                     return unsafe { fast($($arg),*) };
                 }
             }
@@ -551,12 +635,13 @@ dispatch!(
 pub fn contract(da: &[C], w: &[C], conj: bool) -> f64 {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            #[target_feature(enable = "avx2")]
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            #[target_feature(enable = "avx2,fma")]
             fn fast(da: &[C], w: &[C], conj: bool) -> f64 {
                 contract_impl(da, w, conj)
             }
-            // SAFETY: the CPU supports AVX2 (checked just above).
+            // SAFETY: the CPU supports AVX2 and FMA (checked just above).
             return unsafe { fast(da, w, conj) };
         }
     }
@@ -564,8 +649,8 @@ pub fn contract(da: &[C], w: &[C], conj: bool) -> f64 {
 }
 
 dispatch!(
-    /// `out = T inp` for a sector map (block data laid out as in `table`).
-    sector_apply => sector_apply_impl(table: &SectorTable, offs: &SectorOffsets, data: &[C], conj: bool, inp: &[C], out: &mut [C], scratch: &mut [C]));
+    /// `out = T inp` for a sector map given its transposed blocks (see [`sector_transpose`]).
+    sector_apply_transposed => sector_apply_transposed_impl(table: &SectorTable, offs: &SectorOffsets, data_t: &[C], conj: bool, inp: &[C], out: &mut [C], scratch: &mut [C]));
 dispatch!(
     /// `out = T^H inp` for a sector map.
     sector_adjoint => sector_adjoint_impl(table: &SectorTable, offs: &SectorOffsets, data: &[C], conj: bool, inp: &[C], out: &mut [C], scratch: &mut [C]));
@@ -574,26 +659,28 @@ dispatch!(
     sector_weights => sector_weights_impl(table: &SectorTable, offs: &SectorOffsets, gout: &[C], psi: &[C], w: &mut [C], scratch: &mut [C]));
 
 /// `Re sum dA ∘ W` (with `conj`: `Re sum conj(dA) ∘ W`): a parameter derivative from weights.
-/// On interleaved reals `Re(a b) = ar br - ai bi` (`+ ai bi` for `conj(a) b`): eight lane sums
-/// of elementwise products, even lanes added and odd lanes subtracted (or added), in a fixed
-/// order so results do not depend on the build.
+/// On interleaved reals `Re(a b) = ar br - ai bi` (`+ ai bi` for `conj(a) b`): sixteen lane
+/// sums of elementwise fused multiply-adds, even lanes added and odd lanes subtracted (or
+/// added), in a fixed order so results do not depend on the build.
 #[inline(always)]
 fn contract_impl(da: &[C], w: &[C], conj: bool) -> f64 {
     let n = da.len().min(w.len());
     let (a, b) = (as_f64(&da[..n]), as_f64(&w[..n]));
-    let mut p = [0.0f64; 8];
-    let mut ac = a.chunks_exact(8);
-    let mut bc = b.chunks_exact(8);
+    let mut p = [0.0f64; 16];
+    let mut ac = a.chunks_exact(16);
+    let mut bc = b.chunks_exact(16);
     for (x, y) in (&mut ac).zip(&mut bc) {
-        for j in 0..8 {
-            p[j] += x[j] * y[j];
+        for j in 0..16 {
+            p[j] = x[j].mul_add(y[j], p[j]);
         }
     }
     for (j, (x, y)) in ac.remainder().iter().zip(bc.remainder()).enumerate() {
-        p[j] += x * y;
+        p[j] = x.mul_add(*y, p[j]);
     }
-    let even = (p[0] + p[2]) + (p[4] + p[6]);
-    let odd = (p[1] + p[3]) + (p[5] + p[7]);
+    // Lane sums in a fixed tree: four registers of four lanes, then even and odd lanes.
+    let lane = |j: usize| (p[j] + p[j + 4]) + (p[j + 8] + p[j + 12]);
+    let even = lane(0) + lane(2);
+    let odd = lane(1) + lane(3);
     if conj {
         even + odd
     } else {
@@ -714,6 +801,59 @@ mod tests {
                     assert!((contract(&data, &w, conj) - lhs.re).abs() < 1e-12);
                 }
             }
+        }
+    }
+
+    /// Each dispatched kernel (AVX2+FMA build) against its `_impl` body in the baseline build
+    /// (where `mul_add` is libm's correctly rounded `fma`): the same bits.
+    #[test]
+    fn dispatched_kernels_are_bit_identical_to_baseline_bodies() {
+        let bits = |v: &[C]| {
+            v.iter()
+                .map(|z| (z.re.to_bits(), z.im.to_bits()))
+                .collect::<Vec<_>>()
+        };
+        let mut r = ChaCha8Rng::seed_from_u64(11);
+        let g = Geometry::new(5, 3);
+        let (inp, gout) = (rnd(&mut r, g.len), rnd(&mut r, g.len));
+        let mut ks = vec![C::new(0.0, 0.0); dense_scratch_len(g.len, 5)];
+        let mut ks2 = ks.clone();
+        for diff in [false, true] {
+            let t = SectorTable::new(5, diff);
+            let data = rnd(&mut r, t.data_len);
+            let mut data_t = vec![C::new(0.0, 0.0); t.data_len];
+            sector_transpose(&t, &data, &mut data_t);
+            let offs = SectorOffsets::new(&g, 0, 2, &t);
+            for conj in [false, true] {
+                let (mut a, mut b) = (vec![C::new(0.0, 0.0); g.len], vec![C::new(0.0, 0.0); g.len]);
+                sector_apply_transposed(&t, &offs, &data_t, conj, &inp, &mut a, &mut ks);
+                sector_apply_transposed_impl(&t, &offs, &data_t, conj, &inp, &mut b, &mut ks2);
+                assert_eq!(bits(&a), bits(&b));
+                sector_adjoint(&t, &offs, &data, conj, &gout, &mut a, &mut ks);
+                sector_adjoint_impl(&t, &offs, &data, conj, &gout, &mut b, &mut ks2);
+                assert_eq!(bits(&a), bits(&b));
+                let contracted = contract(&data, &inp[..t.data_len], conj);
+                let baseline = contract_impl(&data, &inp[..t.data_len], conj);
+                assert_eq!(contracted.to_bits(), baseline.to_bits());
+            }
+            let (mut wa, mut wb) = (
+                vec![C::new(0.0, 0.0); t.data_len],
+                vec![C::new(0.0, 0.0); t.data_len],
+            );
+            sector_weights(&t, &offs, &gout, &inp, &mut wa, &mut ks);
+            sector_weights_impl(&t, &offs, &gout, &inp, &mut wb, &mut ks2);
+            assert_eq!(bits(&wa), bits(&wb));
+        }
+        let m = rnd(&mut r, 25);
+        for s in [1, 5, 25] {
+            let (mut wa, mut wb) = (vec![C::new(0.0, 0.0); 25], vec![C::new(0.0, 0.0); 25]);
+            dense_weights_banded(&g, s, 2, &gout, &inp, &mut wa);
+            dense_weights_banded_impl(&g, s, 2, &gout, &inp, &mut wb);
+            assert_eq!(bits(&wa), bits(&wb));
+            let (mut a, mut b) = (vec![C::new(0.0, 0.0); g.len], vec![C::new(0.0, 0.0); g.len]);
+            dense_apply_banded(&g, s, 1, &m, &inp, &mut a);
+            dense_apply_banded_impl(&g, s, 1, &m, &inp, &mut b);
+            assert_eq!(bits(&a), bits(&b));
         }
     }
 }

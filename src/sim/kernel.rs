@@ -1,9 +1,9 @@
 //! The hot inner kernel of dense one-mode gates. A complex product is done as two real
 //! axpy streams on interleaved (re, im) rows — `(ar + i ai) y = ar y + ai (J y)` with
 //! `J (yr, yi) = (-yi, yr)` — so the inner loop is pure real fused multiply-adds without
-//! shuffles. Compiled twice (generic, and with AVX2+FMA enabled) and dispatched at run time,
-//! since the default x86-64 target has only SSE2. The executor's dense kernels share the same
-//! body through [`gemm_j_exact`], built with AVX2 but without FMA so that their results are
+//! shuffles. An AVX2+FMA build with the output tile in registers is dispatched at run time
+//! (the default x86-64 target has only SSE2); the portable build does the same fused
+//! multiply-adds in the same order, so the simulator's and the executor's results are
 //! bit-identical on every CPU.
 
 use num_complex::Complex64 as C;
@@ -28,16 +28,12 @@ pub fn swap_j(src: &[C], dst: &mut [C]) {
     }
 }
 
+/// One output element's sum, the reference order every path follows: `o = 0`, then for
+/// `p = 0..k` with `a[i][p] != 0`: `o = fma(ar, y1[p], fma(ai, y2[p], o))`. `mul_add` is
+/// correctly rounded everywhere (a hardware FMA, or libm's exact software `fma` on CPUs
+/// without one), so every path below gives the same bits on every CPU.
 #[inline(always)]
-fn body<const FMA: bool>(
-    a: &[C],
-    b1: &[f64],
-    b2: &[f64],
-    out: &mut [f64],
-    m: usize,
-    k: usize,
-    len: usize,
-) {
+fn body_portable(a: &[C], b1: &[f64], b2: &[f64], out: &mut [f64], m: usize, k: usize, len: usize) {
     for i in 0..m {
         let orow = &mut out[i * len..(i + 1) * len];
         orow.fill(0.0);
@@ -49,25 +45,84 @@ fn body<const FMA: bool>(
             let r1 = &b1[p * len..(p + 1) * len];
             let r2 = &b2[p * len..(p + 1) * len];
             for ((o, y1), y2) in orow.iter_mut().zip(r1).zip(r2) {
-                if FMA {
-                    *o = x.re.mul_add(*y1, x.im.mul_add(*y2, *o));
-                } else {
-                    *o += x.re * y1 + x.im * y2;
-                }
+                *o = x.re.mul_add(*y1, x.im.mul_add(*y2, *o));
             }
         }
     }
 }
 
+/// Output lanes `j..j + 4V` of row `arow`: `V` AVX2 accumulators stay in registers for the
+/// whole `p` loop (the portable body reloads and stores the row at every `p`).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+fn tile_avx2<const V: usize>(arow: &[C], b1: &[f64], b2: &[f64], orow: &mut [f64], j: usize) {
+    use std::arch::x86_64::*;
+    let len = orow.len();
+    assert!(j + 4 * V <= len && b1.len() >= arow.len() * len && b2.len() >= arow.len() * len);
+    let mut acc = [_mm256_setzero_pd(); V];
+    for (p, x) in arow.iter().enumerate() {
+        if x.re == 0.0 && x.im == 0.0 {
+            continue;
+        }
+        let (xr, xi) = (_mm256_set1_pd(x.re), _mm256_set1_pd(x.im));
+        let at = p * len + j;
+        for (v, acc) in acc.iter_mut().enumerate() {
+            // SAFETY: at + 4v + 3 < (p + 1) * len <= b1.len(), b2.len() (asserted above).
+            unsafe {
+                let y1 = _mm256_loadu_pd(b1.as_ptr().add(at + 4 * v));
+                let y2 = _mm256_loadu_pd(b2.as_ptr().add(at + 4 * v));
+                *acc = _mm256_fmadd_pd(xr, y1, _mm256_fmadd_pd(xi, y2, *acc));
+            }
+        }
+    }
+    for (v, acc) in acc.iter().enumerate() {
+        // SAFETY: j + 4v + 3 < len (asserted above).
+        unsafe { _mm256_storeu_pd(orow.as_mut_ptr().add(j + 4 * v), *acc) };
+    }
+}
+
+/// [`body_portable`] tiled over the output row: tiles of 32, 16, 8 and 4 lanes, then the
+/// (at most 2-lane) tail in scalar code. Same per-element order, so the same bits.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 fn body_avx2(a: &[C], b1: &[f64], b2: &[f64], out: &mut [f64], m: usize, k: usize, len: usize) {
-    body::<true>(a, b1, b2, out, m, k, len)
+    for (i, orow) in out[..m * len].chunks_exact_mut(len).enumerate() {
+        let arow = &a[i * k..(i + 1) * k];
+        let mut j = 0;
+        while j + 32 <= len {
+            tile_avx2::<8>(arow, b1, b2, orow, j);
+            j += 32;
+        }
+        for (lanes, run) in [(16, 4), (8, 2), (4, 1)] {
+            if j + lanes <= len {
+                match run {
+                    4 => tile_avx2::<4>(arow, b1, b2, orow, j),
+                    2 => tile_avx2::<2>(arow, b1, b2, orow, j),
+                    _ => tile_avx2::<1>(arow, b1, b2, orow, j),
+                }
+                j += lanes;
+            }
+        }
+        for (jj, o) in orow.iter_mut().enumerate().skip(j) {
+            let mut acc = 0.0f64;
+            for (p, x) in arow.iter().enumerate() {
+                if x.re == 0.0 && x.im == 0.0 {
+                    continue;
+                }
+                acc =
+                    x.re.mul_add(b1[p * len + jj], x.im.mul_add(b2[p * len + jj], acc));
+            }
+            *o = acc;
+        }
+    }
 }
 
 /// `out (m x n) = a (m x k) * b (k x n)`, complex row-major, given `bj = J b` (see
 /// [`swap_j`]); zero entries of `a` are skipped (the checkerboard zeros of squeezing
-/// matrices cost nothing).
+/// matrices cost nothing). Fused multiply-adds in a fixed order (see [`body_portable`]):
+/// the simulator and the executor share it, and its results do not depend on the CPU, so
+/// seeded training reproduces everywhere.
 pub fn gemm_j(a: &[C], b: &[C], bj: &[C], out: &mut [C], m: usize, k: usize, n: usize) {
     assert!(a.len() >= m * k && b.len() >= k * n && bj.len() >= k * n && out.len() >= m * n);
     let (b1, b2) = (as_f64(&b[..k * n]), as_f64(&bj[..k * n]));
@@ -81,47 +136,7 @@ pub fn gemm_j(a: &[C], b: &[C], bj: &[C], out: &mut [C], m: usize, k: usize, n: 
             return;
         }
     }
-    body::<false>(a, b1, b2, o, m, k, 2 * n)
-}
-
-/// [`gemm_j`] without fused multiply-adds on any CPU (AVX2 when present, else baseline; the
-/// same products and sums in both, so bit-identical results everywhere): the executor's dense
-/// kernels, whose results must not depend on the machine (seeded training reproduces).
-pub(crate) fn gemm_j_exact(
-    a: &[C],
-    b: &[C],
-    bj: &[C],
-    out: &mut [C],
-    m: usize,
-    k: usize,
-    n: usize,
-) {
-    assert!(a.len() >= m * k && b.len() >= k * n && bj.len() >= k * n && out.len() >= m * n);
-    let (b1, b2) = (as_f64(&b[..k * n]), as_f64(&bj[..k * n]));
-    let o = as_f64_mut(&mut out[..m * n]);
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2 (checked just above).
-            unsafe { body_avx2_exact(a, b1, b2, o, m, k, 2 * n) };
-            return;
-        }
-    }
-    body::<false>(a, b1, b2, o, m, k, 2 * n)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn body_avx2_exact(
-    a: &[C],
-    b1: &[f64],
-    b2: &[f64],
-    out: &mut [f64],
-    m: usize,
-    k: usize,
-    len: usize,
-) {
-    body::<false>(a, b1, b2, out, m, k, len)
+    body_portable(a, b1, b2, o, m, k, 2 * n)
 }
 
 /// `out = a * b` (complex row-major), allocating the `J b` scratch: for tests and one-off use;
@@ -152,6 +167,35 @@ mod tests {
                 let want: C = (0..k).map(|p| a[i * k + p] * b[p * n + j]).sum();
                 assert!((o[i * n + j] - want).norm() < 1e-13);
             }
+        }
+    }
+
+    /// The AVX2 tiles and the portable body do the same fused multiply-adds in the same
+    /// order, so they agree to the bit, including the tails (odd `n`) and skipped zeros.
+    #[test]
+    fn dispatched_gemm_is_bit_identical_to_portable_body() {
+        for (m, k, n) in [(16, 16, 16), (3, 5, 7), (2, 16, 29), (1, 4, 1), (5, 3, 40)] {
+            let a: Vec<C> = (0..m * k)
+                .map(|i| {
+                    let z = C::new((i as f64 * 0.37).sin(), (i as f64 * 1.3).cos());
+                    if i % 3 == 1 {
+                        C::default()
+                    } else {
+                        z
+                    }
+                })
+                .collect();
+            let b: Vec<C> = (0..k * n)
+                .map(|i| C::new((i as f64 * 0.11).cos(), (i as f64 * 0.7).sin()))
+                .collect();
+            let mut bj = vec![C::default(); k * n];
+            swap_j(&b, &mut bj);
+            let mut fast = vec![C::default(); m * n];
+            gemm_j(&a, &b, &bj, &mut fast, m, k, n);
+            let mut slow = vec![0.0; 2 * m * n];
+            body_portable(&a, as_f64(&b), as_f64(&bj), &mut slow, m, k, 2 * n);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(as_f64(&fast)), bits(&slow), "{m}x{k}x{n}");
         }
     }
 }
