@@ -48,9 +48,11 @@ fn build(r: f64, phi: f64, c: usize, out: &mut [C], mut dr: Option<&mut [C]>) {
             d[m * c] = (e * prev + a * d[(m - 1) * c]) * f;
         }
     }
-    for m in 0..c {
-        for n in 1..c {
-            let f = 1.0 / sq(n);
+    // Column by column: every entry of column n needs only column n - 1, so the inner loop
+    // over rows has no serial dependency (row by row, each entry waited for its left one).
+    for n in 1..c {
+        let f = 1.0 / sq(n);
+        for m in 0..c {
             let left = out[m * c + n - 1];
             let diag = if m > 0 {
                 out[(m - 1) * c + n - 1]
