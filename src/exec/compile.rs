@@ -1018,7 +1018,8 @@ fn factor_parts(
 /// SF 0.23's Fock backend does (see `sim::gates::composite`), with the primitive arguments as
 /// tape expressions of the composite's argument, so gradients flow through the decomposition.
 fn expand(tape: &mut Tape, op: &crate::ir::program::Op) -> Result<Vec<Part>, ExecError> {
-    use crate::ir::tape::{Binary as B, Node, Unary as U};
+    use crate::ir::program::Func as F;
+    use crate::ir::tape::{Binary as B, Node};
     use std::f64::consts::{FRAC_PI_2, PI};
     let name = op.name.as_str();
     let modes = op.modes.clone();
@@ -1037,7 +1038,8 @@ fn expand(tape: &mut Tape, op: &crate::ir::program::Op) -> Result<Vec<Part>, Exe
     };
     let k = |tape: &mut Tape, v: f64| tape.constant(v);
     let mul = |tape: &mut Tape, a: NodeId, b: NodeId| tape.push(Node::Binary(B::Mul, a, b));
-    let un = |tape: &mut Tape, f: U, a: NodeId| tape.push(Node::Unary(f, a));
+    let un = |tape: &mut Tape, f: F, a: NodeId| tape.push(Node::Func1(f, a));
+    let neg = |tape: &mut Tape, a: NodeId| tape.push(Node::Neg(a));
     match name {
         "Xgate" | "Zgate" => {
             need_modes(1)?;
@@ -1060,10 +1062,10 @@ fn expand(tape: &mut Tape, op: &crate::ir::program::Op) -> Result<Vec<Part>, Exe
             let s = single(tape, 0.0)?;
             let half = k(tape, 0.5);
             let t = mul(tape, s, half);
-            let ash = un(tape, U::Arcsinh, t);
-            let r = un(tape, U::Abs, ash);
-            let theta = un(tape, U::Arctan, t);
-            let sg = un(tape, U::Sign, t);
+            let ash = un(tape, F::Arcsinh, t);
+            let r = un(tape, F::Abs, ash);
+            let theta = un(tape, F::Arctan, t);
+            let sg = un(tape, F::Sign, t);
             let mhp = k(tape, -FRAC_PI_2);
             let a = mul(tape, sg, mhp);
             let phi = tape.push(Node::Binary(B::Sub, a, theta));
@@ -1080,19 +1082,19 @@ fn expand(tape: &mut Tape, op: &crate::ir::program::Op) -> Result<Vec<Part>, Exe
             let s = single(tape, 1.0)?;
             let mh = k(tape, -0.5);
             let x = mul(tape, s, mh);
-            let r = un(tape, U::Arcsinh, x);
-            let ch = un(tape, U::Cosh, r);
+            let r = un(tape, F::Arcsinh, x);
+            let ch = un(tape, F::Cosh, r);
             let one = k(tape, -1.0);
             let msech = tape.push(Node::Binary(B::Div, one, ch));
-            let th = un(tape, U::Tanh, r);
-            let mth = un(tape, U::Neg, th);
-            let at = tape.push(Node::Binary(B::Atan2, msech, mth));
+            let th = un(tape, F::Tanh, r);
+            let mth = neg(tape, th);
+            let at = tape.push(Node::Func2(F::Atan2, msech, mth));
             let theta = mul(tape, at, mh);
-            let theta = un(tape, U::Neg, theta); // 0.5 * atan2(..)
+            let theta = neg(tape, theta); // 0.5 * atan2(..)
             let hp = k(tape, PI / 2.0);
             let theta2 = tape.push(Node::Binary(B::Add, theta, hp));
             let zero = k(tape, 0.0);
-            let mr = un(tape, U::Neg, r);
+            let mr = neg(tape, r);
             let (a, b) = (modes[0], modes[1]);
             let mut v = Vec::new();
             if name == "CZgate" {

@@ -245,47 +245,6 @@ pub fn func_name(f: Func) -> &'static str {
     }
 }
 
-/// Real-valued function application (NaN outside the real domain).
-pub fn apply_real(f: Func, a: &[f64]) -> f64 {
-    let x = a.first().copied().unwrap_or(f64::NAN);
-    let y = a.get(1).copied().unwrap_or(f64::NAN);
-    match f {
-        Func::Sqrt => x.sqrt(),
-        Func::Exp => x.exp(),
-        Func::Log => x.ln(),
-        Func::Sin => x.sin(),
-        Func::Cos => x.cos(),
-        Func::Tan => x.tan(),
-        Func::Arcsin => x.asin(),
-        Func::Arccos => x.acos(),
-        Func::Arctan => x.atan(),
-        Func::Sinh => x.sinh(),
-        Func::Cosh => x.cosh(),
-        Func::Tanh => x.tanh(),
-        Func::Arcsinh => x.asinh(),
-        Func::Arccosh => x.acosh(),
-        Func::Arctanh => x.atanh(),
-        Func::Abs => x.abs(),
-        Func::Sign => {
-            if x > 0.0 {
-                1.0
-            } else if x < 0.0 {
-                -1.0
-            } else {
-                0.0
-            }
-        }
-        Func::Atan2 => x.atan2(y),
-        Func::Pow => x.powf(y),
-        Func::Min => x.min(y),
-        Func::Max => x.max(y),
-        Func::Clip => {
-            let hi = a.get(2).copied().unwrap_or(f64::NAN);
-            x.max(y).min(hi)
-        }
-    }
-}
-
 fn apply_complex(f: Func, z: Complex64) -> Option<Complex64> {
     Some(match f {
         Func::Sqrt => z.sqrt(),
@@ -322,12 +281,12 @@ pub fn eval_expr(e: &Expr, leaf: &mut dyn FnMut(&Expr) -> f64) -> f64 {
                 BinaryOp::Sub => x - y,
                 BinaryOp::Mul => x * y,
                 BinaryOp::Div => x / y,
-                BinaryOp::Pow => x.powf(y),
+                BinaryOp::Pow => pow_real(x, y),
             }
         }
         Expr::Call(f, args) => {
             let v: Vec<f64> = args.iter().map(|a| eval_expr(a, leaf)).collect();
-            apply_real(*f, &v)
+            f.apply_real(&v)
         }
         other => leaf(other),
     }
@@ -467,7 +426,7 @@ fn c_call(f: Func, args: Vec<Expr>) -> Expr {
             .iter()
             .map(|a| if let Expr::Const(c) = a { *c } else { f64::NAN })
             .collect();
-        return Expr::Const(apply_real(f, &v));
+        return Expr::Const(f.apply_real(&v));
     }
     Expr::Call(f, args)
 }
@@ -2404,7 +2363,7 @@ impl<'a> L<'a> {
             return None;
         }
         let xs: Vec<f64> = vals.iter().map(|v| as_complex(v).re).collect();
-        let r = apply_real(func, &xs);
+        let r = func.apply_real(&xs);
         if r.is_nan() && xs.iter().all(|x| !x.is_nan()) {
             if xs.len() == 1 {
                 if let Some(z) = apply_complex(func, Complex64::new(xs[0], 0.0)) {

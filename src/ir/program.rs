@@ -205,6 +205,80 @@ pub enum Func {
     Clip,
 }
 
+impl Func {
+    /// The real value of the function at `args` (NaN outside the real domain): the one
+    /// definition that constant folding (`ir::lower`) and the tape (`ir::tape`) share, so a
+    /// folded constant and a value computed at run time agree to the bit. NumPy's conventions:
+    /// `sign(0) = 0` (NaN stays NaN), `min`/`max` keep the first argument on a tie,
+    /// `clip(x, lo, hi) = min(max(x, lo), hi)` (so `hi` wins when `lo > hi`), and integer
+    /// powers of negative bases are real ([`pow_real`]).
+    pub fn apply_real(self, args: &[f64]) -> f64 {
+        let arg = |i: usize| args.get(i).copied().unwrap_or(f64::NAN);
+        let (x, y) = (arg(0), arg(1));
+        match self {
+            Func::Sqrt => x.sqrt(),
+            Func::Exp => x.exp(),
+            Func::Log => x.ln(),
+            Func::Sin => x.sin(),
+            Func::Cos => x.cos(),
+            Func::Tan => x.tan(),
+            Func::Arcsin => x.asin(),
+            Func::Arccos => x.acos(),
+            Func::Arctan => x.atan(),
+            Func::Sinh => x.sinh(),
+            Func::Cosh => x.cosh(),
+            Func::Tanh => x.tanh(),
+            Func::Arcsinh => x.asinh(),
+            Func::Arccosh => x.acosh(),
+            Func::Arctanh => x.atanh(),
+            Func::Abs => x.abs(),
+            Func::Sign => {
+                if x > 0.0 {
+                    1.0
+                } else if x < 0.0 {
+                    -1.0
+                } else if x == 0.0 {
+                    0.0
+                } else {
+                    x
+                }
+            }
+            Func::Atan2 => x.atan2(y),
+            Func::Pow => pow_real(x, y),
+            Func::Min => min_real(x, y),
+            Func::Max => max_real(x, y),
+            Func::Clip => min_real(max_real(x, y), arg(2)),
+        }
+    }
+}
+
+/// Real power `x^y`; integer exponents via `powi` so negative bases work as in Python.
+pub fn pow_real(x: f64, y: f64) -> f64 {
+    if y.fract() == 0.0 && y.abs() < 1024.0 {
+        x.powi(y as i32)
+    } else {
+        x.powf(y)
+    }
+}
+
+/// `min(x, y)`, `x` on a tie (and when `y` is NaN: comparisons with NaN are false).
+fn min_real(x: f64, y: f64) -> f64 {
+    if y < x {
+        y
+    } else {
+        x
+    }
+}
+
+/// `max(x, y)`, `x` on a tie.
+fn max_real(x: f64, y: f64) -> f64 {
+    if y > x {
+        y
+    } else {
+        x
+    }
+}
+
 /// `mean(...)` / `var(...)` of a quadrature, photon number, or the squared norm.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Observable {

@@ -13,7 +13,9 @@
 //! `pow(a, b)` gives `d/db = a^b ln a` only for `a > 0` (0 elsewhere, where it is undefined or
 //! the real power is not differentiable in `b`).
 
-use crate::ir::program::{BinaryOp, Expr, Func, Observable, ObservableKind, Program, Stat};
+use crate::ir::program::{
+    pow_real, BinaryOp, Expr, Func, Observable, ObservableKind, Program, Stat,
+};
 use std::collections::HashMap;
 
 /// Index of a node in a [`Tape`].
@@ -38,40 +40,13 @@ pub enum TapeError {
     VarOfNorm,
 }
 
-/// One-argument elementary functions.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Unary {
-    Neg,
-    Sqrt,
-    Exp,
-    Log,
-    Sin,
-    Cos,
-    Tan,
-    Arcsin,
-    Arccos,
-    Arctan,
-    Sinh,
-    Cosh,
-    Tanh,
-    Arcsinh,
-    Arccosh,
-    Arctanh,
-    Abs,
-    Sign,
-}
-
-/// Two-argument operations.
+/// The four arithmetic operations (`**` and the two-argument functions are [`Node::Func2`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Binary {
     Add,
     Sub,
     Mul,
     Div,
-    Pow,
-    Atan2,
-    Min,
-    Max,
 }
 
 /// An observable as a hashable key (the quadrature angle by its bits).
@@ -100,8 +75,12 @@ pub enum Node {
     Measured(usize),
     /// Index into [`Tape::observables`].
     Obs(usize),
-    Unary(Unary, NodeId),
+    Neg(NodeId),
     Binary(Binary, NodeId, NodeId),
+    /// A one-argument function (`sqrt` .. `sign`); values from [`Func::apply_real`].
+    Func1(Func, NodeId),
+    /// `pow` (and `**`), `atan2`, `min`, `max`.
+    Func2(Func, NodeId, NodeId),
     /// `clip(x, lo, hi)`.
     Clip(NodeId, NodeId, NodeId),
 }
@@ -272,8 +251,10 @@ impl Tape {
                 obs: true,
                 ..Deps::default()
             },
-            Node::Unary(_, a) => self.deps[a as usize],
-            Node::Binary(_, a, b) => self.deps[a as usize].or(self.deps[b as usize]),
+            Node::Neg(a) | Node::Func1(_, a) => self.deps[a as usize],
+            Node::Binary(_, a, b) | Node::Func2(_, a, b) => {
+                self.deps[a as usize].or(self.deps[b as usize])
+            }
             Node::Clip(a, b, c) => self.deps[a as usize]
                 .or(self.deps[b as usize])
                 .or(self.deps[c as usize]),
@@ -367,19 +348,18 @@ impl Tape {
             }
             Expr::Neg(a) => {
                 let a = self.add(a, allow_obs)?;
-                self.fold_unary(Unary::Neg, a)
+                self.fold(Node::Neg(a))
             }
             Expr::Binary(op, a, b) => {
                 let a = self.add(a, allow_obs)?;
                 let b = self.add(b, allow_obs)?;
-                let op = match op {
-                    BinaryOp::Add => Binary::Add,
-                    BinaryOp::Sub => Binary::Sub,
-                    BinaryOp::Mul => Binary::Mul,
-                    BinaryOp::Div => Binary::Div,
-                    BinaryOp::Pow => Binary::Pow,
-                };
-                self.fold_binary(op, a, b)
+                self.fold(match op {
+                    BinaryOp::Add => Node::Binary(Binary::Add, a, b),
+                    BinaryOp::Sub => Node::Binary(Binary::Sub, a, b),
+                    BinaryOp::Mul => Node::Binary(Binary::Mul, a, b),
+                    BinaryOp::Div => Node::Binary(Binary::Div, a, b),
+                    BinaryOp::Pow => Node::Func2(Func::Pow, a, b),
+                })
             }
             Expr::Call(f, args) => {
                 let ids = args
@@ -398,18 +378,17 @@ impl Tape {
         }
     }
 
-    fn fold_unary(&mut self, op: Unary, a: NodeId) -> NodeId {
-        if let Some(x) = self.const_value(a) {
-            return self.constant(unary_value(op, x));
+    /// Pushes `node`, or its value as a constant when all its children are constants.
+    fn fold(&mut self, node: Node) -> NodeId {
+        let (children, n) = node.children();
+        let mut vals = [0.0; 3];
+        for (v, &c) in vals.iter_mut().zip(&children[..n]) {
+            match self.const_value(c) {
+                Some(x) => *v = x,
+                None => return self.push(node),
+            }
         }
-        self.push(Node::Unary(op, a))
-    }
-
-    fn fold_binary(&mut self, op: Binary, a: NodeId, b: NodeId) -> NodeId {
-        if let (Some(x), Some(y)) = (self.const_value(a), self.const_value(b)) {
-            return self.constant(binary_value(op, x, y));
-        }
-        self.push(Node::Binary(op, a, b))
+        self.constant(node.value(&vals))
     }
 
     fn call(&mut self, f: Func, ids: &[NodeId]) -> Result<NodeId, TapeError> {
@@ -424,70 +403,30 @@ impl Tape {
                 })
             }
         };
-        let unary = match f {
-            Func::Sqrt => Some(Unary::Sqrt),
-            Func::Exp => Some(Unary::Exp),
-            Func::Log => Some(Unary::Log),
-            Func::Sin => Some(Unary::Sin),
-            Func::Cos => Some(Unary::Cos),
-            Func::Tan => Some(Unary::Tan),
-            Func::Arcsin => Some(Unary::Arcsin),
-            Func::Arccos => Some(Unary::Arccos),
-            Func::Arctan => Some(Unary::Arctan),
-            Func::Sinh => Some(Unary::Sinh),
-            Func::Cosh => Some(Unary::Cosh),
-            Func::Tanh => Some(Unary::Tanh),
-            Func::Arcsinh => Some(Unary::Arcsinh),
-            Func::Arccosh => Some(Unary::Arccosh),
-            Func::Arctanh => Some(Unary::Arctanh),
-            Func::Abs => Some(Unary::Abs),
-            Func::Sign => Some(Unary::Sign),
-            _ => None,
-        };
-        if let Some(u) = unary {
-            arity("1", ids.len() == 1)?;
-            return Ok(self.fold_unary(u, ids[0]));
-        }
         match f {
             Func::Atan2 | Func::Pow => {
                 arity("2", ids.len() == 2)?;
-                let op = if f == Func::Atan2 {
-                    Binary::Atan2
-                } else {
-                    Binary::Pow
-                };
-                Ok(self.fold_binary(op, ids[0], ids[1]))
+                Ok(self.fold(Node::Func2(f, ids[0], ids[1])))
             }
             Func::Min | Func::Max => {
                 // n-ary min/max as a left fold of binary ones (ties go to the earlier argument).
                 arity("at least 1", !ids.is_empty())?;
-                let op = if f == Func::Min {
-                    Binary::Min
-                } else {
-                    Binary::Max
-                };
                 let mut acc = ids[0];
                 for &b in &ids[1..] {
-                    acc = self.fold_binary(op, acc, b);
+                    acc = self.fold(Node::Func2(f, acc, b));
                 }
                 Ok(acc)
             }
             Func::Clip => {
                 arity("3", ids.len() == 3)?;
-                let (x, lo, hi) = (ids[0], ids[1], ids[2]);
-                match (
-                    self.const_value(x),
-                    self.const_value(lo),
-                    self.const_value(hi),
-                ) {
-                    (Some(a), Some(l), Some(h)) => Ok(self.constant(clip_value(a, l, h))),
-                    _ => Ok(self.push(Node::Clip(x, lo, hi))),
-                }
+                Ok(self.fold(Node::Clip(ids[0], ids[1], ids[2])))
             }
-            _ => unreachable!("unary functions handled above"),
+            _ => {
+                arity("1", ids.len() == 1)?;
+                Ok(self.fold(Node::Func1(f, ids[0])))
+            }
         }
     }
-
     /// Forward sweep over every node: `values[i]` = value of node `i`.
     pub fn forward(&self, leaves: &Leaves, values: &mut [f64]) {
         self.forward_range(leaves, values, 0..self.nodes.len());
@@ -522,9 +461,14 @@ impl Tape {
             Node::Free(k) => get(l.free, k),
             Node::Measured(k) => get(l.measured, k),
             Node::Obs(k) => get(l.obs, k),
-            Node::Unary(op, a) => unary_value(op, v[a as usize]),
-            Node::Binary(op, a, b) => binary_value(op, v[a as usize], v[b as usize]),
-            Node::Clip(a, b, c) => clip_value(v[a as usize], v[b as usize], v[c as usize]),
+            node => {
+                let (children, n) = node.children();
+                let mut vals = [0.0; 3];
+                for (x, &c) in vals.iter_mut().zip(&children[..n]) {
+                    *x = v[c as usize];
+                }
+                node.value(&vals)
+            }
         }
     }
 
@@ -573,26 +517,28 @@ impl Tape {
             Node::Param(k) => add(grads.params, k, g),
             Node::Free(k) => add(grads.free, k, g),
             Node::Obs(k) => add(grads.obs, k, g),
-            Node::Unary(op, a) => {
+            Node::Neg(a) => adj[a as usize] -= g,
+            Node::Func1(f, a) => {
                 let x = values[a as usize];
-                adj[a as usize] += g * unary_deriv(op, x, values[i]);
+                adj[a as usize] += g * func1_deriv(f, x, values[i]);
             }
             Node::Binary(op, a, b) => {
                 let (x, y) = (values[a as usize], values[b as usize]);
-                let (da, db) = binary_deriv(op, x, y, values[i]);
+                let (da, db) = binary_deriv(op, x, y);
+                adj[a as usize] += g * da;
+                adj[b as usize] += g * db;
+            }
+            Node::Func2(f, a, b) => {
+                let (x, y) = (values[a as usize], values[b as usize]);
+                let (da, db) = func2_deriv(f, x, y, values[i]);
                 adj[a as usize] += g * da;
                 adj[b as usize] += g * db;
             }
             Node::Clip(a, lo, hi) => {
                 let (x, l, h) = (values[a as usize], values[lo as usize], values[hi as usize]);
-                // Same branch order as `clip_value`.
-                let target = if x < l {
-                    lo
-                } else if x > h {
-                    hi
-                } else {
-                    a
-                };
+                // min(max(x, lo), hi), the branches of `Func::apply_real`.
+                let inner = if l > x { lo } else { a };
+                let target = if h < values[inner as usize] { hi } else { inner };
                 adj[target as usize] += g;
             }
         }
@@ -609,10 +555,10 @@ impl Tape {
             }
             match self.nodes[i as usize] {
                 Node::Param(k) => out.push(k),
-                Node::Unary(_, a) => stack.push(a),
-                Node::Binary(_, a, b) => stack.extend([a, b]),
-                Node::Clip(a, b, c) => stack.extend([a, b, c]),
-                _ => {}
+                node => {
+                    let (children, n) = node.children();
+                    stack.extend_from_slice(&children[..n]);
+                }
             }
         }
         out.sort_unstable();
@@ -627,126 +573,84 @@ impl Tape {
     }
 }
 
-/// `clip(x, lo, hi)`: `lo` below, `hi` above, `x` inside (NumPy's order for `lo > hi`
-/// differs; the bounds are taken as given).
-pub fn clip_value(x: f64, lo: f64, hi: f64) -> f64 {
-    if x < lo {
-        lo
-    } else if x > hi {
-        hi
-    } else {
-        x
+impl Node {
+    /// The children of an arithmetic node (up to three; leaves have none).
+    fn children(&self) -> ([NodeId; 3], usize) {
+        match *self {
+            Node::Neg(a) | Node::Func1(_, a) => ([a, 0, 0], 1),
+            Node::Binary(_, a, b) | Node::Func2(_, a, b) => ([a, b, 0], 2),
+            Node::Clip(a, b, c) => ([a, b, c], 3),
+            _ => ([0; 3], 0),
+        }
     }
-}
 
-pub fn unary_value(op: Unary, x: f64) -> f64 {
-    match op {
-        Unary::Neg => -x,
-        Unary::Sqrt => x.sqrt(),
-        Unary::Exp => x.exp(),
-        Unary::Log => x.ln(),
-        Unary::Sin => x.sin(),
-        Unary::Cos => x.cos(),
-        Unary::Tan => x.tan(),
-        Unary::Arcsin => x.asin(),
-        Unary::Arccos => x.acos(),
-        Unary::Arctan => x.atan(),
-        Unary::Sinh => x.sinh(),
-        Unary::Cosh => x.cosh(),
-        Unary::Tanh => x.tanh(),
-        Unary::Arcsinh => x.asinh(),
-        Unary::Arccosh => x.acosh(),
-        Unary::Arctanh => x.atanh(),
-        Unary::Abs => x.abs(),
-        Unary::Sign => {
-            // NumPy's sign: 0 at 0 (f64::signum would give +1).
-            if x > 0.0 {
-                1.0
-            } else if x < 0.0 {
-                -1.0
-            } else {
-                x
-            }
+    /// The value of an arithmetic node given its children's values (in [`Node::children`]
+    /// order); functions by [`Func::apply_real`], the definition constant folding uses too.
+    fn value(&self, x: &[f64; 3]) -> f64 {
+        match *self {
+            Node::Neg(_) => -x[0],
+            Node::Binary(op, _, _) => match op {
+                Binary::Add => x[0] + x[1],
+                Binary::Sub => x[0] - x[1],
+                Binary::Mul => x[0] * x[1],
+                Binary::Div => x[0] / x[1],
+            },
+            Node::Func1(f, _) | Node::Func2(f, _, _) => f.apply_real(&x[..]),
+            Node::Clip(..) => Func::Clip.apply_real(&x[..]),
+            _ => f64::NAN,
         }
     }
 }
 
-/// d op(x) / dx, given `y = op(x)` (reused where it saves work).
-fn unary_deriv(op: Unary, x: f64, y: f64) -> f64 {
-    match op {
-        Unary::Neg => -1.0,
-        Unary::Sqrt => 0.5 / y,
-        Unary::Exp => y,
-        Unary::Log => 1.0 / x,
-        Unary::Sin => x.cos(),
-        Unary::Cos => -x.sin(),
-        Unary::Tan => 1.0 + y * y,
-        Unary::Arcsin => 1.0 / (1.0 - x * x).sqrt(),
-        Unary::Arccos => -1.0 / (1.0 - x * x).sqrt(),
-        Unary::Arctan => 1.0 / (1.0 + x * x),
-        Unary::Sinh => x.cosh(),
-        Unary::Cosh => x.sinh(),
-        Unary::Tanh => 1.0 - y * y,
-        Unary::Arcsinh => 1.0 / (x * x + 1.0).sqrt(),
-        Unary::Arccosh => 1.0 / (x * x - 1.0).sqrt(),
-        Unary::Arctanh => 1.0 / (1.0 - x * x),
-        Unary::Abs => unary_value(Unary::Sign, x),
-        Unary::Sign => 0.0,
+/// d f(x) / dx for a one-argument function, given `y = f(x)` (reused where it saves work).
+fn func1_deriv(f: Func, x: f64, y: f64) -> f64 {
+    match f {
+        Func::Sqrt => 0.5 / y,
+        Func::Exp => y,
+        Func::Log => 1.0 / x,
+        Func::Sin => x.cos(),
+        Func::Cos => -x.sin(),
+        Func::Tan => 1.0 + y * y,
+        Func::Arcsin => 1.0 / (1.0 - x * x).sqrt(),
+        Func::Arccos => -1.0 / (1.0 - x * x).sqrt(),
+        Func::Arctan => 1.0 / (1.0 + x * x),
+        Func::Sinh => x.cosh(),
+        Func::Cosh => x.sinh(),
+        Func::Tanh => 1.0 - y * y,
+        Func::Arcsinh => 1.0 / (x * x + 1.0).sqrt(),
+        Func::Arccosh => 1.0 / (x * x - 1.0).sqrt(),
+        Func::Arctanh => 1.0 / (1.0 - x * x),
+        Func::Abs => Func::Sign.apply_real(&[x]),
+        Func::Sign => 0.0,
+        // Not one-argument functions (never in a `Func1` node).
+        Func::Atan2 | Func::Pow | Func::Min | Func::Max | Func::Clip => f64::NAN,
     }
 }
 
-pub fn binary_value(op: Binary, x: f64, y: f64) -> f64 {
-    match op {
-        Binary::Add => x + y,
-        Binary::Sub => x - y,
-        Binary::Mul => x * y,
-        Binary::Div => x / y,
-        Binary::Pow => pow_value(x, y),
-        Binary::Atan2 => x.atan2(y),
-        Binary::Min => {
-            if y < x {
-                y
-            } else {
-                x
-            }
-        }
-        Binary::Max => {
-            if y > x {
-                y
-            } else {
-                x
-            }
-        }
-    }
-}
-
-/// Real power; integer exponents via `powi` so negative bases work as in Python.
-fn pow_value(x: f64, y: f64) -> f64 {
-    if y.fract() == 0.0 && y.abs() < 1024.0 {
-        x.powi(y as i32)
-    } else {
-        x.powf(y)
-    }
-}
-
-/// (d op / dx, d op / dy) given `z = op(x, y)`.
-fn binary_deriv(op: Binary, x: f64, y: f64, z: f64) -> (f64, f64) {
+/// (d op / dx, d op / dy).
+fn binary_deriv(op: Binary, x: f64, y: f64) -> (f64, f64) {
     match op {
         Binary::Add => (1.0, 1.0),
         Binary::Sub => (1.0, -1.0),
         Binary::Mul => (y, x),
         Binary::Div => (1.0 / y, -x / (y * y)),
-        Binary::Pow => {
+    }
+}
+
+/// (d f / dx, d f / dy) for a two-argument function, given `z = f(x, y)`.
+fn func2_deriv(f: Func, x: f64, y: f64, z: f64) -> (f64, f64) {
+    match f {
+        Func::Pow => {
             // d/dx x^y = y x^(y-1); written without dividing by x so x = 0 works for y >= 1.
             let dx = if y == 0.0 {
                 0.0
             } else {
-                y * pow_value(x, y - 1.0)
+                y * pow_real(x, y - 1.0)
             };
             let dy = if x > 0.0 { z * x.ln() } else { 0.0 };
             (dx, dy)
         }
-        Binary::Atan2 => {
+        Func::Atan2 => {
             // atan2(y=x_arg, x=y_arg): d/dy = x/(x^2+y^2), d/dx = -y/(x^2+y^2).
             let r2 = x * x + y * y;
             if r2 == 0.0 {
@@ -755,20 +659,22 @@ fn binary_deriv(op: Binary, x: f64, y: f64, z: f64) -> (f64, f64) {
                 (y / r2, -x / r2)
             }
         }
-        Binary::Min => {
+        // The branches of `Func::apply_real`: the gradient goes where the value came from.
+        Func::Min => {
             if y < x {
                 (0.0, 1.0)
             } else {
                 (1.0, 0.0)
             }
         }
-        Binary::Max => {
+        Func::Max => {
             if y > x {
                 (0.0, 1.0)
             } else {
                 (1.0, 0.0)
             }
         }
+        _ => (f64::NAN, f64::NAN),
     }
 }
 
@@ -925,9 +831,13 @@ mod tests {
         );
         assert!((v - (0.3f64.atan2(-0.7) - 8.0)).abs() < 1e-15);
         // numpy conventions at the edges
-        assert_eq!(unary_value(Unary::Sign, 0.0), 0.0);
-        assert_eq!(clip_value(3.0, -1.0, 1.0), 1.0);
-        assert_eq!(binary_value(Binary::Min, 2.0, -1.0), -1.0);
+        assert_eq!(Func::Sign.apply_real(&[0.0]), 0.0);
+        assert_eq!(Func::Sign.apply_real(&[-0.0]).to_bits(), 0.0f64.to_bits());
+        assert!(Func::Sign.apply_real(&[f64::NAN]).is_nan());
+        assert_eq!(Func::Clip.apply_real(&[3.0, -1.0, 1.0]), 1.0);
+        // lo > hi: numpy.clip(0, 2, 1) == 1 (the upper bound wins)
+        assert_eq!(Func::Clip.apply_real(&[0.0, 2.0, 1.0]), 1.0);
+        assert_eq!(Func::Min.apply_real(&[2.0, -1.0]), -1.0);
     }
 
     #[test]
