@@ -595,6 +595,8 @@ fn evaluation_does_not_allocate() {
         c.eval(&x, &mut out).expect("eval");
         c.eval_vjp(&x, &cot, &mut out, &mut grad, None)
             .expect("vjp");
+        c.eval_for_vjp(&x, &mut out).expect("eval_for_vjp");
+        c.vjp(&cot, &mut grad).expect("vjp after the forward pass");
     }
     c.eval_vjp_batch(&xs, &cots, &mut outs, &mut grad, None)
         .expect("batch");
@@ -683,6 +685,76 @@ fn batch_is_bit_identical_to_single_evaluations() {
             assert_eq!(bits(&fwd), bits(&outs1), "{name} B={b}: eval_batch outputs");
             assert!(grad.iter().all(|v| v.is_finite()));
         }
+    }
+}
+
+/// The split form the trainer uses (`eval_for_vjp`, then `vjp` with a cotangent computed from
+/// the outputs) gives the same bits as `eval_vjp`, and so does `eval_vjp` without input
+/// gradients (which skips the input-only gates' derivative work) against the parameter part
+/// of `eval_vjp` with them. `vjp` refuses to run on a stale or missing forward pass.
+#[test]
+fn split_forward_and_vjp_equal_eval_vjp() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    // Dgate(s[0], th[2]): an input-dependent gate that a param also feeds.
+    let mixed_src = "name mix\nversion 1.0\ntarget fock (cutoff_dim=6)\n\ninput s[2]\n\
+                     param th[4] ~ normal(0.0, 0.1)\n\n\
+                     Sgate(0.3, 0) | 0\nDgate(s[1], 0) | 1\nBSgate(th[0], th[1]) | [0, 1]\n\
+                     LossChannel(0.9) | 0\nDgate(s[0], th[2]) | 1\nKgate(th[3]) | 0\n\n\
+                     output y = [mean(X(0)), mean(N(1))]\n";
+    let mut progs = Vec::new();
+    for name in ["cartpole_single.cv", "cartpole_reupload.cv"] {
+        let path = std::path::Path::new(root).join("circuits").join(name);
+        let prog = cvc::compile(&path, &cvc::Options::default()).expect("program");
+        progs.push((name.to_string(), prog));
+    }
+    let checked = cvc::check_source("mix.cv", mixed_src, &cvc::Options::default());
+    progs.push(("mixed".to_string(), checked.program.expect("program")));
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    for (name, prog) in &progs {
+        let mut c = Circuit::compile(prog, &CompileOptions::default()).expect("compile");
+        c.bind_params(&cvc::exec::cli::init_params(prog, 7))
+            .expect("bind");
+        let (ni, no, np) = (c.input_count(), c.output_len(), c.param_count());
+        let (mut out, mut grad) = (vec![0.0; no], vec![0.0; np]);
+        let cot: Vec<f64> = (0..no).map(|i| 0.7 - 0.4 * i as f64).collect();
+        assert!(
+            matches!(c.vjp(&cot, &mut grad), Err(cvc::exec::ExecError::NoForward)),
+            "{name}: vjp right after bind_params"
+        );
+        for k in 0..4 {
+            let x: Vec<f64> = (0..ni).map(|i| 0.3 * (k + i) as f64 - 0.4).collect();
+            let g0: Vec<f64> = (0..np).map(|j| 1e-3 * j as f64).collect();
+            let (mut out_a, mut grad_a) = (vec![0.0; no], g0.clone());
+            c.eval_vjp(&x, &cot, &mut out_a, &mut grad_a, None)
+                .expect("eval_vjp");
+            let (mut out_b, mut grad_b) = (vec![0.0; no], g0.clone());
+            c.eval_for_vjp(&x, &mut out_b).expect("eval_for_vjp");
+            c.vjp(&cot, &mut grad_b).expect("vjp");
+            assert_eq!(bits(&out_a), bits(&out_b), "{name}: outputs");
+            assert_eq!(bits(&grad_a), bits(&grad_b), "{name}: split vjp");
+            let (mut grad_c, mut gin) = (g0.clone(), vec![0.0; ni]);
+            c.eval_vjp(&x, &cot, &mut out, &mut grad_c, Some(&mut gin))
+                .expect("eval_vjp with input gradients");
+            assert_eq!(bits(&grad_a), bits(&grad_c), "{name}: with input gradients");
+            assert!(
+                grad_a.iter().zip(&g0).any(|(a, b)| a != b),
+                "{name}: some gradient"
+            );
+            // A plain `eval` keeps what `vjp` needs unless an input gate depends on a param.
+            c.eval(&x, &mut out).expect("eval");
+            let r = c.vjp(&cot, &mut grad);
+            if name == "mixed" {
+                assert!(matches!(r, Err(cvc::exec::ExecError::NoForward)), "{name}");
+            } else {
+                r.expect("vjp after eval");
+            }
+        }
+        c.bind_params(&cvc::exec::cli::init_params(prog, 8))
+            .expect("bind");
+        assert!(
+            matches!(c.vjp(&cot, &mut grad), Err(cvc::exec::ExecError::NoForward)),
+            "{name}: vjp after a new bind_params"
+        );
     }
 }
 

@@ -27,10 +27,36 @@ impl Circuit {
         if let Some(gi) = grad_inputs.as_deref() {
             check_len("input gradient slots", self.n_inputs, gi.len())?;
         }
-        self.prepare_input(input, true)?;
+        // Input-only gates need derivative matrices for input gradients alone.
+        let derivs = grad_inputs.is_some() || self.input_gates_need_params;
+        self.prepare_input(input, derivs)?;
         self.run_states();
         self.finish_outputs(out);
         self.reverse(cot, grad_params, grad_inputs.unwrap_or(&mut []));
+        Ok(())
+    }
+
+    /// [`Circuit::eval`] keeping what [`Circuit::vjp`] needs: for a caller whose cotangent
+    /// depends on the outputs (a loss of the logits), so the forward pass runs once.
+    pub fn eval_for_vjp(&mut self, input: &[f64], out: &mut [f64]) -> Result<(), ExecError> {
+        check_len("output slots", self.out_nodes.len(), out.len())?;
+        self.prepare_input(input, self.input_gates_need_params)?;
+        self.run_states();
+        self.finish_outputs(out);
+        Ok(())
+    }
+
+    /// The parameter vector-Jacobian product `cot . d out / d params` (added into
+    /// `grad_params`) at the input of the last forward pass ([`Circuit::eval_for_vjp`], or
+    /// [`Circuit::eval`] when no input-dependent gate depends on a param), without running
+    /// it again. The same numbers as [`Circuit::eval_vjp`] at that input.
+    pub fn vjp(&mut self, cot: &[f64], grad_params: &mut [f64]) -> Result<(), ExecError> {
+        check_len("cotangent values", self.out_nodes.len(), cot.len())?;
+        check_len("parameter gradient slots", self.n_params, grad_params.len())?;
+        if !self.vjp_ready {
+            return Err(ExecError::NoForward);
+        }
+        self.reverse(cot, grad_params, &mut []);
         Ok(())
     }
 

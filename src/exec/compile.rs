@@ -65,6 +65,8 @@ pub(crate) struct GateInst {
     pub input_dep: bool,
     /// Some argument depends on a param or input: derivatives are needed.
     pub need_grad: bool,
+    /// Some argument depends on a param: parameter gradients flow through this gate.
+    pub param_dep: bool,
     /// Offset and length of the matrix in `mats`; derivatives follow at `d`, one per arg.
     pub u: usize,
     pub len: usize,
@@ -162,6 +164,12 @@ pub struct Circuit {
     pub(crate) bound: bool,
     /// Input-dependent gates currently hold derivative matrices for `input`.
     pub(crate) input_derivs: bool,
+    /// Some input-dependent gate depends on a param too, so parameter gradients need its
+    /// derivative matrices (otherwise they only serve input gradients).
+    pub(crate) input_gates_need_params: bool,
+    /// The kept states and tape values are those of a forward pass after the last
+    /// `bind_params` that [`Circuit::vjp`] can run the reverse pass on.
+    pub(crate) vjp_ready: bool,
     pub(crate) active: Vec<bool>,
     pub(crate) param_names: Vec<String>,
     /// Reusable cotangent buffer for `jacobian`.
@@ -402,6 +410,7 @@ impl Circuit {
                 let need_grad = ids
                     .iter()
                     .any(|&i| tape.deps(i).input || tape.deps(i).param);
+                let param_dep = ids.iter().any(|&i| tape.deps(i).param);
                 let live: Vec<bool> = ids
                     .iter()
                     .map(|&i| tape.deps(i).input || tape.deps(i).param)
@@ -422,6 +431,7 @@ impl Circuit {
                     args: ids,
                     input_dep,
                     need_grad,
+                    param_dep,
                     u,
                     len,
                     d,
@@ -648,6 +658,7 @@ impl Circuit {
                 }
             })
             .collect();
+        let input_gates_need_params = gates_v.iter().any(|g| g.input_dep && g.param_dep);
         Ok(Circuit {
             modes,
             cutoff: c,
@@ -690,6 +701,8 @@ impl Circuit {
             obs_adj: vec![0.0; slots.len()],
             bound: false,
             input_derivs: false,
+            input_gates_need_params,
+            vjp_ready: false,
             active,
             param_names,
             obs_adj_cot: Vec::new(),
@@ -1241,6 +1254,7 @@ impl Circuit {
     /// every input-independent gate matrix (with derivatives where a param reaches it).
     pub fn bind_params(&mut self, params: &[f64]) -> Result<(), ExecError> {
         check_len("parameters", self.n_params, params.len())?;
+        self.vjp_ready = false;
         self.params.copy_from_slice(params);
         let leaves = Leaves {
             inputs: &[],
@@ -1314,6 +1328,9 @@ impl Circuit {
             build_gate(g, &self.values, &ctx, &mut self.mats, derivs && g.need_grad);
         }
         self.input_derivs = derivs;
+        // The forward pass that follows serves parameter gradients when every gate they flow
+        // through has its derivative matrices.
+        self.vjp_ready = derivs || !self.input_gates_need_params;
         Ok(())
     }
 
@@ -1576,11 +1593,12 @@ fn plan_fusion(
         let base = &gates[b];
         let mut args = base.args.clone();
         let mut live = base.live.clone();
-        let mut need_grad = base.need_grad;
+        let (mut need_grad, mut param_dep) = (base.need_grad, base.param_dep);
         for &t in left.iter().chain(&right) {
             args.extend_from_slice(&gates[t].args);
             live.extend_from_slice(&gates[t].live);
             need_grad |= gates[t].need_grad;
+            param_dep |= gates[t].param_dep;
             absorbed[t] = true;
         }
         let len = c * c;
@@ -1593,6 +1611,7 @@ fn plan_fusion(
             args,
             input_dep: false,
             need_grad,
+            param_dep,
             u,
             len,
             d,

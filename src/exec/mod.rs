@@ -72,4 +72,8 @@ pub enum ExecError {
     },
     #[error("parameters are not bound: call bind_params first")]
     Unbound,
+    #[error(
+        "no forward pass to differentiate since the last bind_params: call eval_for_vjp first"
+    )]
+    NoForward,
 }

@@ -538,7 +538,11 @@ impl Tape {
                 let (x, l, h) = (values[a as usize], values[lo as usize], values[hi as usize]);
                 // min(max(x, lo), hi), the branches of `Func::apply_real`.
                 let inner = if l > x { lo } else { a };
-                let target = if h < values[inner as usize] { hi } else { inner };
+                let target = if h < values[inner as usize] {
+                    hi
+                } else {
+                    inner
+                };
                 adj[target as usize] += g;
             }
         }

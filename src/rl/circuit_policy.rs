@@ -44,10 +44,6 @@ pub struct CircuitPolicy {
     /// Full output vector and cotangent (the logits are a slice of the outputs).
     out: Vec<f64>,
     cot: Vec<f64>,
-    /// Batch scratch: flat inputs, cotangents and outputs of a minibatch.
-    xs: Vec<f64>,
-    cots: Vec<f64>,
-    outs: Vec<f64>,
     /// Set when binding failed (cannot happen with the lengths the trainer passes); logits
     /// are then NaN so the PPO update skips rather than training on stale gates.
     broken: bool,
@@ -115,9 +111,6 @@ impl CircuitPolicy {
             num_actions,
             out: vec![0.0; n_out],
             cot: vec![0.0; n_out],
-            xs: Vec::new(),
-            cots: Vec::new(),
-            outs: Vec::new(),
             broken: false,
             norm_sum: 0.0,
             norm_n: 0,
@@ -186,26 +179,22 @@ impl PolicyModel for CircuitPolicy {
             grad.iter_mut().for_each(|g| *g = f64::NAN);
         }
     }
-    fn logits_vjp_batch(&mut self, obs: &[&[f64]], d_logits: &[&[f64]], grad: &mut [f64]) {
-        // One flat batch through the executor, which shares the bound (input-independent)
-        // gate matrices and workspaces across samples.
-        let (no, o, na) = (self.out.len(), self.logits_offset, self.num_actions);
-        self.xs.clear();
-        obs.iter().for_each(|x| self.xs.extend_from_slice(x));
-        self.cots.clear();
-        self.cots.resize(obs.len() * no, 0.0);
-        for (b, d) in d_logits.iter().enumerate() {
-            self.cots[b * no + o..b * no + o + na].copy_from_slice(d);
+    fn logits_for_vjp(&mut self, obs: &[f64], logits: &mut [f64]) {
+        if self.broken || self.circuit.eval_for_vjp(obs, &mut self.out).is_err() {
+            logits.iter_mut().for_each(|z| *z = f64::NAN);
+            return;
         }
-        self.outs.clear();
-        self.outs.resize(obs.len() * no, 0.0);
-        let r = if obs.is_empty() {
-            Ok(())
-        } else {
-            self.circuit
-                .eval_vjp_batch(&self.xs, &self.cots, &mut self.outs, grad, None)
-        };
-        if self.broken || r.is_err() {
+        let o = self.logits_offset;
+        logits.copy_from_slice(&self.out[o..o + self.num_actions]);
+        self.norm_sum += self.last_norm();
+        self.norm_n += 1;
+    }
+    fn vjp_last(&mut self, _obs: &[f64], d_logits: &[f64], grad: &mut [f64]) {
+        // The reverse pass over the states `logits_for_vjp` kept (its `obs`).
+        let o = self.logits_offset;
+        self.cot.iter_mut().for_each(|c| *c = 0.0);
+        self.cot[o..o + self.num_actions].copy_from_slice(d_logits);
+        if self.broken || self.circuit.vjp(&self.cot, grad).is_err() {
             grad.iter_mut().for_each(|g| *g = f64::NAN);
         }
     }

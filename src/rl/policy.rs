@@ -19,11 +19,17 @@ pub trait PolicyModel: Send {
     fn logits(&mut self, obs: &[f64], logits: &mut [f64]);
     /// Vector-Jacobian product: `grad += d(sum_a d_logits[a] * logits[a]) / d params`.
     fn logits_vjp(&mut self, obs: &[f64], d_logits: &[f64], grad: &mut [f64]);
-    /// Minibatch version; the default loops. Circuits can share work across the batch.
-    fn logits_vjp_batch(&mut self, obs: &[&[f64]], d_logits: &[&[f64]], grad: &mut [f64]) {
-        for (o, d) in obs.iter().zip(d_logits) {
-            self.logits_vjp(o, d, grad);
-        }
+    /// [`PolicyModel::logits`] for a sample whose gradient follows at once
+    /// ([`PolicyModel::vjp_last`]): a model that can keep its forward pass (a circuit's kept
+    /// states) keeps it. The default is `logits`.
+    fn logits_for_vjp(&mut self, obs: &[f64], logits: &mut [f64]) {
+        self.logits(obs, logits)
+    }
+    /// [`PolicyModel::logits_vjp`] at `obs`, the observation of the last `logits_for_vjp`
+    /// call, reusing that forward pass where the model kept it (the same numbers either way).
+    /// The default recomputes.
+    fn vjp_last(&mut self, obs: &[f64], d_logits: &[f64], grad: &mut [f64]) {
+        self.logits_vjp(obs, d_logits, grad)
     }
     /// Which parameters the L2 penalty (alpha) applies to: active-gate magnitudes for circuits.
     /// Fixed for the life of the model (the trainer reads it once).
@@ -77,6 +83,15 @@ impl PolicyModel for Tempered {
         self.scratch.clear();
         self.scratch.extend(d.iter().map(|x| x / self.tau));
         self.inner.logits_vjp(obs, &self.scratch, grad);
+    }
+    fn logits_for_vjp(&mut self, obs: &[f64], logits: &mut [f64]) {
+        self.inner.logits_for_vjp(obs, logits);
+        logits.iter_mut().for_each(|z| *z /= self.tau);
+    }
+    fn vjp_last(&mut self, obs: &[f64], d: &[f64], grad: &mut [f64]) {
+        self.scratch.clear();
+        self.scratch.extend(d.iter().map(|x| x / self.tau));
+        self.inner.vjp_last(obs, &self.scratch, grad);
     }
     fn l2_mask(&self) -> Vec<bool> {
         self.inner.l2_mask()

@@ -251,15 +251,6 @@ pub struct Scratch {
     logp: Vec<f64>,
     mask: Vec<bool>,
     pbuf: Vec<f64>,
-    refs_obs: Vec<&'static [f64]>,
-    refs_d: Vec<&'static [f64]>,
-}
-
-/// Reuse a vector of slice references with a different lifetime without reallocating
-/// (the in-place `collect` keeps the allocation; the iterator is empty after `clear`).
-fn recycle<'a, 'b>(mut v: Vec<&'a [f64]>) -> Vec<&'b [f64]> {
-    v.clear();
-    v.into_iter().map(|_| -> &'b [f64] { &[] }).collect()
 }
 
 /// Fisher-Yates shuffle driven by `rng` (deterministic for a given generator state).
@@ -322,7 +313,7 @@ pub fn update<R: Rng>(
     s.idx.extend(0..n);
     s.agrad.resize(actor.num_params(), 0.0);
     s.cgrad.resize(critic.params().len(), 0.0);
-    s.dlogits.resize(p.minibatch.max(1) * na, 0.0);
+    s.dlogits.resize(na, 0.0);
     s.z.resize(na, 0.0);
     s.logp.resize(na, 0.0);
     if s.mask.len() != actor.num_params() {
@@ -337,9 +328,11 @@ pub fn update<R: Rng>(
             s.agrad.iter_mut().for_each(|g| *g = 0.0);
             s.cgrad.iter_mut().for_each(|g| *g = 0.0);
             let (mut surr, mut ent, mut akl, mut clipn, mut j_sum) = (0.0, 0.0, 0.0, 0.0, 0.0);
-            for (k, &t) in chunk.iter().enumerate() {
-                actor.logits(buf.obs_at(t), &mut s.z);
-                let dj = &mut s.dlogits[k * na..(k + 1) * na];
+            // Per sample: logits, the objective's cotangent, then the reverse pass over the
+            // same forward evaluation (gradients summed in sample order).
+            for &t in chunk {
+                actor.logits_for_vjp(buf.obs_at(t), &mut s.z);
+                let dj = &mut s.dlogits[..na];
                 let terms = sample_objective(
                     &s.z,
                     buf.actions[t],
@@ -353,21 +346,13 @@ pub fn update<R: Rng>(
                 for d in dj.iter_mut() {
                     *d = -*d / b;
                 }
+                actor.vjp_last(buf.obs_at(t), dj, &mut s.agrad);
                 surr += terms.surrogate;
                 ent += terms.entropy;
                 akl += (terms.ratio - 1.0) - terms.ratio.ln();
                 clipn += if terms.clipped { 1.0 } else { 0.0 };
                 j_sum += terms.surrogate - p.beta * terms.kl + p.c2 * terms.entropy;
             }
-            let mut ro = recycle(std::mem::take(&mut s.refs_obs));
-            let mut rd = recycle(std::mem::take(&mut s.refs_d));
-            for (k, &t) in chunk.iter().enumerate() {
-                ro.push(buf.obs_at(t));
-                rd.push(&s.dlogits[k * na..(k + 1) * na]);
-            }
-            actor.logits_vjp_batch(&ro, &rd, &mut s.agrad);
-            s.refs_obs = recycle(ro);
-            s.refs_d = recycle(rd);
             let l2 = l2_penalty(actor.params(), &s.mask, p.alpha, &mut s.agrad);
             let actor_loss = -j_sum / b + l2;
             // Critic: d/dV mean((V-R)^2) = 2 (V - R) / B.
