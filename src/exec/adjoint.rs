@@ -4,7 +4,7 @@
 use crate::exec::compile::{check_len, one_axis, Circuit, GateInst, KShape, Tables};
 use crate::exec::kernel::{
     contract, dense_adjoint, dense_apply_prepared, dense_prepared_len, dense_weights, diag_apply,
-    diag_weights, sector_adjoint, sector_weights, Geometry,
+    diag_weights, number_overlap_im, sector_adjoint, sector_weights, Geometry,
 };
 use crate::exec::ExecError;
 use crate::ir::tape::LeafGrads;
@@ -134,11 +134,22 @@ impl Circuit {
                 let k = self.kernels[i];
                 let gate = &self.gates[k.gate];
                 let psi_in = &self.states[i * len..(i + 1) * len];
-                if gate.need_grad && (!gate.input_dep || self.input_derivs) {
+                let derivs = gate.need_grad && (!gate.input_dep || self.input_derivs);
+                // A phase argument's derivative in closed form (below), once the adjoint
+                // application has given the input cotangent: never for the first kernel,
+                // whose adjoint is not computed.
+                let phase = match (k.shape, gate.def.phase_arg) {
+                    (KShape::Sector { offs, .. }, Some(j)) if derivs && i > 0 && gate.live[j] => {
+                        Some((j, self.tables.offsets[offs].stride_b))
+                    }
+                    _ => None,
+                };
+                if derivs {
                     let w = &mut self.w[..gate.len];
                     let ks = &mut self.ks;
                     kernel_weights(&self.geom, &self.tables, k.shape, &self.g, psi_in, w, ks);
-                    add_arg_derivs(gate, &self.mats, w, k.conj, &mut self.adj);
+                    let skip = phase.map(|(j, _)| j);
+                    add_arg_derivs(gate, &self.mats, w, k.conj, skip, &mut self.adj);
                 }
                 if i == 0 {
                     break;
@@ -153,6 +164,15 @@ impl Circuit {
                 } else {
                     let m = &self.mats[gate.u..gate.u + gate.len];
                     kernel_adjoint(&self.geom, &self.tables, k.shape, m, k.conj, g, g2, ks);
+                }
+                if let Some((j, sb)) = phase {
+                    // dU/dphi = i [N_b, U]: Re <g_out, dU psi_in> = Re <g_out, i N_b psi_out>
+                    // - Re <U^H g_out, i N_b psi_in>, with psi_out the kept next state and
+                    // U^H g_out = g2 just computed; conj(U) (bra side) flips the sign.
+                    let psi_out = &self.states[(i + 1) * len..(i + 2) * len];
+                    let d = number_overlap_im(&self.geom, sb, g2, psi_in)
+                        - number_overlap_im(&self.geom, sb, g, psi_out);
+                    self.adj[gate.args[j] as usize] += if k.conj { -d } else { d };
                 }
                 std::mem::swap(&mut self.g, &mut self.g2);
             }
@@ -172,7 +192,7 @@ impl Circuit {
                     if gate.need_grad && (!gate.input_dep || self.input_derivs) {
                         let w = &mut self.w[..gate.len];
                         kernel_weights(&pre.geom, &self.tables, shape, gm, psi_in, w, &mut self.ks);
-                        add_arg_derivs(gate, &self.mats, w, k.conj, &mut self.adj);
+                        add_arg_derivs(gate, &self.mats, w, k.conj, None, &mut self.adj);
                     }
                     let m = &self.mats[gate.u..gate.u + gate.len];
                     let (tmp, ks) = (&mut pre.tmp, &mut self.ks);
@@ -239,11 +259,19 @@ fn kernel_adjoint(
     }
 }
 
-/// `adj[arg_j] += Re sum dA_j ∘ W` for every real argument `j` of `gate`.
-fn add_arg_derivs(gate: &GateInst, mats: &[C], w: &[C], conj: bool, adj: &mut [f64]) {
+/// `adj[arg_j] += Re sum dA_j ∘ W` for every real argument `j` of `gate` but `skip` (an
+/// argument differentiated in closed form).
+fn add_arg_derivs(
+    gate: &GateInst,
+    mats: &[C],
+    w: &[C],
+    conj: bool,
+    skip: Option<usize>,
+    adj: &mut [f64],
+) {
     let wl = gate.len;
     for (j, &arg) in gate.args.iter().enumerate() {
-        if !gate.live[j] {
+        if !gate.live[j] || skip == Some(j) {
             continue;
         }
         let d = &mats[gate.d + j * wl..gate.d + (j + 1) * wl];

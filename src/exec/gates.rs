@@ -50,6 +50,10 @@ pub struct GateDef {
     pub build: Builder,
     /// A preparation acting on a mode still in the vacuum (`Coherent` = `Dgate` on |0>).
     pub preparation: bool,
+    /// A two-mode gate's phase argument `phi` with `U(.., phi) = R_b(phi) U(.., 0) R_b(-phi)`,
+    /// `R_b` the rotation of its second mode: `dU/dphi = i [N_b, U]`, a closed form the
+    /// reverse pass uses instead of contracting a derivative matrix (see `exec::adjoint`).
+    pub phase_arg: Option<usize>,
 }
 
 impl Form {
@@ -241,6 +245,7 @@ pub static GATES: &[GateDef] = &[
         active: &[0],
         build: b_dgate,
         preparation: false,
+        phase_arg: None,
     },
     GateDef {
         name: "Coherent",
@@ -250,6 +255,7 @@ pub static GATES: &[GateDef] = &[
         active: &[0],
         build: b_dgate,
         preparation: true,
+        phase_arg: None,
     },
     GateDef {
         name: "Sgate",
@@ -259,6 +265,7 @@ pub static GATES: &[GateDef] = &[
         active: &[0],
         build: b_sgate,
         preparation: false,
+        phase_arg: None,
     },
     GateDef {
         name: "Squeezed",
@@ -268,6 +275,7 @@ pub static GATES: &[GateDef] = &[
         active: &[0],
         build: b_sgate,
         preparation: true,
+        phase_arg: None,
     },
     GateDef {
         name: "Rgate",
@@ -277,6 +285,7 @@ pub static GATES: &[GateDef] = &[
         active: &[],
         build: b_rgate,
         preparation: false,
+        phase_arg: None,
     },
     GateDef {
         name: "Kgate",
@@ -286,6 +295,7 @@ pub static GATES: &[GateDef] = &[
         active: &[],
         build: b_kgate,
         preparation: false,
+        phase_arg: None,
     },
     GateDef {
         name: "Vgate",
@@ -295,6 +305,7 @@ pub static GATES: &[GateDef] = &[
         active: &[],
         build: b_vgate,
         preparation: false,
+        phase_arg: None,
     },
     GateDef {
         name: "BSgate",
@@ -304,6 +315,7 @@ pub static GATES: &[GateDef] = &[
         active: &[],
         build: b_bsgate,
         preparation: false,
+        phase_arg: Some(1),
     },
     GateDef {
         name: "MZgate",
@@ -313,6 +325,7 @@ pub static GATES: &[GateDef] = &[
         active: &[],
         build: b_mzgate,
         preparation: false,
+        phase_arg: None,
     },
     GateDef {
         name: "S2gate",
@@ -322,6 +335,7 @@ pub static GATES: &[GateDef] = &[
         active: &[0],
         build: b_s2gate,
         preparation: false,
+        phase_arg: None,
     },
     GateDef {
         name: "CKgate",
@@ -331,6 +345,7 @@ pub static GATES: &[GateDef] = &[
         active: &[],
         build: b_ckgate,
         preparation: false,
+        phase_arg: None,
     },
     GateDef {
         name: "Passive2",
@@ -342,6 +357,7 @@ pub static GATES: &[GateDef] = &[
         active: &[],
         build: b_passive2,
         preparation: false,
+        phase_arg: None,
     },
     GateDef {
         name: "LossChannel",
@@ -351,6 +367,7 @@ pub static GATES: &[GateDef] = &[
         active: &[],
         build: b_loss,
         preparation: false,
+        phase_arg: None,
     },
 ];
 

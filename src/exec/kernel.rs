@@ -132,6 +132,8 @@ impl Geometry {
 pub struct SectorOffsets {
     pub bases: Vec<usize>,
     pub elem: Vec<usize>,
+    /// Stride of axis `b` (the second mode's number operator acts along it).
+    pub stride_b: usize,
 }
 
 impl SectorOffsets {
@@ -145,7 +147,11 @@ impl SectorOffsets {
             .iter()
             .map(|&(na, nb)| na * sa + nb * sb)
             .collect();
-        SectorOffsets { bases, elem }
+        SectorOffsets {
+            bases,
+            elem,
+            stride_b: sb,
+        }
     }
 }
 
@@ -334,6 +340,21 @@ pub fn dense_adjoint(
     scratch: &mut [C],
 ) {
     dense_mul(g, s, m, conj, true, inp, out, scratch)
+}
+
+/// `sum_k n(k) Im(conj(a_k) b_k)`, `n(k)` the digit of index `k` on the axis of stride `s`:
+/// `-Re <a, i N b>` for that axis' number operator `N` (the closed-form phase derivative).
+pub fn number_overlap_im(g: &Geometry, s: usize, a: &[C], b: &[C]) -> f64 {
+    let block = g.c * s;
+    let mut total = 0.0;
+    for (ab, bb) in a.chunks_exact(block).zip(b.chunks_exact(block)) {
+        for n in 1..g.c {
+            let rows = ab[n * s..(n + 1) * s].iter().zip(&bb[n * s..(n + 1) * s]);
+            let im: f64 = rows.map(|(x, y)| x.re * y.im - x.im * y.re).sum();
+            total += n as f64 * im;
+        }
+    }
+    total
 }
 
 /// `W[m][n] = sum conj(gout[..m..]) psi[..n..]` on the axis of stride `s` (overwritten), as
