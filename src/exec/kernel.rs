@@ -342,15 +342,41 @@ pub fn dense_adjoint(
     dense_mul(g, s, m, conj, true, inp, out, scratch)
 }
 
-/// `sum_k n(k) Im(conj(a_k) b_k)`, `n(k)` the digit of index `k` on the axis of stride `s`:
-/// `-Re <a, i N b>` for that axis' number operator `N` (the closed-form phase derivative).
-pub fn number_overlap_im(g: &Geometry, s: usize, a: &[C], b: &[C]) -> f64 {
+/// The body of [`number_overlap_im`], in eight FMA lanes per row of the axis.
+#[inline(always)]
+fn number_overlap_im_impl(g: &Geometry, s: usize, a: &[C], b: &[C]) -> f64 {
     let block = g.c * s;
+    if s == 1 {
+        // The last axis: n(k) = k mod c along each block; four independent sums.
+        let mut acc = [0.0f64; 4];
+        for (ab, bb) in a.chunks_exact(block).zip(b.chunks_exact(block)) {
+            for (n, (x, y)) in ab.iter().zip(bb).enumerate() {
+                acc[n % 4] = (n as f64).mul_add(x.re * y.im - x.im * y.re, acc[n % 4]);
+            }
+        }
+        return (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    }
     let mut total = 0.0;
     for (ab, bb) in a.chunks_exact(block).zip(b.chunks_exact(block)) {
         for n in 1..g.c {
-            let rows = ab[n * s..(n + 1) * s].iter().zip(&bb[n * s..(n + 1) * s]);
-            let im: f64 = rows.map(|(x, y)| x.re * y.im - x.im * y.re).sum();
+            let (x, y) = (
+                as_f64(&ab[n * s..(n + 1) * s]),
+                as_f64(&bb[n * s..(n + 1) * s]),
+            );
+            // Im(conj(x) y) = xr yi - xi yr: lanes q[j] += x[j] y[j ^ 1], even minus odd.
+            let mut q = [0.0f64; 8];
+            let mut xc = x.chunks_exact(8);
+            let mut yc = y.chunks_exact(8);
+            for (u, v) in (&mut xc).zip(&mut yc) {
+                for j in 0..8 {
+                    q[j] = u[j].mul_add(v[j ^ 1], q[j]);
+                }
+            }
+            let (u, v) = (xc.remainder(), yc.remainder());
+            for j in 0..u.len().min(v.len()) {
+                q[j] = u[j].mul_add(v[j ^ 1], q[j]);
+            }
+            let im = ((q[0] + q[2]) + (q[4] + q[6])) - ((q[1] + q[3]) + (q[5] + q[7]));
             total += n as f64 * im;
         }
     }
@@ -652,6 +678,24 @@ dispatch!(
 dispatch!(
     /// `W[n] = sum conj(gout[..n..]) psi[..n..]`.
     diag_weights => diag_weights_impl(g: &Geometry, s: usize, gout: &[C], psi: &[C], w: &mut [C]));
+/// `sum_k n(k) Im(conj(a_k) b_k)`, `n(k)` the digit of index `k` on the axis of stride `s`:
+/// `-Re <a, i N b>` for that axis' number operator `N` (the closed-form phase derivative).
+pub fn number_overlap_im(g: &Geometry, s: usize, a: &[C], b: &[C]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            #[target_feature(enable = "avx2,fma")]
+            fn fast(g: &Geometry, s: usize, a: &[C], b: &[C]) -> f64 {
+                number_overlap_im_impl(g, s, a, b)
+            }
+            // SAFETY: the CPU supports AVX2 and FMA (checked just above).
+            return unsafe { fast(g, s, a, b) };
+        }
+    }
+    number_overlap_im_impl(g, s, a, b)
+}
+
 /// `Re sum dA ∘ W` (with `conj`: `Re sum conj(dA) ∘ W`): a parameter derivative from weights.
 pub fn contract(da: &[C], w: &[C], conj: bool) -> f64 {
     #[cfg(target_arch = "x86_64")]
@@ -867,6 +911,16 @@ mod tests {
         }
         let m = rnd(&mut r, 25);
         for s in [1, 5, 25] {
+            let (fast, base) = (
+                number_overlap_im(&g, s, &gout, &inp),
+                number_overlap_im_impl(&g, s, &gout, &inp),
+            );
+            assert_eq!(fast.to_bits(), base.to_bits());
+            // and its value: sum_k n(k) Im(conj(a_k) b_k)
+            let naive: f64 = (0..g.len)
+                .map(|k| ((k / s) % 5) as f64 * (gout[k].conj() * inp[k]).im)
+                .sum();
+            assert!((fast - naive).abs() < 1e-12);
             let (mut wa, mut wb) = (vec![C::new(0.0, 0.0); 25], vec![C::new(0.0, 0.0); 25]);
             dense_weights_banded(&g, s, 2, &gout, &inp, &mut wa);
             dense_weights_banded_impl(&g, s, 2, &gout, &inp, &mut wb);

@@ -27,26 +27,39 @@ fn phase(phi: f64, table: &SectorTable, out: &mut [C]) {
     if phi == 0.0 {
         return;
     }
-    // e^{i phi k}, k = 0 ..= 2(c-1): a stack table for cutoffs up to 64.
-    let kmax = 2 * table.cutoff;
+    // ph[c - 1 + k] = e^{i phi k} for k = -(c-1) ..= c-1 (negative k as the conjugate of
+    // positive k): a stack table for cutoffs up to 64.
+    let c = table.cutoff;
+    let kmax = 2 * c;
     let mut stack = [C::new(0.0, 0.0); 128];
     let mut heap = Vec::new();
-    let pw: &mut [C] = if kmax <= stack.len() {
+    let ph: &mut [C] = if kmax <= stack.len() {
         &mut stack[..kmax]
     } else {
         heap.resize(kmax, C::new(0.0, 0.0));
         &mut heap
     };
-    for (k, z) in pw.iter_mut().enumerate() {
-        *z = C::from_polar(1.0, phi * k as f64);
+    for k in 0..c {
+        let z = C::from_polar(1.0, phi * k as f64);
+        ph[c - 1 + k] = z;
+        ph[c - 1 - k] = z.conj();
     }
     for sec in &table.sectors {
         for i in 0..sec.len {
             let n = sec.state(i).1;
             let row = &mut out[sec.start + i * sec.len..sec.start + (i + 1) * sec.len];
-            for (j, z) in row.iter_mut().enumerate() {
-                let q = sec.state(j).1;
-                *z *= if n >= q { pw[n - q] } else { pw[q - n].conj() };
+            if sec.step1 == -1 {
+                debug_assert_eq!(n + i, sec.n1_lo);
+                // n - q = j - i along the row: one contiguous run of the table.
+                let run = &ph[c - 1 - i..c - 1 - i + sec.len];
+                for (z, p) in row.iter_mut().zip(run) {
+                    *z *= p;
+                }
+            } else {
+                for (j, z) in row.iter_mut().enumerate() {
+                    // n, q < c, so the index lies in 0 ..= 2c - 2.
+                    *z *= ph[c - 1 + n - sec.state(j).1];
+                }
             }
         }
     }
@@ -82,10 +95,10 @@ pub fn d_matrix(
     for sec in &table.sectors {
         for i in 0..sec.len {
             let n = sec.state(i).1 as f64;
-            for j in 0..sec.len {
-                let q = sec.state(j).1 as f64;
-                let k = sec.start + i * sec.len + j;
-                d_phi[k] = I * (n - q) * u[k];
+            let at = sec.start + i * sec.len;
+            let rows = d_phi[at..at + sec.len].iter_mut().zip(&u[at..at + sec.len]);
+            for (j, (d, z)) in rows.enumerate() {
+                *d = I * (n - sec.state(j).1 as f64) * z;
             }
         }
     }
