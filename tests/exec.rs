@@ -615,12 +615,24 @@ fn evaluation_does_not_allocate() {
     assert!(out.iter().chain(&grad).all(|v| v.is_finite()));
 }
 
+/// The two paper circuits (`circuits/*.cv`) and a "mixed" program from `mixed_src`.
+fn paper_circuits_and_mixed(mixed_src: &str) -> Vec<(String, cvc::ir::program::Program)> {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("circuits");
+    let mut progs = Vec::new();
+    for name in ["cartpole_single.cv", "cartpole_reupload.cv"] {
+        let prog = cvc::compile(&root.join(name), &cvc::Options::default()).expect("program");
+        progs.push((name.to_string(), prog));
+    }
+    let checked = cvc::check_source("mix.cv", mixed_src, &cvc::Options::default());
+    progs.push(("mixed".to_string(), checked.program.expect("program")));
+    progs
+}
+
 /// `eval_vjp_batch` (and `eval_batch`) give outputs and a parameter gradient bit-identical
 /// (`to_bits`) to a loop of `eval_vjp` (`eval`) over the same samples, accumulating into the
 /// gradient in the same order: seeded training must reproduce whatever the batch path does.
 #[test]
 fn batch_is_bit_identical_to_single_evaluations() {
-    let root = env!("CARGO_MANIFEST_DIR");
     let mixed_src = "name mix\nversion 1.0\ntarget fock (cutoff_dim=6)\n\ninput s[2]\n\
                      param th[8] ~ normal(0.0, 0.1)\n\n\
                      Sgate(0.3, 0) | 0\nDgate(s[0], 0.5) | 0\nDgate(s[1], 0) | 1\n\
@@ -628,14 +640,7 @@ fn batch_is_bit_identical_to_single_evaluations() {
                      LossChannel(0.9) | 0\nSgate(th[4], th[5]) | 1\nDgate(s[0], th[6]) | 1\n\
                      BSgate(th[7], 0.2) | [0, 1]\nLossChannel(0.8) | 1\n\n\
                      output y = [mean(X(0)), mean(P(1)), var(X(1))]\n";
-    let mut progs = Vec::new();
-    for name in ["cartpole_single.cv", "cartpole_reupload.cv"] {
-        let path = std::path::Path::new(root).join("circuits").join(name);
-        let prog = cvc::compile(&path, &cvc::Options::default()).expect("program");
-        progs.push((name.to_string(), prog));
-    }
-    let checked = cvc::check_source("mix.cv", mixed_src, &cvc::Options::default());
-    progs.push(("mixed".to_string(), checked.program.expect("program")));
+    let progs = paper_circuits_and_mixed(mixed_src);
     for (name, prog) in &progs {
         let mut c = Circuit::compile(prog, &CompileOptions::default()).expect("compile");
         if name == "mixed" {
@@ -694,21 +699,13 @@ fn batch_is_bit_identical_to_single_evaluations() {
 /// of `eval_vjp` with them. `vjp` refuses to run on a stale or missing forward pass.
 #[test]
 fn split_forward_and_vjp_equal_eval_vjp() {
-    let root = env!("CARGO_MANIFEST_DIR");
     // Dgate(s[0], th[2]): an input-dependent gate that a param also feeds.
     let mixed_src = "name mix\nversion 1.0\ntarget fock (cutoff_dim=6)\n\ninput s[2]\n\
                      param th[4] ~ normal(0.0, 0.1)\n\n\
                      Sgate(0.3, 0) | 0\nDgate(s[1], 0) | 1\nBSgate(th[0], th[1]) | [0, 1]\n\
                      LossChannel(0.9) | 0\nDgate(s[0], th[2]) | 1\nKgate(th[3]) | 0\n\n\
                      output y = [mean(X(0)), mean(N(1))]\n";
-    let mut progs = Vec::new();
-    for name in ["cartpole_single.cv", "cartpole_reupload.cv"] {
-        let path = std::path::Path::new(root).join("circuits").join(name);
-        let prog = cvc::compile(&path, &cvc::Options::default()).expect("program");
-        progs.push((name.to_string(), prog));
-    }
-    let checked = cvc::check_source("mix.cv", mixed_src, &cvc::Options::default());
-    progs.push(("mixed".to_string(), checked.program.expect("program")));
+    let progs = paper_circuits_and_mixed(mixed_src);
     let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     for (name, prog) in &progs {
         let mut c = Circuit::compile(prog, &CompileOptions::default()).expect("compile");

@@ -646,15 +646,18 @@ fn sector_weights_impl(
 /// or in libm), so results do not depend on the CPU.
 macro_rules! dispatch {
     ($(#[$doc:meta])* $name:ident => $imp:ident ( $($arg:ident : $ty:ty),* )) => {
+        dispatch!($(#[$doc])* $name => $imp($($arg: $ty),*) -> ());
+    };
+    ($(#[$doc:meta])* $name:ident => $imp:ident ( $($arg:ident : $ty:ty),* ) -> $ret:ty) => {
         $(#[$doc])*
-        pub fn $name($($arg: $ty),*) {
+        pub fn $name($($arg: $ty),*) -> $ret {
             #[cfg(target_arch = "x86_64")]
             {
                 if std::arch::is_x86_feature_detected!("avx2")
                     && std::arch::is_x86_feature_detected!("fma")
                 {
                     #[target_feature(enable = "avx2,fma")]
-                    fn fast($($arg: $ty),*) {
+                    fn fast($($arg: $ty),*) -> $ret {
                         $imp($($arg),*)
                     }
                     // SAFETY: the CPU supports AVX2 and FMA (checked just above).
@@ -678,40 +681,15 @@ dispatch!(
 dispatch!(
     /// `W[n] = sum conj(gout[..n..]) psi[..n..]`.
     diag_weights => diag_weights_impl(g: &Geometry, s: usize, gout: &[C], psi: &[C], w: &mut [C]));
-/// `sum_k n(k) Im(conj(a_k) b_k)`, `n(k)` the digit of index `k` on the axis of stride `s`:
-/// `-Re <a, i N b>` for that axis' number operator `N` (the closed-form phase derivative).
-pub fn number_overlap_im(g: &Geometry, s: usize, a: &[C], b: &[C]) -> f64 {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
-            #[target_feature(enable = "avx2,fma")]
-            fn fast(g: &Geometry, s: usize, a: &[C], b: &[C]) -> f64 {
-                number_overlap_im_impl(g, s, a, b)
-            }
-            // SAFETY: the CPU supports AVX2 and FMA (checked just above).
-            return unsafe { fast(g, s, a, b) };
-        }
-    }
-    number_overlap_im_impl(g, s, a, b)
-}
+dispatch!(
+    /// `sum_k n(k) Im(conj(a_k) b_k)`, `n(k)` the digit of index `k` on the axis of stride
+    /// `s`: `-Re <a, i N b>` for that axis' number operator `N` (the closed-form phase
+    /// derivative).
+    number_overlap_im => number_overlap_im_impl(g: &Geometry, s: usize, a: &[C], b: &[C]) -> f64);
 
-/// `Re sum dA ∘ W` (with `conj`: `Re sum conj(dA) ∘ W`): a parameter derivative from weights.
-pub fn contract(da: &[C], w: &[C], conj: bool) -> f64 {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
-            #[target_feature(enable = "avx2,fma")]
-            fn fast(da: &[C], w: &[C], conj: bool) -> f64 {
-                contract_impl(da, w, conj)
-            }
-            // SAFETY: the CPU supports AVX2 and FMA (checked just above).
-            return unsafe { fast(da, w, conj) };
-        }
-    }
-    contract_impl(da, w, conj)
-}
+dispatch!(
+    /// `Re sum dA ∘ W` (with `conj`: `Re sum conj(dA) ∘ W`): a parameter derivative from weights.
+    contract => contract_impl(da: &[C], w: &[C], conj: bool) -> f64);
 
 dispatch!(
     /// `out = T inp` for a sector map given its transposed blocks (see [`sector_transpose`]).

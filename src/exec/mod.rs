@@ -26,8 +26,11 @@
 //! are folded into an adjacent bound dense gate at bind time (`compile::Fusion`); the leading
 //! one-mode gates of a pure circuit act on a product state and run on per-mode vectors
 //! (`compile::Prefix`); dense kernels are complex GEMMs on the simulator's shared kernel
-//! (`sim::kernel`, without FMA so results do not depend on the CPU); constant gate arguments
-//! get no derivative contraction. [`bench`] times the three figures of `cvc bench`.
+//! (`sim::kernel`: correctly rounded fused multiply-adds in a fixed order, so results do not
+//! depend on the CPU); constant gate arguments get no derivative contraction; a BSgate's
+//! phase derivative is a closed form (`dB/dphi = i [N_b, B]`); [`Circuit::eval_for_vjp`] +
+//! [`Circuit::vjp`] differentiate a loss of the outputs with one forward pass. [`bench`]
+//! times the three figures of `cvc bench`.
 
 pub mod adjoint;
 pub mod batch;

@@ -130,6 +130,26 @@ impl CircuitPolicy {
 
     /// Squared norm of the last evaluated state: `sum |psi|^2` for a ket, `tr rho` for a
     /// density matrix (row-major over ket axes then bra axes, so the diagonal has stride D+1).
+    /// The logits slice of the last evaluation's outputs (NaN when it failed), counting the
+    /// state norm for `mean_state_norm`.
+    fn read_logits(&mut self, ok: bool, logits: &mut [f64]) {
+        if !ok {
+            logits.iter_mut().for_each(|z| *z = f64::NAN);
+            return;
+        }
+        let o = self.logits_offset;
+        logits.copy_from_slice(&self.out[o..o + self.num_actions]);
+        self.norm_sum += self.last_norm();
+        self.norm_n += 1;
+    }
+
+    /// The output cotangent: `d_logits` on the logits, 0 elsewhere.
+    fn set_cotangent(&mut self, d_logits: &[f64]) {
+        let o = self.logits_offset;
+        self.cot.iter_mut().for_each(|c| *c = 0.0);
+        self.cot[o..o + self.num_actions].copy_from_slice(d_logits);
+    }
+
     fn last_norm(&self) -> f64 {
         let s = self.circuit.final_state();
         if self.circuit.is_mixed() {
@@ -159,19 +179,11 @@ impl PolicyModel for CircuitPolicy {
         self.num_actions
     }
     fn logits(&mut self, obs: &[f64], logits: &mut [f64]) {
-        if self.broken || self.circuit.eval(obs, &mut self.out).is_err() {
-            logits.iter_mut().for_each(|z| *z = f64::NAN);
-            return;
-        }
-        let o = self.logits_offset;
-        logits.copy_from_slice(&self.out[o..o + self.num_actions]);
-        self.norm_sum += self.last_norm();
-        self.norm_n += 1;
+        let ok = !self.broken && self.circuit.eval(obs, &mut self.out).is_ok();
+        self.read_logits(ok, logits);
     }
     fn logits_vjp(&mut self, obs: &[f64], d_logits: &[f64], grad: &mut [f64]) {
-        let o = self.logits_offset;
-        self.cot.iter_mut().for_each(|c| *c = 0.0);
-        self.cot[o..o + self.num_actions].copy_from_slice(d_logits);
+        self.set_cotangent(d_logits);
         let r = self
             .circuit
             .eval_vjp(obs, &self.cot, &mut self.out, grad, None);
@@ -180,20 +192,12 @@ impl PolicyModel for CircuitPolicy {
         }
     }
     fn logits_for_vjp(&mut self, obs: &[f64], logits: &mut [f64]) {
-        if self.broken || self.circuit.eval_for_vjp(obs, &mut self.out).is_err() {
-            logits.iter_mut().for_each(|z| *z = f64::NAN);
-            return;
-        }
-        let o = self.logits_offset;
-        logits.copy_from_slice(&self.out[o..o + self.num_actions]);
-        self.norm_sum += self.last_norm();
-        self.norm_n += 1;
+        let ok = !self.broken && self.circuit.eval_for_vjp(obs, &mut self.out).is_ok();
+        self.read_logits(ok, logits);
     }
     fn vjp_last(&mut self, _obs: &[f64], d_logits: &[f64], grad: &mut [f64]) {
         // The reverse pass over the states `logits_for_vjp` kept (its `obs`).
-        let o = self.logits_offset;
-        self.cot.iter_mut().for_each(|c| *c = 0.0);
-        self.cot[o..o + self.num_actions].copy_from_slice(d_logits);
+        self.set_cotangent(d_logits);
         if self.broken || self.circuit.vjp(&self.cot, grad).is_err() {
             grad.iter_mut().for_each(|g| *g = f64::NAN);
         }

@@ -57,131 +57,90 @@ fn scalar_lanes(arow: &[C], b1: &[f64], b2: &[f64], orow: &mut [f64], j: usize) 
     }
 }
 
-/// Output lanes `j..j + 4V` of one row with `2V` AVX2 accumulators held in registers for the
-/// whole `p` loop.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-#[inline]
-fn tile_avx2<const V: usize>(arow: &[C], b1: &[f64], b2: &[f64], orow: &mut [f64], j: usize) {
-    use std::arch::x86_64::*;
-    let len = orow.len();
-    assert!(j + 4 * V <= len && b1.len() >= arow.len() * len && b2.len() >= arow.len() * len);
-    let mut s1 = [_mm256_setzero_pd(); V];
-    let mut s2 = [_mm256_setzero_pd(); V];
-    for (p, x) in arow.iter().enumerate() {
-        if x.re == 0.0 && x.im == 0.0 {
-            continue;
-        }
-        let (xr, xi) = (_mm256_set1_pd(x.re), _mm256_set1_pd(x.im));
-        let at = p * len + j;
-        for v in 0..V {
-            // SAFETY: at + 4v + 3 < (p + 1) * len <= b1.len(), b2.len() (asserted above).
-            unsafe {
-                let y1 = _mm256_loadu_pd(b1.as_ptr().add(at + 4 * v));
-                let y2 = _mm256_loadu_pd(b2.as_ptr().add(at + 4 * v));
-                s1[v] = _mm256_fmadd_pd(xr, y1, s1[v]);
-                s2[v] = _mm256_fmadd_pd(xi, y2, s2[v]);
+/// A SIMD build of [`body_portable`]: `$tile::<V>` computes output lanes `j..j + W V` of one
+/// row (`W` lanes per vector) with `2V` accumulators held in registers for the whole `p` loop
+/// (the portable body reloads and stores the row at every `p`); `$body` covers each row with
+/// tiles of `4W`, `2W` and `W` lanes, then an optional narrower tile (`$small`, 4 lanes) and
+/// the scalar tail. Both builds are this one text, so they cannot drift apart.
+macro_rules! simd_body {
+    ($(#[$doc:meta])* $body:ident, $tile:ident, $feat:literal, $w:literal,
+     $zero:ident, $set1:ident, $load:ident, $fmadd:ident, $add:ident, $store:ident
+     $(, small = $small:ident)?) => {
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $feat)]
+        #[inline]
+        fn $tile<const V: usize>(arow: &[C], b1: &[f64], b2: &[f64], orow: &mut [f64], j: usize) {
+            use std::arch::x86_64::*;
+            let len = orow.len();
+            assert!(
+                j + $w * V <= len && b1.len() >= arow.len() * len && b2.len() >= arow.len() * len
+            );
+            let mut s1 = [$zero(); V];
+            let mut s2 = [$zero(); V];
+            for (p, x) in arow.iter().enumerate() {
+                if x.re == 0.0 && x.im == 0.0 {
+                    continue;
+                }
+                let (xr, xi) = ($set1(x.re), $set1(x.im));
+                let at = p * len + j;
+                for v in 0..V {
+                    // SAFETY: at + W v + W - 1 < (p + 1) len <= b1.len(), b2.len() (asserted).
+                    unsafe {
+                        let y1 = $load(b1.as_ptr().add(at + $w * v));
+                        let y2 = $load(b2.as_ptr().add(at + $w * v));
+                        s1[v] = $fmadd(xr, y1, s1[v]);
+                        s2[v] = $fmadd(xi, y2, s2[v]);
+                    }
+                }
+            }
+            for v in 0..V {
+                // SAFETY: j + W v + W - 1 < len (asserted above).
+                unsafe { $store(orow.as_mut_ptr().add(j + $w * v), $add(s1[v], s2[v])) };
             }
         }
-    }
-    for v in 0..V {
-        // SAFETY: j + 4v + 3 < len (asserted above).
-        unsafe {
-            _mm256_storeu_pd(
-                orow.as_mut_ptr().add(j + 4 * v),
-                _mm256_add_pd(s1[v], s2[v]),
-            )
-        };
-    }
-}
 
-/// [`body_portable`] on AVX2: tiles of 16, 8 and 4 lanes, then the (at most 2-lane) tail.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn body_avx2(a: &[C], b1: &[f64], b2: &[f64], out: &mut [f64], m: usize, k: usize, len: usize) {
-    for (i, orow) in out[..m * len].chunks_exact_mut(len).enumerate() {
-        let arow = &a[i * k..(i + 1) * k];
-        let mut j = 0;
-        while j + 16 <= len {
-            tile_avx2::<4>(arow, b1, b2, orow, j);
-            j += 16;
-        }
-        if j + 8 <= len {
-            tile_avx2::<2>(arow, b1, b2, orow, j);
-            j += 8;
-        }
-        if j + 4 <= len {
-            tile_avx2::<1>(arow, b1, b2, orow, j);
-            j += 4;
-        }
-        scalar_lanes(arow, b1, b2, orow, j);
-    }
-}
-
-/// Output lanes `j..j + 8V` of one row with `2V` AVX-512 accumulators in registers.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-#[inline]
-fn tile_avx512<const V: usize>(arow: &[C], b1: &[f64], b2: &[f64], orow: &mut [f64], j: usize) {
-    use std::arch::x86_64::*;
-    let len = orow.len();
-    assert!(j + 8 * V <= len && b1.len() >= arow.len() * len && b2.len() >= arow.len() * len);
-    let mut s1 = [_mm512_setzero_pd(); V];
-    let mut s2 = [_mm512_setzero_pd(); V];
-    for (p, x) in arow.iter().enumerate() {
-        if x.re == 0.0 && x.im == 0.0 {
-            continue;
-        }
-        let (xr, xi) = (_mm512_set1_pd(x.re), _mm512_set1_pd(x.im));
-        let at = p * len + j;
-        for v in 0..V {
-            // SAFETY: at + 8v + 7 < (p + 1) * len <= b1.len(), b2.len() (asserted above).
-            unsafe {
-                let y1 = _mm512_loadu_pd(b1.as_ptr().add(at + 8 * v));
-                let y2 = _mm512_loadu_pd(b2.as_ptr().add(at + 8 * v));
-                s1[v] = _mm512_fmadd_pd(xr, y1, s1[v]);
-                s2[v] = _mm512_fmadd_pd(xi, y2, s2[v]);
+        $(#[$doc])*
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $feat)]
+        fn $body(a: &[C], b1: &[f64], b2: &[f64], out: &mut [f64], m: usize, k: usize, len: usize) {
+            for (i, orow) in out[..m * len].chunks_exact_mut(len).enumerate() {
+                let arow = &a[i * k..(i + 1) * k];
+                let mut j = 0;
+                while j + 4 * $w <= len {
+                    $tile::<4>(arow, b1, b2, orow, j);
+                    j += 4 * $w;
+                }
+                if j + 2 * $w <= len {
+                    $tile::<2>(arow, b1, b2, orow, j);
+                    j += 2 * $w;
+                }
+                if j + $w <= len {
+                    $tile::<1>(arow, b1, b2, orow, j);
+                    j += $w;
+                }
+                $(
+                    if j + 4 <= len {
+                        $small::<1>(arow, b1, b2, orow, j);
+                        j += 4;
+                    }
+                )?
+                scalar_lanes(arow, b1, b2, orow, j);
             }
         }
-    }
-    for v in 0..V {
-        // SAFETY: j + 8v + 7 < len (asserted above).
-        unsafe {
-            _mm512_storeu_pd(
-                orow.as_mut_ptr().add(j + 8 * v),
-                _mm512_add_pd(s1[v], s2[v]),
-            )
-        };
-    }
+    };
 }
 
-/// [`body_portable`] on AVX-512: tiles of 32, 16 and 8 lanes, then AVX2's 4-lane tile and
-/// the scalar tail.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx2,fma")]
-fn body_avx512(a: &[C], b1: &[f64], b2: &[f64], out: &mut [f64], m: usize, k: usize, len: usize) {
-    for (i, orow) in out[..m * len].chunks_exact_mut(len).enumerate() {
-        let arow = &a[i * k..(i + 1) * k];
-        let mut j = 0;
-        while j + 32 <= len {
-            tile_avx512::<4>(arow, b1, b2, orow, j);
-            j += 32;
-        }
-        if j + 16 <= len {
-            tile_avx512::<2>(arow, b1, b2, orow, j);
-            j += 16;
-        }
-        if j + 8 <= len {
-            tile_avx512::<1>(arow, b1, b2, orow, j);
-            j += 8;
-        }
-        if j + 4 <= len {
-            tile_avx2::<1>(arow, b1, b2, orow, j);
-            j += 4;
-        }
-        scalar_lanes(arow, b1, b2, orow, j);
-    }
-}
+simd_body!(
+    /// [`body_portable`] on AVX2 + FMA: tiles of 16, 8 and 4 lanes, then the scalar tail.
+    body_avx2, tile_avx2, "avx2,fma", 4,
+    _mm256_setzero_pd, _mm256_set1_pd, _mm256_loadu_pd, _mm256_fmadd_pd, _mm256_add_pd,
+    _mm256_storeu_pd);
+simd_body!(
+    /// [`body_portable`] on AVX-512: tiles of 32, 16 and 8 lanes, AVX2's 4-lane tile, then
+    /// the scalar tail.
+    body_avx512, tile_avx512, "avx512f,avx2,fma", 8,
+    _mm512_setzero_pd, _mm512_set1_pd, _mm512_loadu_pd, _mm512_fmadd_pd, _mm512_add_pd,
+    _mm512_storeu_pd, small = tile_avx2);
 
 /// Which build of the GEMM body this CPU runs (detected once; `CVC_GEMM=portable|avx2`
 /// forces a slower one, to compare them).
