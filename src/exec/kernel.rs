@@ -581,10 +581,10 @@ pub fn sector_apply(
     sector_apply_transposed(table, offs, data_t, conj, inp, out, rest)
 }
 
-/// `out = T^H inp` for a sector map: per block `y = B^H x = sum_row x[row] conj(B[row][..])`
-/// (row axpys on the block gathered into `scratch`, at least `2c` long), scattered back.
-#[inline(always)]
-fn sector_adjoint_impl(
+/// `out = T^H inp` for a sector map: per block `y = B^H x = sum_row x[row] conj(B[row][..])`,
+/// which is [`sector_apply_transposed`] on the untransposed blocks with `conj` flipped (the
+/// same row axpys).
+pub fn sector_adjoint(
     table: &SectorTable,
     offs: &SectorOffsets,
     data: &[C],
@@ -593,26 +593,7 @@ fn sector_adjoint_impl(
     out: &mut [C],
     scratch: &mut [C],
 ) {
-    for &base in &offs.bases {
-        for &(start, size, doff) in &table.blocks {
-            let el = &offs.elem[start..start + size];
-            let blk = &data[doff..doff + size * size];
-            let (x, rest) = scratch.split_at_mut(size);
-            let y = &mut rest[..size];
-            gather(inp, base, el, x);
-            y.fill(C::new(0.0, 0.0));
-            for (row, xv) in blk.chunks_exact(size).zip(x.iter()) {
-                if conj {
-                    axpy(*xv, row, y);
-                } else {
-                    axpy_conj(*xv, row, y);
-                }
-            }
-            for (yv, &ei) in y.iter().zip(el) {
-                out[base + ei] = *yv;
-            }
-        }
-    }
+    sector_apply_transposed(table, offs, data, !conj, inp, out, scratch)
 }
 
 /// Block weights `W[row][col] = sum conj(gout[row]) psi[col]` in the layout of the data
@@ -694,9 +675,6 @@ dispatch!(
 dispatch!(
     /// `out = T inp` for a sector map given its transposed blocks (see [`sector_transpose`]).
     sector_apply_transposed => sector_apply_transposed_impl(table: &SectorTable, offs: &SectorOffsets, data_t: &[C], conj: bool, inp: &[C], out: &mut [C], scratch: &mut [C]));
-dispatch!(
-    /// `out = T^H inp` for a sector map.
-    sector_adjoint => sector_adjoint_impl(table: &SectorTable, offs: &SectorOffsets, data: &[C], conj: bool, inp: &[C], out: &mut [C], scratch: &mut [C]));
 dispatch!(
     /// Block weights `W[row][col] = sum conj(gout[row]) psi[col]` in the layout of the data.
     sector_weights => sector_weights_impl(table: &SectorTable, offs: &SectorOffsets, gout: &[C], psi: &[C], w: &mut [C], scratch: &mut [C]));
@@ -873,7 +851,7 @@ mod tests {
                 sector_apply_transposed_impl(&t, &offs, &data_t, conj, &inp, &mut b, &mut ks2);
                 assert_eq!(bits(&a), bits(&b));
                 sector_adjoint(&t, &offs, &data, conj, &gout, &mut a, &mut ks);
-                sector_adjoint_impl(&t, &offs, &data, conj, &gout, &mut b, &mut ks2);
+                sector_apply_transposed_impl(&t, &offs, &data, !conj, &gout, &mut b, &mut ks2);
                 assert_eq!(bits(&a), bits(&b));
                 let contracted = contract(&data, &inp[..t.data_len], conj);
                 let baseline = contract_impl(&data, &inp[..t.data_len], conj);
