@@ -29,10 +29,27 @@ enum DialectArg {
     Cv,
 }
 
+/// The circuit file and how to compile it (`cvc run`, `cvc grad`, `cvc bench`).
+#[derive(clap::Args)]
+struct CircuitArgs {
+    file: PathBuf,
+    /// Overrides the file's `cutoff_dim`.
+    #[arg(long)]
+    cutoff: Option<usize>,
+    #[arg(long, value_enum, default_value = "human")]
+    format: Format,
+    #[arg(long, value_enum)]
+    dialect: Option<DialectArg>,
+    /// Refuse circuits whose buffers (kept states, matrices) exceed this many bytes.
+    #[arg(long, default_value_t = 1 << 30)]
+    max_bytes: usize,
+}
+
 /// Arguments shared by `cvc run` and `cvc grad`.
 #[derive(clap::Args)]
 struct RunArgs {
-    file: PathBuf,
+    #[command(flatten)]
+    circuit: CircuitArgs,
     /// `NAME=v1,v2,...` (row-major); inputs not given are 0.
     #[arg(long = "input", value_name = "NAME=VALUES")]
     inputs: Vec<String>,
@@ -42,9 +59,6 @@ struct RunArgs {
     /// Seed of the ChaCha8 generator that draws params from their `~ init` (without --params).
     #[arg(long, default_value_t = 0)]
     init_seed: u64,
-    /// Overrides the file's `cutoff_dim`.
-    #[arg(long)]
-    cutoff: Option<usize>,
     /// Estimate outputs and mode statistics from N simulated measurement outcomes each
     /// (homodyne for quadratures, photon counting for N); the Jacobian stays exact.
     #[arg(long)]
@@ -55,22 +69,13 @@ struct RunArgs {
     /// `NAME=v` for a free `{parameter}` of an .xbb file.
     #[arg(long = "bind", value_name = "NAME=VALUE")]
     binds: Vec<String>,
-    #[arg(long, value_enum, default_value = "human")]
-    format: Format,
-    #[arg(long, value_enum)]
-    dialect: Option<DialectArg>,
-    /// Refuse circuits whose buffers (kept states, matrices) exceed this many bytes.
-    #[arg(long, default_value_t = 1 << 30)]
-    max_bytes: usize,
 }
 
 /// Arguments of `cvc bench`.
 #[derive(clap::Args)]
 struct BenchArgs {
-    file: PathBuf,
-    /// Overrides the file's `cutoff_dim`.
-    #[arg(long)]
-    cutoff: Option<usize>,
+    #[command(flatten)]
+    circuit: CircuitArgs,
     /// Inputs per batched forward + gradient.
     #[arg(long, default_value_t = 8)]
     batch: usize,
@@ -80,12 +85,6 @@ struct BenchArgs {
     /// Seed of the params (`~ init`) and of the random inputs.
     #[arg(long, default_value_t = 0)]
     init_seed: u64,
-    #[arg(long, value_enum, default_value = "human")]
-    format: Format,
-    #[arg(long, value_enum)]
-    dialect: Option<DialectArg>,
-    #[arg(long, default_value_t = 1 << 30)]
-    max_bytes: usize,
 }
 
 #[derive(Subcommand)]
@@ -170,13 +169,9 @@ fn print_diags(c: &cvc::Checked, format: Format, color: bool) {
 }
 
 /// The file's IR; on errors in the file, renders them (as `cvc check` does) and exits 1.
-fn compile_or_exit(
-    file: &std::path::Path,
-    dialect: Option<DialectArg>,
-    max_bytes: usize,
-) -> cvc::ir::program::Program {
+fn compile_or_exit(a: &CircuitArgs) -> cvc::ir::program::Program {
     let color = render::use_color(std::io::stderr().is_terminal());
-    let c = cvc::check(file, &options(dialect, max_bytes as u64));
+    let c = cvc::check(&a.file, &options(a.dialect, a.max_bytes as u64));
     for d in c.diagnostics.iter().filter(|d| d.is_error()) {
         eprint!("{}", render::render(d, &c.sources, color));
     }
@@ -189,22 +184,22 @@ fn compile_or_exit(
 /// `cvc bench`: exit 0 on success, 1 on errors in the file or the flags.
 fn bench_command(a: BenchArgs) -> anyhow::Result<()> {
     use cvc::exec::bench::{bench_program, BenchOptions};
-    let program = compile_or_exit(&a.file, a.dialect, a.max_bytes);
+    let program = compile_or_exit(&a.circuit);
     let opts = BenchOptions {
-        cutoff: a.cutoff,
+        cutoff: a.circuit.cutoff,
         batch: a.batch,
         samples: a.samples,
         seed: a.init_seed,
-        max_bytes: a.max_bytes,
+        max_bytes: a.circuit.max_bytes,
         ..BenchOptions::default()
     };
     match bench_program(&program, &opts) {
-        Ok(r) => match a.format {
+        Ok(r) => match a.circuit.format {
             Format::Json => println!("{}", r.to_json()),
             Format::Human => print!("{}", r.to_text()),
         },
         Err(e) => {
-            eprintln!("error: {}: {e}", a.file.display());
+            eprintln!("error: {}: {e}", a.circuit.file.display());
             std::process::exit(1);
         }
     }
@@ -214,16 +209,16 @@ fn bench_command(a: BenchArgs) -> anyhow::Result<()> {
 /// `cvc run` / `cvc grad`: exit 0 on success, 1 on errors in the file or the flags.
 fn run_command(a: RunArgs, grad: bool) -> anyhow::Result<()> {
     use cvc::exec::cli::{parse_assignment, run_program, RunOptions};
-    let program = compile_or_exit(&a.file, a.dialect, a.max_bytes);
+    let program = compile_or_exit(&a.circuit);
     let fail = |e: &dyn std::fmt::Display| -> ! {
         eprintln!("error: {e}");
         std::process::exit(1);
     };
     let mut opts = RunOptions {
         init_seed: a.init_seed,
-        cutoff: a.cutoff,
+        cutoff: a.circuit.cutoff,
         grad,
-        max_bytes: Some(a.max_bytes),
+        max_bytes: Some(a.circuit.max_bytes),
         shots: a.shots,
         shot_seed: a.shot_seed,
         ..RunOptions::default()
@@ -246,7 +241,7 @@ fn run_command(a: RunArgs, grad: bool) -> anyhow::Result<()> {
         }
     }
     let report = run_program(&program, &opts).unwrap_or_else(|e| fail(&e));
-    match a.format {
+    match a.circuit.format {
         Format::Json => println!("{}", serde_json::to_string_pretty(&report.to_json())?),
         Format::Human => print!("{}", report.to_text()),
     }

@@ -524,24 +524,30 @@ fn fused_gates_and_product_prefix_keep_values_and_gradients() {
     for (a, b) in jac.iter().zip(&jac_m) {
         assert!((a - b).abs() < 1e-10, "pure {a} vs mixed {b}");
     }
-    let n_out = out.len();
+    assert_jacobian_matches_fd(&mut pure, &params, &x, &jac, "");
+}
+
+/// Every `jac[i * P + j] = d out[i] / d param[j]` against central finite differences
+/// (h = 1e-5) of `c`'s outputs at `x`, re-binding `params` around each param.
+fn assert_jacobian_matches_fd(c: &mut Circuit, params: &[f64], x: &[f64], jac: &[f64], what: &str) {
+    let (n_out, np) = (c.output_len(), params.len());
     let h = 1e-5;
-    for j in 0..12 {
-        let mut p = params.clone();
+    for j in 0..np {
+        let mut p = params.to_vec();
         let mut f = |v: f64| {
             p[j] = v;
-            pure.bind_params(&p).expect("bind");
+            c.bind_params(&p).expect("bind");
             let mut o = vec![0.0; n_out];
-            pure.eval(&x, &mut o).expect("eval");
+            c.eval(x, &mut o).expect("eval");
             o
         };
         let (up, dn) = (f(params[j] + h), f(params[j] - h));
         for i in 0..n_out {
             let fd = (up[i] - dn[i]) / (2.0 * h);
-            let an = jac[i * 12 + j];
+            let an = jac[i * np + j];
             assert!(
                 (fd - an).abs() < 1e-6 * (1.0 + fd.abs()),
-                "out {i} wrt th[{j}]: fd {fd} vs reverse {an}"
+                "{what} out {i} wrt th[{j}]: fd {fd} vs reverse {an}"
             );
         }
     }
@@ -933,27 +939,8 @@ fn gaussian_preparation_then_gates_gradients_match_finite_differences() {
         let mut out = vec![0.0; n_out];
         let mut jac = vec![0.0; n_out * 3];
         c.jacobian(&[], &mut out, &mut jac, None).unwrap();
-        let h = 1e-5;
-        for j in 0..3 {
-            let mut p = params;
-            let mut f = |x: f64| {
-                p[j] = x;
-                c.bind_params(&p).unwrap();
-                let mut o = vec![0.0; n_out];
-                c.eval(&[], &mut o).unwrap();
-                o
-            };
-            let (up, dn) = (f(params[j] + h), f(params[j] - h));
-            for i in 0..n_out {
-                let fd = (up[i] - dn[i]) / (2.0 * h);
-                let an = jac[i * 3 + j];
-                assert!(
-                    (fd - an).abs() < 1e-6 * (1.0 + fd.abs()),
-                    "{what} out {i} wrt th[{j}]: fd {fd} vs reverse {an}"
-                );
-                assert!(an.is_finite());
-            }
-        }
+        assert!(jac.iter().all(|v| v.is_finite()), "{what}");
+        assert_jacobian_matches_fd(&mut c, &params, &[], &jac, what);
     }
 }
 

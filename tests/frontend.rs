@@ -358,20 +358,28 @@ fn every_fixture_reports_its_code_at_its_place() {
             code.starts_with('E'),
             "{file_name}: error iff E code"
         );
-        let rendered: String = c
-            .diagnostics
-            .iter()
-            .map(|d| render::render(d, &c.sources, false))
-            .collect();
+        let rendered = render_plain(&c.diagnostics, &c.sources);
         assert!(
             !rendered.contains('\u{1b}'),
             "no colour codes when colour is off"
         );
-        let mut settings = insta::Settings::clone_current();
-        settings.set_snapshot_path("snapshots");
-        settings.set_prepend_module_to_snapshot(false);
-        settings.bind(|| insta::assert_snapshot!(file_name.replace('.', "_"), rendered));
+        assert_fixture_snapshot(&file_name, rendered);
     }
+}
+
+/// Diagnostics rendered as `cvc check` prints them, without colour.
+fn render_plain(ds: &[cvc::diag::Diagnostic], sources: &cvc::source::SourceMap) -> String {
+    ds.iter()
+        .map(|d| render::render(d, sources, false))
+        .collect()
+}
+
+/// `rendered` against `tests/snapshots/<fixture file name, dots as underscores>.snap`.
+fn assert_fixture_snapshot(file_name: &str, rendered: String) {
+    let mut settings = insta::Settings::clone_current();
+    settings.set_snapshot_path("snapshots");
+    settings.set_prepend_module_to_snapshot(false);
+    settings.bind(|| insta::assert_snapshot!(file_name.replace('.', "_"), rendered));
 }
 
 #[test]
@@ -457,14 +465,7 @@ fn simulate_fixtures_report_their_code_at_their_place() {
         assert_eq!(json["column"], J::from(col), "{file_name}: {json}");
         assert!(!first.is_error());
         assert!(docs.contains(&format!("## {code}")), "docs lack {code}");
-        let rendered: String = ds
-            .iter()
-            .map(|d| render::render(d, &c.sources, false))
-            .collect();
-        let mut settings = insta::Settings::clone_current();
-        settings.set_snapshot_path("snapshots");
-        settings.set_prepend_module_to_snapshot(false);
-        settings.bind(|| insta::assert_snapshot!(file_name.replace('.', "_"), rendered));
+        assert_fixture_snapshot(file_name, render_plain(&ds, &c.sources));
     }
 }
 

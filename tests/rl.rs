@@ -881,6 +881,13 @@ fn photonic_run_is_repeatable_across_jobs_and_resume() {
     }
 }
 
+/// The error of a training run that must be refused (`why` names the case on failure).
+fn refused(cfg: &Config, run: &std::path::Path, why: &str) -> String {
+    train::train(cfg, run, &RunOptions::default(), &NoProgress)
+        .expect_err(why)
+        .to_string()
+}
+
 #[test]
 fn bad_policy_and_environment_settings_are_refused() {
     let run = tmpdir("badcfg");
@@ -888,9 +895,7 @@ fn bad_policy_and_environment_settings_are_refused() {
         logits: "policy".into(),
         ..photonic_cfg(1, 1)
     };
-    let e = train::train(&cfg, &run, &RunOptions::default(), &NoProgress)
-        .expect_err("no such output")
-        .to_string();
+    let e = refused(&cfg, &run, "no such output");
     assert!(e.contains("has no output `policy`"), "{e}");
     let circuit = run.with_extension("cv");
     std::fs::write(&circuit, "name broken\nversion 1.0\nDgate(0.1 | 0\n").expect("write");
@@ -898,17 +903,13 @@ fn bad_policy_and_environment_settings_are_refused() {
         circuit: circuit.display().to_string(),
         ..photonic_cfg(1, 1)
     };
-    let e = train::train(&cfg, &run, &RunOptions::default(), &NoProgress)
-        .expect_err("does not compile")
-        .to_string();
+    let e = refused(&cfg, &run, "does not compile");
     assert!(e.contains("does not compile"), "{e}");
     let cfg = Config {
         env: "mountaincar".into(),
         ..small_cfg(1, 1)
     };
-    let e = train::train(&cfg, &run, &RunOptions::default(), &NoProgress)
-        .expect_err("unknown env")
-        .to_string();
+    let e = refused(&cfg, &run, "unknown env");
     assert!(e.contains("unknown environment `mountaincar`"), "{e}");
     let cfg = Config {
         policy: "mlp:x".into(),
@@ -918,9 +919,7 @@ fn bad_policy_and_environment_settings_are_refused() {
     // A directory that already holds a run is never overwritten.
     train::train(&small_cfg(1, 3), &run, &RunOptions::default(), &NoProgress).expect("run");
     let before = csv_rows(&run, 0);
-    let e = train::train(&small_cfg(1, 5), &run, &RunOptions::default(), &NoProgress)
-        .expect_err("existing run")
-        .to_string();
+    let e = refused(&small_cfg(1, 5), &run, "existing run");
     assert!(e.contains("already holds a training run"), "{e}");
     assert_eq!(csv_rows(&run, 0), before);
     let _ = std::fs::remove_dir_all(run);

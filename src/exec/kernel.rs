@@ -164,13 +164,12 @@ fn cj(z: C, conj: bool) -> C {
     }
 }
 
-/// `sum_k op(u_k) x_k` with `op` = identity or conj (`CJ`), on interleaved reals in eight
-/// lanes: `p[j] += u[j] x[j]` and `q[j] += u[j] x[j ^ 1]` by fused multiply-adds (LLVM turns
-/// the lane arrays into AVX2 registers and `x[j ^ 1]` into an in-register swap), then
-/// `u x = (sum_even p - sum_odd p) + i sum q` and `conj(u) x = sum p + i (sum_even q -
-/// sum_odd q)`, each in one fixed order, so the result does not depend on the build.
+/// `sum_k conj(u_k) x_k` on interleaved reals in eight lanes: `p[j] += u[j] x[j]` and
+/// `q[j] += u[j] x[j ^ 1]` by fused multiply-adds (LLVM turns the lane arrays into AVX2
+/// registers and `x[j ^ 1]` into an in-register swap), then `sum p + i (sum_even q -
+/// sum_odd q)` in one fixed order, so the result does not depend on the build.
 #[inline(always)]
-fn dot<const CJ: bool>(u: &[C], x: &[C]) -> C {
+fn dot_conj(u: &[C], x: &[C]) -> C {
     let n = u.len().min(x.len());
     let (u, x) = (as_f64(&u[..n]), as_f64(&x[..n]));
     let (mut p, mut q) = ([0.0f64; 8], [0.0f64; 8]);
@@ -189,15 +188,11 @@ fn dot<const CJ: bool>(u: &[C], x: &[C]) -> C {
     }
     let even = |v: &[f64; 8]| (v[0] + v[2]) + (v[4] + v[6]);
     let odd = |v: &[f64; 8]| (v[1] + v[3]) + (v[5] + v[7]);
-    if CJ {
-        C::new(even(&p) + odd(&p), even(&q) - odd(&q))
-    } else {
-        C::new(even(&p) - odd(&p), even(&q) + odd(&q))
-    }
+    C::new(even(&p) + odd(&p), even(&q) - odd(&q))
 }
 
 /// `out[j] = fma(direct[j % 2], v[j], fma(swapped[j % 2], v[j ^ 1], out[j]))` on
-/// interleaved reals, in eight-lane chunks (see [`dot`]): every complex axpy below is this
+/// interleaved reals, in eight-lane chunks (see [`dot_conj`]): every complex axpy below is this
 /// with the right coefficients.
 #[inline(always)]
 fn axpy_lanes(direct: [f64; 2], swapped: [f64; 2], v: &[C], out: &mut [C]) {
@@ -439,7 +434,7 @@ fn dense_weights_banded_impl(
             for n in m.saturating_sub(band)..(m + band + 1).min(c) {
                 let prow = &pb[n * s..(n + 1) * s];
                 w[m * c + n] += if s >= 8 {
-                    dot::<true>(grow, prow)
+                    dot_conj(grow, prow)
                 } else {
                     // Too short for lanes (the last axis: s = 1).
                     grow.iter().zip(prow).map(|(x, y)| x.conj() * y).sum()

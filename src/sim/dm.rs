@@ -451,13 +451,7 @@ pub fn apply_op(sim: &mut Simulator, dm: &mut DensityMatrix, op: &SimOp) -> Resu
                     super::gaussian::Step::Thermal { mode, nbar } => {
                         prepare_mode_dm(dm, op.modes[mode], &thermal_rho(nbar, c)?)?;
                     }
-                    super::gaussian::Step::Gate(f) => {
-                        let modes: Vec<usize> = f.modes[..f.gate.num_modes()]
-                            .iter()
-                            .map(|&k| op.modes[k])
-                            .collect();
-                        apply_gate(sim, dm, &f.gate, &modes, Which::U)?;
-                    }
+                    super::gaussian::Step::Gate(f) => apply_factor(sim, dm, &f, &op.modes)?,
                 }
             }
             return Ok(());
@@ -477,11 +471,7 @@ pub fn apply_op(sim: &mut Simulator, dm: &mut DensityMatrix, op: &SimOp) -> Resu
                 gaussian_transform::decompose(a, m, vacuum, tol)?
             };
             for f in factors {
-                let modes: Vec<usize> = f.modes[..f.gate.num_modes()]
-                    .iter()
-                    .map(|&k| op.modes[k])
-                    .collect();
-                apply_gate(sim, dm, &f.gate, &modes, Which::U)?;
+                apply_factor(sim, dm, &f, &op.modes)?;
             }
             return Ok(());
         }
@@ -502,6 +492,21 @@ pub fn apply_op(sim: &mut Simulator, dm: &mut DensityMatrix, op: &SimOp) -> Resu
     }
     let g = Gate::from_name(name, &op.params)?;
     apply_gate(sim, dm, &g, &op.modes, Which::U)
+}
+
+/// One factor of a decomposition (Interferometer, GaussianTransform, Gaussian) on the op's
+/// modes: the factor's mode indices are positions in `op_modes`.
+fn apply_factor(
+    sim: &mut Simulator,
+    dm: &mut DensityMatrix,
+    f: &interferometer::Factor,
+    op_modes: &[usize],
+) -> Result<(), SimError> {
+    let modes: Vec<usize> = f.modes[..f.gate.num_modes()]
+        .iter()
+        .map(|&k| op_modes[k])
+        .collect();
+    apply_gate(sim, dm, &f.gate, &modes, Which::U)
 }
 
 /// A pure state from a ket, for mixing pure and mixed runs.

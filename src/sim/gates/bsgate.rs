@@ -5,7 +5,7 @@
 //! `W = [[cos t, -e^{-i phi} sin t], [e^{i phi} sin t, cos t]]` (see [`super::passive`]).
 
 use super::passive::{self, W2};
-use super::{SectorTable, I};
+use super::{SectorKind, SectorTable, I};
 use num_complex::Complex64 as C;
 
 /// The mode matrix W(theta, phi).
@@ -24,6 +24,7 @@ fn real_w(theta: f64) -> [[f64; 2]; 2] {
 /// Multiply sector data by the phases `e^{i phi (n - q)}`: `B(theta, phi) = R1(phi) B(theta, 0)
 /// R1(-phi)` with R1 the rotation of the second mode.
 fn phase(phi: f64, table: &SectorTable, out: &mut [C]) {
+    assert_eq!(table.kind, SectorKind::Sum, "BSgate uses n0 + n1 sectors");
     if phi == 0.0 {
         return;
     }
@@ -41,25 +42,18 @@ fn phase(phi: f64, table: &SectorTable, out: &mut [C]) {
     };
     for k in 0..c {
         let z = C::from_polar(1.0, phi * k as f64);
-        ph[c - 1 + k] = z;
         ph[c - 1 - k] = z.conj();
+        ph[c - 1 + k] = z; // k = 0: e^0 = 1 + 0i itself, not its conjugate 1 - 0i
     }
     for sec in &table.sectors {
         for i in 0..sec.len {
-            let n = sec.state(i).1;
+            // In an n0 + n1 sector the second mode's number falls by one per state, so
+            // n - q = j - i along the row: one contiguous run of the table.
+            debug_assert_eq!(sec.state(i).1 + i, sec.n1_lo);
             let row = &mut out[sec.start + i * sec.len..sec.start + (i + 1) * sec.len];
-            if sec.step1 == -1 {
-                debug_assert_eq!(n + i, sec.n1_lo);
-                // n - q = j - i along the row: one contiguous run of the table.
-                let run = &ph[c - 1 - i..c - 1 - i + sec.len];
-                for (z, p) in row.iter_mut().zip(run) {
-                    *z *= p;
-                }
-            } else {
-                for (j, z) in row.iter_mut().enumerate() {
-                    // n, q < c, so the index lies in 0 ..= 2c - 2.
-                    *z *= ph[c - 1 + n - sec.state(j).1];
-                }
+            let run = &ph[c - 1 - i..c - 1 - i + sec.len];
+            for (z, p) in row.iter_mut().zip(run) {
+                *z *= p;
             }
         }
     }
