@@ -304,13 +304,18 @@ fn blackbird_corpus_lowers_to_blackbirds_op_lists() {
 
 // ---------------------------------------------------------------- one fixture per code
 
-fn error_fixtures() -> Vec<PathBuf> {
-    let mut v: Vec<PathBuf> = std::fs::read_dir(Path::new(FIX).join("errors"))
-        .expect("errors dir")
+/// The files of fixture folder `sub`, sorted.
+fn fixtures_in(sub: &str) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(Path::new(FIX).join(sub))
+        .unwrap_or_else(|e| panic!("{sub}: {e}"))
         .filter_map(|e| e.ok().map(|e| e.path()))
         .collect();
     v.sort();
     v
+}
+
+fn error_fixtures() -> Vec<PathBuf> {
+    fixtures_in("errors")
 }
 
 /// `# expect: CODE at LINE:COL` on the first line of each fixture.
@@ -433,12 +438,7 @@ fn docs_list_every_code_and_fixtures_cover_them() {
 
 /// Fixtures of the `--simulate` lint (W0011), which `check` alone does not run.
 fn simulate_fixtures() -> Vec<PathBuf> {
-    let mut v: Vec<PathBuf> = std::fs::read_dir(Path::new(FIX).join("simulate"))
-        .expect("simulate dir")
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .collect();
-    v.sort();
-    v
+    fixtures_in("simulate")
 }
 
 #[test]

@@ -136,10 +136,10 @@ impl Circuit {
                 let psi_in = &self.states[i * len..(i + 1) * len];
                 let derivs = gate.need_grad && (!gate.input_dep || self.input_derivs);
                 // A phase argument's derivative in closed form (below), once the adjoint
-                // application has given the input cotangent: never for the first kernel,
-                // whose adjoint is not computed.
+                // application has given the input cotangent (computed for the first kernel
+                // too when it needs it); its derivative matrix is never built.
                 let phase = match (k.shape, gate.def.phase_arg) {
-                    (KShape::Sector { offs, .. }, Some(j)) if derivs && i > 0 && gate.live[j] => {
+                    (KShape::Sector { offs, .. }, Some(j)) if derivs && gate.live[j] => {
                         Some((j, self.tables.offsets[offs].stride_b))
                     }
                     _ => None,
@@ -151,7 +151,7 @@ impl Circuit {
                     let skip = phase.map(|(j, _)| j);
                     add_arg_derivs(gate, &self.mats, w, k.conj, skip, &mut self.adj);
                 }
-                if i == 0 {
+                if i == 0 && phase.is_none() {
                     break;
                 }
                 let (g, g2, ks) = (&self.g, &mut self.g2, &mut self.ks);
@@ -173,6 +173,9 @@ impl Circuit {
                     let d = number_overlap_im(&self.geom, sb, g2, psi_in)
                         - number_overlap_im(&self.geom, sb, g, psi_out);
                     self.adj[gate.args[j] as usize] += if k.conj { -d } else { d };
+                }
+                if i == 0 {
+                    break;
                 }
                 std::mem::swap(&mut self.g, &mut self.g2);
             }

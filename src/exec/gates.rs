@@ -52,7 +52,8 @@ pub struct GateDef {
     pub preparation: bool,
     /// A two-mode gate's phase argument `phi` with `U(.., phi) = R_b(phi) U(.., 0) R_b(-phi)`,
     /// `R_b` the rotation of its second mode: `dU/dphi = i [N_b, U]`, a closed form the
-    /// reverse pass uses instead of contracting a derivative matrix (see `exec::adjoint`).
+    /// reverse pass always uses (see `exec::adjoint`), so `build` need not fill that
+    /// argument's derivative matrix.
     pub phase_arg: Option<usize>,
 }
 
@@ -125,10 +126,9 @@ fn b_vgate(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
 fn b_bsgate(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
     match d {
         None => g::bsgate::matrix(a[0], a[1], x.sim_sum, u),
-        Some(d) => {
-            let (dt, dp) = split2(d, u.len());
-            g::bsgate::d_matrix(a[0], a[1], x.sim_sum, u, dt, dp)
-        }
+        // The phi slot stays unused: the reverse pass takes dU/dphi in closed form
+        // (`GateDef::phase_arg`).
+        Some(d) => g::bsgate::d_matrix_theta(a[0], a[1], x.sim_sum, u, &mut d[..u.len()]),
     }
 }
 

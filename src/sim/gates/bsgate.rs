@@ -66,15 +66,9 @@ pub fn matrix(theta: f64, phi: f64, table: &SectorTable, out: &mut [C]) {
     phase(phi, table, out);
 }
 
-/// U into `u`, dU/dtheta into `d_theta`, dU/dphi into `d_phi` (all sector data).
-pub fn d_matrix(
-    theta: f64,
-    phi: f64,
-    table: &SectorTable,
-    u: &mut [C],
-    d_theta: &mut [C],
-    d_phi: &mut [C],
-) {
+/// U into `u` and dU/dtheta into `d_theta` (sector data): what a caller that takes the phase
+/// derivative in closed form (`dU/dphi = i [N_1, U]`, the executor's reverse pass) needs.
+pub fn d_matrix_theta(theta: f64, phi: f64, table: &SectorTable, u: &mut [C], d_theta: &mut [C]) {
     let (s, c) = theta.sin_cos();
     passive::matrix_real(
         &real_w(theta),
@@ -85,6 +79,18 @@ pub fn d_matrix(
     );
     phase(phi, table, u);
     phase(phi, table, d_theta);
+}
+
+/// U into `u`, dU/dtheta into `d_theta`, dU/dphi into `d_phi` (all sector data).
+pub fn d_matrix(
+    theta: f64,
+    phi: f64,
+    table: &SectorTable,
+    u: &mut [C],
+    d_theta: &mut [C],
+    d_phi: &mut [C],
+) {
+    d_matrix_theta(theta, phi, table, u, d_theta);
     // dB/dphi = i (n - q) B
     for sec in &table.sectors {
         for i in 0..sec.len {
