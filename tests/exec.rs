@@ -216,6 +216,7 @@ mod random_programs {
         let mut jac = vec![0.0; n_out * N_PARAMS];
         let mut jac_x = vec![0.0; n_out * 2];
         c.jacobian(x, &mut out, &mut jac, Some(&mut jac_x)).unwrap();
+        assert_closed_forms_match_matrices(prog, &opts, params, x, &jac, &jac_x);
         let h = 1e-5;
         let mut eval = |p: &[f64], xx: &[f64]| {
             c.bind_params(p).unwrap();
@@ -525,6 +526,88 @@ fn fused_gates_and_product_prefix_keep_values_and_gradients() {
         assert!((a - b).abs() < 1e-10, "pure {a} vs mixed {b}");
     }
     assert_jacobian_matches_fd(&mut pure, &params, &x, &jac, "");
+}
+
+/// The Jacobians (`jac` by params, `jac_x` by inputs) of `prog` compiled with `opts` equal,
+/// to rounding, those of the same circuit differentiated through derivative matrices and
+/// weights passes only (`closed_forms: false`): the closed forms of `exec::closed` against an
+/// independent route.
+fn assert_closed_forms_match_matrices(
+    prog: &cvc::ir::program::Program,
+    opts: &CompileOptions,
+    params: &[f64],
+    x: &[f64],
+    jac: &[f64],
+    jac_x: &[f64],
+) {
+    let opts = CompileOptions {
+        closed_forms: false,
+        ..opts.clone()
+    };
+    let mut c = Circuit::compile(prog, &opts).unwrap();
+    c.bind_params(params).unwrap();
+    let n_out = c.output_len();
+    let mut out = vec![0.0; n_out];
+    let mut mj = vec![0.0; jac.len()];
+    let mut mjx = vec![0.0; jac_x.len()];
+    let ji = if jac_x.is_empty() {
+        None
+    } else {
+        Some(&mut mjx[..])
+    };
+    c.jacobian(x, &mut out, &mut mj, ji).unwrap();
+    for (what, a, b) in [("param", jac, &mj), ("input", jac_x, &mjx)] {
+        let scale = 1.0 + b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for (i, (u, v)) in a.iter().zip(b.iter()).enumerate() {
+            assert!(
+                (u - v).abs() < 1e-11 * scale,
+                "{what} Jacobian entry {i}: closed form {u} vs derivative matrix {v}"
+            );
+        }
+    }
+}
+
+/// Closed-form derivatives (generators with the columns past the cutoff, conjugations,
+/// diagonal factors fused on either side, two-mode phases) at cutoffs from 1 up, pure and
+/// mixed, by params and inputs, against the derivative-matrix route.
+#[test]
+fn closed_form_derivatives_match_derivative_matrices_at_every_cutoff() {
+    let src = "name closed\nversion 1.0\ntarget fock (cutoff_dim=6)\n\ninput s[2]\n\
+               param th[14] ~ normal(0.0, 0.1)\n\n\
+               Sgate(0.3, 0) | 0\nDgate(s[0], 0.2) | 1\n\
+               BSgate(th[0], th[1]) | [0, 1]\nKgate(th[2]) | 0\nDgate(th[3], th[4]) | 0\n\
+               Rgate(th[5]) | 0\nRgate(th[6]) | 1\nSgate(th[7], th[8]) | 1\nKgate(th[9]) | 1\n\
+               Dgate(s[1] * th[10], 0.3) | 0\nBSgate(0.4, th[11]) | [1, 0]\n\
+               Sgate(th[12] + s[0], 0) | 0\nRgate(th[13]) | 1\n\n\
+               output y = [mean(X(0)), mean(P(1)), mean(N(0)), var(X(1)), mean(P(0))]\n";
+    let checked = cvc::check_source("closed.cv", src, &cvc::Options::default());
+    let prog = checked.program.expect("program");
+    let params: Vec<f64> = (0..14)
+        .map(|i| 0.4 * ((i as f64) * 1.3 + 0.2).sin())
+        .collect();
+    let x = [0.7, -0.5];
+    for cutoff in [1, 2, 3, 4, 7, 12] {
+        for mixed in [false, true] {
+            let opts = CompileOptions {
+                cutoff: Some(cutoff),
+                mixed,
+                ..CompileOptions::default()
+            };
+            let mut c = Circuit::compile(&prog, &opts).expect("compile");
+            c.bind_params(&params).expect("bind");
+            let n_out = c.output_len();
+            let mut out = vec![0.0; n_out];
+            let mut jac = vec![0.0; n_out * 14];
+            let mut jac_x = vec![0.0; n_out * 2];
+            c.jacobian(&x, &mut out, &mut jac, Some(&mut jac_x))
+                .expect("jacobian");
+            assert!(
+                jac.iter().any(|v| v.abs() > 1e-3),
+                "cutoff {cutoff}: a zero Jacobian"
+            );
+            assert_closed_forms_match_matrices(&prog, &opts, &params, &x, &jac, &jac_x);
+        }
+    }
 }
 
 /// Every `jac[i * P + j] = d out[i] / d param[j]` against central finite differences

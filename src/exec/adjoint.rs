@@ -4,7 +4,7 @@
 use crate::exec::compile::{check_len, one_axis, Circuit, GateInst, KShape, Tables};
 use crate::exec::kernel::{
     contract, dense_adjoint, dense_apply_prepared, dense_prepared_len, dense_weights, diag_apply,
-    diag_weights, number_overlap_im, sector_adjoint, sector_weights, Geometry,
+    diag_weights, group_weights, sector_adjoint, sector_weights, Geometry,
 };
 use crate::exec::ExecError;
 use crate::ir::tape::LeafGrads;
@@ -125,7 +125,7 @@ impl Circuit {
             &self.out_sched,
         );
         // Phase B: the circuit, last kernel first; the product-state prefix on mode vectors.
-        let len = self.geom.len;
+        let (len, c) = (self.geom.len, self.cutoff);
         let nk = self.kernels.len();
         let p = self.prefix.len;
         let fin = &self.states[nk * len..(nk + 1) * len];
@@ -134,45 +134,59 @@ impl Circuit {
                 let k = self.kernels[i];
                 let gate = &self.gates[k.gate];
                 let psi_in = &self.states[i * len..(i + 1) * len];
+                let psi_out = &self.states[(i + 1) * len..(i + 2) * len];
                 let derivs = gate.need_grad && (!gate.input_dep || self.input_derivs);
-                // A phase argument's derivative in closed form (below), once the adjoint
-                // application has given the input cotangent (computed for the first kernel
-                // too when it needs it); its derivative matrix is never built.
-                let phase = match (k.shape, gate.def.phase_arg) {
-                    (KShape::Sector { offs, .. }, Some(j)) if derivs && gate.live[j] => {
-                        Some((j, self.tables.offsets[offs].stride_b))
-                    }
-                    _ => None,
-                };
-                if derivs {
+                if derivs && gate.build_derivs {
                     let w = &mut self.w[..gate.len];
                     let ks = &mut self.ks;
                     kernel_weights(&self.geom, &self.tables, k.shape, &self.g, psi_in, w, ks);
-                    let skip = phase.map(|(j, _)| j);
-                    add_arg_derivs(gate, &self.mats, w, k.conj, skip, &mut self.adj);
+                    add_arg_derivs(gate, &self.mats, w, k.conj, &mut self.adj);
                 }
-                if i == 0 && phase.is_none() {
-                    break;
+                // Closed-form derivatives: the pair weights on `g_out` now, those on `g_in`
+                // once the adjoint application has made it (for the first kernel too when
+                // they need it).
+                let plan = gate.closed.filter(|_| derivs).map(|p| &self.closed[p]);
+                let s = match k.shape {
+                    KShape::Dense { s } | KShape::Diag { s } => s,
+                    KShape::Sector { offs, .. } => self.tables.offsets[offs].stride_b,
+                };
+                if let Some(pl) = plan {
+                    // Sides 0 and 1: (g_out, psi_in) and (g_out, psi_out).
+                    for (side, y) in [psi_in, psi_out].into_iter().enumerate() {
+                        let r = pl.side(side);
+                        let w = &mut self.pair_w[r.start * c..r.end * c];
+                        group_weights(&self.geom, s, &pl.groups[r], &self.g, y, w);
+                    }
                 }
-                let (g, g2, ks) = (&self.g, &mut self.g2, &mut self.ks);
-                let at = self.prep_at[i];
-                if let (KShape::Dense { s }, true) = (k.shape, at != usize::MAX) {
-                    // The adjoint's prepared matrices follow the forward ones.
-                    let plen = dense_prepared_len(self.cutoff);
-                    let pre = &self.prep[at + plen..at + 2 * plen];
-                    dense_apply_prepared(&self.geom, s, pre, g, g2, ks);
-                } else {
-                    let m = &self.mats[gate.u..gate.u + gate.len];
-                    kernel_adjoint(&self.geom, &self.tables, k.shape, m, k.conj, g, g2, ks);
+                let needs_g_in = plan.is_some_and(|pl| pl.needs_g_in());
+                if i > 0 || needs_g_in {
+                    let (g, g2, ks) = (&self.g, &mut self.g2, &mut self.ks);
+                    let at = self.prep_at[i];
+                    if let (KShape::Dense { s }, true) = (k.shape, at != usize::MAX) {
+                        // The adjoint's prepared matrices follow the forward ones.
+                        let plen = dense_prepared_len(self.cutoff);
+                        let pre = &self.prep[at + plen..at + 2 * plen];
+                        dense_apply_prepared(&self.geom, s, pre, g, g2, ks);
+                    } else {
+                        let m = &self.mats[gate.u..gate.u + gate.len];
+                        kernel_adjoint(&self.geom, &self.tables, k.shape, m, k.conj, g, g2, ks);
+                    }
                 }
-                if let Some((j, sb)) = phase {
-                    // dU/dphi = i [N_b, U]: Re <g_out, dU psi_in> = Re <g_out, i N_b psi_out>
-                    // - Re <U^H g_out, i N_b psi_in>, with psi_out the kept next state and
-                    // U^H g_out = g2 just computed; conj(U) (bra side) flips the sign.
-                    let psi_out = &self.states[(i + 1) * len..(i + 2) * len];
-                    let d = number_overlap_im(&self.geom, sb, g2, psi_in)
-                        - number_overlap_im(&self.geom, sb, g, psi_out);
-                    self.adj[gate.args[j] as usize] += if k.conj { -d } else { d };
+                if let Some(pl) = plan {
+                    if needs_g_in {
+                        let r = pl.side(2);
+                        let w = &mut self.pair_w[r.start * c..r.end * c];
+                        group_weights(&self.geom, s, &pl.groups[r], &self.g2, psi_in, w);
+                    }
+                    let mut coefs =
+                        self.coefs[pl.coef_at..pl.coef_at + pl.coef_len()].chunks_exact(c);
+                    for a in &pl.args {
+                        let mut d = 0.0;
+                        for (&gi, z) in a.groups.iter().zip(&mut coefs) {
+                            d += contract(z, &self.pair_w[gi * c..(gi + 1) * c], k.conj);
+                        }
+                        self.adj[a.node as usize] += d;
+                    }
                 }
                 if i == 0 {
                     break;
@@ -195,7 +209,7 @@ impl Circuit {
                     if gate.need_grad && (!gate.input_dep || self.input_derivs) {
                         let w = &mut self.w[..gate.len];
                         kernel_weights(&pre.geom, &self.tables, shape, gm, psi_in, w, &mut self.ks);
-                        add_arg_derivs(gate, &self.mats, w, k.conj, None, &mut self.adj);
+                        add_arg_derivs(gate, &self.mats, w, k.conj, &mut self.adj);
                     }
                     let m = &self.mats[gate.u..gate.u + gate.len];
                     let (tmp, ks) = (&mut pre.tmp, &mut self.ks);
@@ -262,19 +276,12 @@ fn kernel_adjoint(
     }
 }
 
-/// `adj[arg_j] += Re sum dA_j ∘ W` for every real argument `j` of `gate` but `skip` (an
-/// argument differentiated in closed form).
-fn add_arg_derivs(
-    gate: &GateInst,
-    mats: &[C],
-    w: &[C],
-    conj: bool,
-    skip: Option<usize>,
-    adj: &mut [f64],
-) {
+/// `adj[arg_j] += Re sum dA_j ∘ W` for every argument `j` of `gate` differentiated through
+/// its derivative matrix (`GateInst::by_matrix`).
+fn add_arg_derivs(gate: &GateInst, mats: &[C], w: &[C], conj: bool, adj: &mut [f64]) {
     let wl = gate.len;
     for (j, &arg) in gate.args.iter().enumerate() {
-        if !gate.live[j] || skip == Some(j) {
+        if !gate.by_matrix[j] {
             continue;
         }
         let d = &mats[gate.d + j * wl..gate.d + (j + 1) * wl];

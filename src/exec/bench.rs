@@ -130,7 +130,7 @@ pub fn bench_program(program: &Program, opts: &BenchOptions) -> Result<BenchRepo
     let copts = CompileOptions {
         cutoff: opts.cutoff,
         max_bytes: opts.max_bytes,
-        mixed: false,
+        ..CompileOptions::default()
     };
     let mut circ = Circuit::compile(program, &copts)?;
     if !circ.free_names().is_empty() {

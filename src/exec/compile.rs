@@ -2,7 +2,8 @@
 //! arguments and outputs on one tape, lays out kernels and preallocates every buffer; also the
 //! forward pass (`bind_params`, `eval`).
 
-use crate::exec::gates::{self, Ctx, Form, GateDef};
+use crate::exec::closed::{ClosedPlan, Source};
+use crate::exec::gates::{self, ClosedForm, Ctx, Form, GateDef};
 use crate::exec::kernel::{
     dense_apply, dense_apply_prepared, dense_prepare, dense_prepared_len, diag_apply, sector_apply,
     sector_apply_transposed, sector_transpose, Geometry, SectorOffsets, SectorTable,
@@ -24,6 +25,12 @@ pub struct CompileOptions {
     pub max_bytes: usize,
     /// Simulate a density matrix even without channels.
     pub mixed: bool,
+    /// Differentiate one-mode gates in closed form where their catalogue entry has one
+    /// (`GateDef::closed`, see [`crate::exec::closed`]); `false` takes every such argument
+    /// through its derivative matrix and a weights pass instead (the same numbers to
+    /// rounding, slower: for tests comparing the two). Two-mode conjugations (the BSgate
+    /// phase) are always closed-form.
+    pub closed_forms: bool,
 }
 
 impl Default for CompileOptions {
@@ -32,6 +39,7 @@ impl Default for CompileOptions {
             cutoff: None,
             max_bytes: 1 << 30,
             mixed: false,
+            closed_forms: true,
         }
     }
 }
@@ -77,6 +85,14 @@ pub(crate) struct GateInst {
     /// Per arg: it depends on a param or input (a constant arg's derivative is never used, so
     /// the reverse pass skips its contraction).
     pub live: Vec<bool>,
+    /// Per arg: live and differentiated through its derivative matrix and a weights pass
+    /// (the live args without a closed form, see `closed`).
+    pub by_matrix: Vec<bool>,
+    /// Build the derivative matrices (some arg is `by_matrix`, here or in the fused gate a
+    /// component belongs to).
+    pub build_derivs: bool,
+    /// The closed-form derivatives of the other live args: an index into `Circuit::closed`.
+    pub closed: Option<usize>,
 }
 
 /// `U = diag(prod left) A diag(prod right)`: bound diagonal gates (Rgate, Kgate) merged into
@@ -187,6 +203,12 @@ pub struct Circuit {
     pub(crate) prep: Vec<C>,
     /// Per kernel, the offset of its prepared matrices in `prep` (`usize::MAX`: none).
     pub(crate) prep_at: Vec<usize>,
+    /// Closed-form derivative plans ([`crate::exec::closed`]), their coefficients (made with
+    /// the gates' matrices), the coefficients' scratch and the pair weights of one kernel.
+    pub(crate) closed: Vec<ClosedPlan>,
+    pub(crate) coefs: Vec<C>,
+    pub(crate) closed_tmp: Vec<C>,
+    pub(crate) pair_w: Vec<C>,
 }
 
 /// Buffers of the product-state prefix (see [`Circuit::prefix`]).
@@ -436,6 +458,9 @@ impl Circuit {
                     len,
                     d,
                     fuse: None,
+                    by_matrix: live.clone(),
+                    build_derivs: need_grad,
+                    closed: None,
                     live,
                 });
             }
@@ -627,6 +652,17 @@ impl Circuit {
             tmp: vec![C::new(0.0, 0.0); c],
         };
 
+        let closed = plan_closed_forms(
+            &mut gates_v,
+            &kernels[..prefix.len],
+            &absorbed,
+            &replaced,
+            c,
+            opts.closed_forms,
+        );
+        let coef_len = closed.last().map_or(0, |p| p.coef_at + p.coef_len());
+        let pairs_len = closed.iter().map(|p| p.groups.len() * c).max().unwrap_or(0);
+
         let slots: Vec<ObsSlot> = tape.observables().to_vec();
         let obs = Observables::new(&slots, modes, c, mixed);
         let w_len = c * c.max(1) + tables_sum.data_len.max(tables_diff.data_len);
@@ -710,6 +746,10 @@ impl Circuit {
             ks: vec![C::new(0.0, 0.0); crate::exec::kernel::dense_scratch_len(len, c)],
             prep: vec![C::new(0.0, 0.0); n_prep],
             prep_at,
+            closed,
+            coefs: vec![C::new(0.0, 0.0); coef_len],
+            closed_tmp: vec![C::new(0.0, 0.0); crate::exec::closed::scratch_len(c)],
+            pair_w: vec![C::new(0.0, 0.0); pairs_len],
             gates: gates_v,
             geom,
             tape,
@@ -1271,11 +1311,16 @@ impl Circuit {
             .iter()
             .filter(|g| !g.input_dep && g.fuse.is_none())
         {
-            build_gate(g, &self.values, &ctx, &mut self.mats, g.need_grad);
+            build_gate(g, &self.values, &ctx, &mut self.mats, g.build_derivs);
         }
         for g in &self.gates {
             if let Some(f) = &g.fuse {
                 compose_fused(g, f, &self.gates, self.cutoff, &mut self.mats);
+            }
+        }
+        for gi in 0..self.gates.len() {
+            if !self.gates[gi].input_dep {
+                self.fill_coefs(self.gates[gi].closed);
             }
         }
         let (c, plen) = (self.cutoff, dense_prepared_len(self.cutoff));
@@ -1325,13 +1370,34 @@ impl Circuit {
         let ctx = self.tables.ctx(self.cutoff);
         for &gi in &self.input_gates {
             let g = &self.gates[gi];
-            build_gate(g, &self.values, &ctx, &mut self.mats, derivs && g.need_grad);
+            build_gate(
+                g,
+                &self.values,
+                &ctx,
+                &mut self.mats,
+                derivs && g.build_derivs,
+            );
+        }
+        if derivs {
+            for i in 0..self.input_gates.len() {
+                self.fill_coefs(self.gates[self.input_gates[i]].closed);
+            }
         }
         self.input_derivs = derivs;
         // The forward pass that follows serves parameter gradients when every gate they flow
         // through has its derivative matrices.
         self.vjp_ready = derivs || !self.input_gates_need_params;
         Ok(())
+    }
+
+    /// Makes the coefficients of closed-form plan `plan` from the current gate matrices.
+    fn fill_coefs(&mut self, plan: Option<usize>) {
+        if let Some(p) = plan {
+            let pl = &self.closed[p];
+            let coefs = &mut self.coefs[pl.coef_at..pl.coef_at + pl.coef_len()];
+            let (gates, values, mats) = (&self.gates, &self.values, &self.mats);
+            pl.fill_coefs(gates, values, mats, &mut self.closed_tmp, coefs);
+        }
     }
 
     /// Runs the kernels from the initial state, keeping every intermediate state (after the
@@ -1620,12 +1686,99 @@ fn plan_fusion(
                 left,
                 right,
             }),
+            by_matrix: live.clone(),
+            build_derivs: need_grad,
+            closed: None,
             live,
         };
         replaced[b] = Some(gates.len());
         gates.push(fused);
     }
     (absorbed, replaced)
+}
+
+/// Plans the closed-form derivatives ([`crate::exec::closed`]) of every gate whose kernels
+/// run after the product-state prefix (`prefix`: the prefix kernels, which take derivatives
+/// from matrices on mode vectors), and marks which args still need derivative matrices and
+/// which gates build them (a fused gate's components as the fused gate). `one_mode`: closed
+/// forms of one-mode gates too (see [`CompileOptions::closed_forms`]).
+fn plan_closed_forms(
+    gates: &mut [GateInst],
+    prefix: &[KernelInst],
+    absorbed: &[bool],
+    replaced: &[Option<usize>],
+    c: usize,
+    one_mode: bool,
+) -> Vec<ClosedPlan> {
+    let mut plans: Vec<ClosedPlan> = Vec::new();
+    let mut coef_at = 0;
+    for gi in 0..gates.len() {
+        let component = gi < absorbed.len() && (absorbed[gi] || replaced[gi].is_some());
+        let g = &gates[gi];
+        if component || !g.need_grad || prefix.iter().any(|k| k.gate == gi) {
+            continue;
+        }
+        let allowed = |def: &GateDef, form: ClosedForm| {
+            one_mode || (def.form.modes() == 2 && matches!(form, ClosedForm::Conjugation(_)))
+        };
+        let own = |gate: usize, j: usize| {
+            let def = gates[gate].def;
+            let form = def.closed.get(j).copied().flatten()?;
+            allowed(def, form).then_some(Source::Own { gate, form })
+        };
+        // Per fused arg: the base's args, then each left factor's, then each right factor's.
+        let mut sources: Vec<Option<Source>> = Vec::new();
+        let (left, right) = match &g.fuse {
+            None => {
+                sources.extend((0..g.args.len()).map(|j| own(gi, j)));
+                (Vec::new(), Vec::new())
+            }
+            Some(f) => {
+                sources.extend((0..gates[f.base].args.len()).map(|j| own(f.base, j)));
+                for (list, is_left) in [(&f.left, true), (&f.right, false)] {
+                    for &t in list {
+                        let def = gates[t].def;
+                        sources.extend((0..gates[t].args.len()).map(|j| {
+                            match def.closed.get(j).copied().flatten() {
+                                Some(ClosedForm::Diagonal(h)) if one_mode => Some(if is_left {
+                                    Source::Left(h)
+                                } else {
+                                    Source::Right(h)
+                                }),
+                                _ => None,
+                            }
+                        }));
+                    }
+                }
+                (f.left.clone(), f.right.clone())
+            }
+        };
+        let mut args = Vec::new();
+        let mut by_matrix = g.live.clone();
+        for (j, src) in sources.into_iter().enumerate() {
+            if let (true, Some(src)) = (g.live[j], src) {
+                args.push((g.args[j], src));
+                by_matrix[j] = false;
+            }
+        }
+        if args.is_empty() {
+            continue;
+        }
+        let build_derivs = by_matrix.iter().any(|&b| b);
+        let plan = ClosedPlan::new(args, left, right, c, coef_at);
+        coef_at += plan.coef_len();
+        let g = &mut gates[gi];
+        g.by_matrix = by_matrix;
+        g.build_derivs = build_derivs;
+        g.closed = Some(plans.len());
+        plans.push(plan);
+        if let Some(f) = g.fuse.clone() {
+            for t in std::iter::once(f.base).chain(f.left).chain(f.right) {
+                gates[t].build_derivs &= build_derivs;
+            }
+        }
+    }
+    plans
 }
 
 /// Writes fused gate `g`'s matrix and derivatives from its components' (already built).
@@ -1647,7 +1800,7 @@ fn compose_fused(g: &GateInst, f: &Fusion, gates: &[GateInst], c: usize, mats: &
     // k == 0: the matrix; k >= 1: the derivative by fused arg k - 1, which differentiates the
     // base matrix (its own args) or one diagonal factor (`lswap`/`rswap`).
     for k in 0..=g.args.len() {
-        if k > 0 && !g.live[k - 1] {
+        if k > 0 && !g.by_matrix[k - 1] {
             continue;
         }
         let (base_mat, lswap, rswap) = if k == 0 {

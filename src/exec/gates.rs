@@ -23,6 +23,54 @@ pub enum Form {
     Channel,
 }
 
+/// `generator(args, c, u, up, down, ext)`: for [`ClosedForm::Generator`], the two bands of
+/// `G` (`up[n] = G[n + b, n]`, `down[n] = G[n - b, n]`, `n < c`) and the `b` columns of the
+/// untruncated matrix just past the cutoff, `ext[k c + m] = U[m, c + k]`, from the truncated
+/// matrix `u`.
+pub type GeneratorFn = fn(&[f64], usize, &[C], &mut [C], &mut [C], &mut [C]);
+
+/// A closed form of `dU/dtheta` that the reverse pass evaluates from the kept states and
+/// cotangents and a few numbers made at bind time, instead of from a derivative matrix (see
+/// [`crate::exec::closed`]).
+#[derive(Clone, Copy, Debug)]
+pub enum ClosedForm {
+    /// A diagonal `U = exp(i theta h(N))`: `dU/dtheta = i h(N) U`.
+    Diagonal(fn(usize) -> f64),
+    /// `U(.., phi) = R(k phi) U(.., 0) R(-k phi)`, `R` the rotation of the gate's mode (of
+    /// its second mode for a two-mode gate): `dU/dphi = i k [N, U]`.
+    Conjugation(f64),
+    /// A one-mode `U = exp(theta G)` with `G` nonzero only `band` places off its diagonal:
+    /// `dU/dtheta = U G` in the untruncated space; `generator` gives `G` and the columns past
+    /// the cutoff that the truncated product misses.
+    Generator { band: usize, generator: GeneratorFn },
+}
+
+fn gen_dgate(a: &[f64], c: usize, u: &[C], up: &mut [C], down: &mut [C], ext: &mut [C]) {
+    g::dgate::generator(a[0], a[1], c, u, up, down, ext)
+}
+
+fn gen_sgate(a: &[f64], c: usize, u: &[C], up: &mut [C], down: &mut [C], ext: &mut [C]) {
+    g::sgate::generator(a[0], a[1], c, u, up, down, ext)
+}
+
+/// Dgate and Coherent: `r` by its generator, `phi` by conjugation with `R(phi)`.
+const DGATE_CLOSED: &[Option<ClosedForm>] = &[
+    Some(ClosedForm::Generator {
+        band: 1,
+        generator: gen_dgate,
+    }),
+    Some(ClosedForm::Conjugation(1.0)),
+];
+
+/// Sgate and Squeezed: `r` by its generator, `phi` by conjugation with `R(phi / 2)`.
+const SGATE_CLOSED: &[Option<ClosedForm>] = &[
+    Some(ClosedForm::Generator {
+        band: 2,
+        generator: gen_sgate,
+    }),
+    Some(ClosedForm::Conjugation(0.5)),
+];
+
 /// Tables a builder may need.
 pub struct Ctx<'a> {
     pub c: usize,
@@ -50,11 +98,9 @@ pub struct GateDef {
     pub build: Builder,
     /// A preparation acting on a mode still in the vacuum (`Coherent` = `Dgate` on |0>).
     pub preparation: bool,
-    /// A two-mode gate's phase argument `phi` with `U(.., phi) = R_b(phi) U(.., 0) R_b(-phi)`,
-    /// `R_b` the rotation of its second mode: `dU/dphi = i [N_b, U]`, a closed form the
-    /// reverse pass always uses (see `exec::adjoint`), so `build` need not fill that
-    /// argument's derivative matrix.
-    pub phase_arg: Option<usize>,
+    /// Per real parameter, how the reverse pass may differentiate it in closed form (empty
+    /// or `None`: from the derivative matrix `build` makes).
+    pub closed: &'static [Option<ClosedForm>],
 }
 
 impl Form {
@@ -127,7 +173,7 @@ fn b_bsgate(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
     match d {
         None => g::bsgate::matrix(a[0], a[1], x.sim_sum, u),
         // The phi slot stays unused: the reverse pass takes dU/dphi in closed form
-        // (`GateDef::phase_arg`).
+        // (`GateDef::closed`).
         Some(d) => g::bsgate::d_matrix_theta(a[0], a[1], x.sim_sum, u, &mut d[..u.len()]),
     }
 }
@@ -245,7 +291,7 @@ pub static GATES: &[GateDef] = &[
         active: &[0],
         build: b_dgate,
         preparation: false,
-        phase_arg: None,
+        closed: DGATE_CLOSED,
     },
     GateDef {
         name: "Coherent",
@@ -255,7 +301,7 @@ pub static GATES: &[GateDef] = &[
         active: &[0],
         build: b_dgate,
         preparation: true,
-        phase_arg: None,
+        closed: DGATE_CLOSED,
     },
     GateDef {
         name: "Sgate",
@@ -265,7 +311,7 @@ pub static GATES: &[GateDef] = &[
         active: &[0],
         build: b_sgate,
         preparation: false,
-        phase_arg: None,
+        closed: SGATE_CLOSED,
     },
     GateDef {
         name: "Squeezed",
@@ -275,7 +321,7 @@ pub static GATES: &[GateDef] = &[
         active: &[0],
         build: b_sgate,
         preparation: true,
-        phase_arg: None,
+        closed: SGATE_CLOSED,
     },
     GateDef {
         name: "Rgate",
@@ -285,7 +331,7 @@ pub static GATES: &[GateDef] = &[
         active: &[],
         build: b_rgate,
         preparation: false,
-        phase_arg: None,
+        closed: &[Some(ClosedForm::Diagonal(|n| n as f64))],
     },
     GateDef {
         name: "Kgate",
@@ -295,7 +341,7 @@ pub static GATES: &[GateDef] = &[
         active: &[],
         build: b_kgate,
         preparation: false,
-        phase_arg: None,
+        closed: &[Some(ClosedForm::Diagonal(|n| (n * n) as f64))],
     },
     GateDef {
         name: "Vgate",
@@ -305,7 +351,7 @@ pub static GATES: &[GateDef] = &[
         active: &[],
         build: b_vgate,
         preparation: false,
-        phase_arg: None,
+        closed: &[],
     },
     GateDef {
         name: "BSgate",
@@ -315,7 +361,7 @@ pub static GATES: &[GateDef] = &[
         active: &[],
         build: b_bsgate,
         preparation: false,
-        phase_arg: Some(1),
+        closed: &[None, Some(ClosedForm::Conjugation(1.0))],
     },
     GateDef {
         name: "MZgate",
@@ -325,7 +371,7 @@ pub static GATES: &[GateDef] = &[
         active: &[],
         build: b_mzgate,
         preparation: false,
-        phase_arg: None,
+        closed: &[],
     },
     GateDef {
         name: "S2gate",
@@ -335,7 +381,7 @@ pub static GATES: &[GateDef] = &[
         active: &[0],
         build: b_s2gate,
         preparation: false,
-        phase_arg: None,
+        closed: &[],
     },
     GateDef {
         name: "CKgate",
@@ -345,7 +391,7 @@ pub static GATES: &[GateDef] = &[
         active: &[],
         build: b_ckgate,
         preparation: false,
-        phase_arg: None,
+        closed: &[],
     },
     GateDef {
         name: "Passive2",
@@ -357,7 +403,7 @@ pub static GATES: &[GateDef] = &[
         active: &[],
         build: b_passive2,
         preparation: false,
-        phase_arg: None,
+        closed: &[],
     },
     GateDef {
         name: "LossChannel",
@@ -367,7 +413,7 @@ pub static GATES: &[GateDef] = &[
         active: &[],
         build: b_loss,
         preparation: false,
-        phase_arg: None,
+        closed: &[],
     },
 ];
 

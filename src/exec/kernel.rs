@@ -337,47 +337,6 @@ pub fn dense_adjoint(
     dense_mul(g, s, m, conj, true, inp, out, scratch)
 }
 
-/// The body of [`number_overlap_im`], in eight FMA lanes per row of the axis.
-#[inline(always)]
-fn number_overlap_im_impl(g: &Geometry, s: usize, a: &[C], b: &[C]) -> f64 {
-    let block = g.c * s;
-    if s == 1 {
-        // The last axis: n(k) = k mod c along each block; four independent sums.
-        let mut acc = [0.0f64; 4];
-        for (ab, bb) in a.chunks_exact(block).zip(b.chunks_exact(block)) {
-            for (n, (x, y)) in ab.iter().zip(bb).enumerate() {
-                acc[n % 4] = (n as f64).mul_add(x.re * y.im - x.im * y.re, acc[n % 4]);
-            }
-        }
-        return (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    }
-    let mut total = 0.0;
-    for (ab, bb) in a.chunks_exact(block).zip(b.chunks_exact(block)) {
-        for n in 1..g.c {
-            let (x, y) = (
-                as_f64(&ab[n * s..(n + 1) * s]),
-                as_f64(&bb[n * s..(n + 1) * s]),
-            );
-            // Im(conj(x) y) = xr yi - xi yr: lanes q[j] += x[j] y[j ^ 1], even minus odd.
-            let mut q = [0.0f64; 8];
-            let mut xc = x.chunks_exact(8);
-            let mut yc = y.chunks_exact(8);
-            for (u, v) in (&mut xc).zip(&mut yc) {
-                for j in 0..8 {
-                    q[j] = u[j].mul_add(v[j ^ 1], q[j]);
-                }
-            }
-            let (u, v) = (xc.remainder(), yc.remainder());
-            for j in 0..u.len().min(v.len()) {
-                q[j] = u[j].mul_add(v[j ^ 1], q[j]);
-            }
-            let im = ((q[0] + q[2]) + (q[4] + q[6])) - ((q[1] + q[3]) + (q[5] + q[7]));
-            total += n as f64 * im;
-        }
-    }
-    total
-}
-
 /// `W[m][n] = sum conj(gout[..m..]) psi[..n..]` on the axis of stride `s` (overwritten), as
 /// one GEMM `W = conj(G) P^T` where `G`, `P` are `gout`, `psi` viewed as `c x (len / c)`
 /// matrices (axis `s` as rows, every other index as columns, in the same order).
@@ -472,6 +431,104 @@ fn diag_apply_impl(g: &Geometry, s: usize, d: &[C], conj: bool, inp: &[C], out: 
             let dv = cj(*dv, conj);
             for (o, x) in orow.iter_mut().zip(irow) {
                 *o = dv * x;
+            }
+        }
+    }
+}
+
+/// A group of `c` row pairs of one axis whose dot products over every other index a
+/// closed-form derivative needs (see `exec::closed`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Group {
+    /// Pairs `(k, k + d)`, `k < c` (0 where `k + d` is out of range): a diagonal of `W`.
+    Diag(isize),
+    /// Pairs `(m, n)`, `m < c`: a column of `W`.
+    Col(usize),
+}
+
+/// `o += conj(a) b` elementwise, the real and imaginary parts each a chain of two fused
+/// multiply-adds.
+#[inline(always)]
+fn conj_mul_acc(a: &[C], b: &[C], out: &mut [C]) {
+    for (o, (x, y)) in out.iter_mut().zip(a.iter().zip(b)) {
+        o.re = x.re.mul_add(y.re, x.im.mul_add(y.im, o.re));
+        o.im = x.re.mul_add(y.im, (-x.im).mul_add(y.re, o.im));
+    }
+}
+
+/// `sum_j conj(x_j) y_j` of two rows: in lanes when long enough.
+#[inline(always)]
+fn row_dot(x: &[C], y: &[C]) -> C {
+    if x.len() >= 8 {
+        dot_conj(x, y)
+    } else {
+        let mut acc = C::new(0.0, 0.0);
+        conj_mul_acc_scalar(x, y, &mut acc);
+        acc
+    }
+}
+
+#[inline(always)]
+fn conj_mul_acc_scalar(a: &[C], b: &[C], acc: &mut C) {
+    for (x, y) in a.iter().zip(b) {
+        acc.re = x.re.mul_add(y.re, x.im.mul_add(y.im, acc.re));
+        acc.im = x.re.mul_add(y.im, (-x.im).mul_add(y.re, acc.im));
+    }
+}
+
+/// `w[g c + e]` = the dot product over every other index of rows `i` of `x` and `k` of `y`
+/// (`sum_j conj(x[i, j]) y[k, j]`) on the axis of stride `s`, for pair `e` of group
+/// `groups[g]` (overwritten; 0 for pairs out of range).
+#[inline(always)]
+fn group_weights_impl(g: &Geometry, s: usize, groups: &[Group], x: &[C], y: &[C], w: &mut [C]) {
+    let c = g.c;
+    let w = &mut w[..groups.len() * c];
+    w.fill(C::new(0.0, 0.0));
+    if c == 0 {
+        return;
+    }
+    // Pairs (k, k + d) in range: k in lo..hi.
+    let span = |d: isize| {
+        let lo = ((-d).max(0) as usize).min(c);
+        let hi = ((c as isize - d.max(0)).max(0) as usize).max(lo);
+        (lo, hi)
+    };
+    if s == 1 {
+        // The last axis: each block of c is one value of every other index; the pairs of a
+        // group run along it, so each group is one elementwise pass per block.
+        for (xb, yb) in x.chunks_exact(c).zip(y.chunks_exact(c)) {
+            for (gr, wg) in groups.iter().zip(w.chunks_exact_mut(c)) {
+                match *gr {
+                    Group::Diag(d) => {
+                        let (lo, hi) = span(d);
+                        if lo == hi {
+                            continue;
+                        }
+                        let (ylo, yhi) = ((lo as isize + d) as usize, (hi as isize + d) as usize);
+                        conj_mul_acc(&xb[lo..hi], &yb[ylo..yhi], &mut wg[lo..hi]);
+                    }
+                    Group::Col(n) => axpy_conj(yb[n], xb, wg),
+                }
+            }
+        }
+        return;
+    }
+    let block = c * s;
+    for (xb, yb) in x.chunks_exact(block).zip(y.chunks_exact(block)) {
+        for (gr, wg) in groups.iter().zip(w.chunks_exact_mut(c)) {
+            match *gr {
+                Group::Diag(d) => {
+                    let (lo, hi) = span(d);
+                    for k in lo..hi {
+                        let n = (k as isize + d) as usize;
+                        wg[k] += row_dot(&xb[k * s..(k + 1) * s], &yb[n * s..(n + 1) * s]);
+                    }
+                }
+                Group::Col(n) => {
+                    for (m, o) in wg.iter_mut().enumerate() {
+                        *o += row_dot(&xb[m * s..(m + 1) * s], &yb[n * s..(n + 1) * s]);
+                    }
+                }
             }
         }
     }
@@ -658,11 +715,9 @@ dispatch!(
     /// `W[n] = sum conj(gout[..n..]) psi[..n..]`.
     diag_weights => diag_weights_impl(g: &Geometry, s: usize, gout: &[C], psi: &[C], w: &mut [C]));
 dispatch!(
-    /// `sum_k n(k) Im(conj(a_k) b_k)`, `n(k)` the digit of index `k` on the axis of stride
-    /// `s`: `-Re <a, i N b>` for that axis' number operator `N` (the closed-form phase
-    /// derivative).
-    number_overlap_im => number_overlap_im_impl(g: &Geometry, s: usize, a: &[C], b: &[C]) -> f64);
-
+    /// The dot products over every other index of the row pairs of `groups` on the axis of
+    /// stride `s` (see [`Group`]), `c` per group: what closed-form derivatives read.
+    group_weights => group_weights_impl(g: &Geometry, s: usize, groups: &[Group], x: &[C], y: &[C], w: &mut [C]));
 dispatch!(
     /// `Re sum dA ∘ W` (with `conj`: `Re sum conj(dA) ∘ W`): a parameter derivative from weights.
     contract => contract_impl(da: &[C], w: &[C], conj: bool) -> f64);
@@ -862,16 +917,40 @@ mod tests {
         }
         let m = rnd(&mut r, 25);
         for s in [1, 5, 25] {
-            let (fast, base) = (
-                number_overlap_im(&g, s, &gout, &inp),
-                number_overlap_im_impl(&g, s, &gout, &inp),
-            );
-            assert_eq!(fast.to_bits(), base.to_bits());
-            // and its value: sum_k n(k) Im(conj(a_k) b_k)
-            let naive: f64 = (0..g.len)
-                .map(|k| ((k / s) % 5) as f64 * (gout[k].conj() * inp[k]).im)
-                .sum();
-            assert!((fast - naive).abs() < 1e-12);
+            let groups = [
+                Group::Diag(0),
+                Group::Diag(-2),
+                Group::Diag(1),
+                Group::Col(4),
+                Group::Col(0),
+            ];
+            let (mut fast, mut base) = (vec![C::new(0.0, 0.0); 25], vec![C::new(0.0, 0.0); 25]);
+            group_weights(&g, s, &groups, &gout, &inp, &mut fast);
+            group_weights_impl(&g, s, &groups, &gout, &inp, &mut base);
+            assert_eq!(bits(&fast), bits(&base));
+            // and the values: sum over the other digits of conj(gout[.., i, ..]) inp[.., k, ..]
+            for (gi, gr) in groups.iter().enumerate() {
+                for e in 0..5 {
+                    let (i, k) = match *gr {
+                        Group::Diag(d) => (e as isize, e as isize + d),
+                        Group::Col(n) => (e as isize, n as isize),
+                    };
+                    let naive: C = if (0..5).contains(&k) {
+                        (0..g.len)
+                            .filter(|&j| (j / s) % 5 == i as usize)
+                            .map(|j| {
+                                gout[j].conj() * inp[(j as isize + (k - i) * s as isize) as usize]
+                            })
+                            .sum()
+                    } else {
+                        C::new(0.0, 0.0)
+                    };
+                    assert!(
+                        (fast[gi * 5 + e] - naive).norm() < 1e-12,
+                        "group {gr:?} pair {e}"
+                    );
+                }
+            }
             let (mut wa, mut wb) = (vec![C::new(0.0, 0.0); 25], vec![C::new(0.0, 0.0); 25]);
             dense_weights_banded(&g, s, 2, &gout, &inp, &mut wa);
             dense_weights_banded_impl(&g, s, 2, &gout, &inp, &mut wb);

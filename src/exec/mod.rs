@@ -27,8 +27,11 @@
 //! one-mode gates of a pure circuit act on a product state and run on per-mode vectors
 //! (`compile::Prefix`); dense kernels are complex GEMMs on the simulator's shared kernel
 //! (`sim::kernel`: correctly rounded fused multiply-adds in a fixed order, so results do not
-//! depend on the CPU); constant gate arguments get no derivative contraction; a BSgate's
-//! phase derivative is a closed form (`dB/dphi = i [N_b, B]`); [`Circuit::eval_for_vjp`] +
+//! depend on the CPU); constant gate arguments get no derivative contraction; arguments
+//! with a closed-form derivative (Dgate and Sgate through their generators, phases by
+//! conjugation, fused Rgate/Kgate factors, the BSgate phase `dB/dphi = i [N_b, B]`) are
+//! differentiated from a few row dot products of the kept states and cotangents, without a
+//! derivative matrix or weights pass ([`closed`]); [`Circuit::eval_for_vjp`] +
 //! [`Circuit::vjp`] differentiate a loss of the outputs with one forward pass. [`bench`]
 //! times the three figures of `cvc bench`.
 
@@ -37,6 +40,7 @@ pub mod batch;
 pub mod bench;
 pub mod build;
 pub mod cli;
+pub mod closed;
 pub mod compile;
 pub mod gates;
 pub mod kernel;

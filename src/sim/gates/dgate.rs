@@ -68,3 +68,25 @@ fn build(r: f64, phi: f64, c: usize, out: &mut [C], mut dr: Option<&mut [C]>) {
         }
     }
 }
+
+/// The generator of `D(r e^{i phi}) = exp(r G)`, `G = e^{i phi} a^+ - e^{-i phi} a` (band 1),
+/// for the closed form `dD/dr = D G` of the executor's reverse pass: `up[n] = G[n+1, n] =
+/// e^{i phi} sqrt(n+1)`, `down[n] = G[n-1, n] = -e^{-i phi} sqrt(n)` (`down[0] = 0`), and
+/// `ext[m] = D[m, c]` (`m < c`), the column just past the cutoff, which the truncated
+/// product `D G` misses: the recurrence above at `n = c`, from the truncated matrix `u`.
+pub fn generator(r: f64, phi: f64, c: usize, u: &[C], up: &mut [C], down: &mut [C], ext: &mut [C]) {
+    let e = C::from_polar(1.0, phi);
+    for n in 0..c {
+        up[n] = e * sq(n + 1);
+        down[n] = -e.conj() * sq(n);
+    }
+    if c == 0 {
+        return;
+    }
+    let ac = (e * r).conj();
+    let f = 1.0 / sq(c);
+    for m in 0..c {
+        let diag = if m > 0 { u[(m - 1) * c + c - 1] } else { ZERO };
+        ext[m] = (sq(m) * diag - ac * u[m * c + c - 1]) * f;
+    }
+}

@@ -79,3 +79,37 @@ fn build(r: f64, phi: f64, c: usize, out: &mut [C], mut dr: Option<&mut [C]>) {
         }
     }
 }
+
+/// The generator of `S(r e^{i phi}) = exp(r G)`, `G = (e^{-i phi} a^2 - e^{i phi} a^+^2) / 2`
+/// (band 2), for the closed form `dS/dr = S G` of the executor's reverse pass: `up[n] =
+/// G[n+2, n] = -e^{i phi} sqrt((n+1)(n+2)) / 2`, `down[n] = G[n-2, n] = e^{-i phi}
+/// sqrt(n(n-1)) / 2`, and the two columns just past the cutoff, which the truncated product
+/// `S G` misses: `ext[k c + m] = S[m, c + k]` (`m < c`, `k < 2`), the recurrence above at
+/// `n = c, c + 1`, from the truncated matrix `u`.
+pub fn generator(r: f64, phi: f64, c: usize, u: &[C], up: &mut [C], down: &mut [C], ext: &mut [C]) {
+    let e = C::from_polar(1.0, phi);
+    for n in 0..c {
+        up[n] = -e * (0.5 * sq(n + 1) * sq(n + 2));
+        down[n] = e.conj() * (0.5 * sq(n) * sq(n.saturating_sub(1)));
+    }
+    let sc = 1.0 / r.cosh();
+    let r11 = e.conj() * r.tanh();
+    // S[m, n] for any n < c + 2 (columns past the cutoff from `ext` as they are made).
+    for k in 0..2 {
+        let n = c + k;
+        for m in 0..c {
+            let at = |ext: &[C], m: usize, n: usize| -> C {
+                if n < c {
+                    u[m * c + n]
+                } else {
+                    ext[(n - c) * c + m]
+                }
+            };
+            let z2 = if n >= 2 { at(ext, m, n - 2) } else { ZERO };
+            let z1 = if m >= 1 { at(ext, m - 1, n - 1) } else { ZERO };
+            // Odd m + n vanish; the recurrence gives their zeros too.
+            let v = (r11 * z2 * sq(n - 1) + z1 * (sc * sq(m))) / sq(n);
+            ext[k * c + m] = v;
+        }
+    }
+}
