@@ -4,7 +4,7 @@
 use crate::exec::compile::{check_len, one_axis, Circuit, GateInst, KShape, Tables};
 use crate::exec::kernel::{
     contract, dense_adjoint, dense_apply_prepared, dense_prepared_len, dense_weights, diag_apply,
-    diag_weights, group_weights, sector_adjoint, sector_weights, Geometry,
+    diag_weights, group_weights, sector_adjoint, sector_weights, Geometry, SectorAxes,
 };
 use crate::exec::ExecError;
 use crate::ir::tape::LeafGrads;
@@ -125,7 +125,7 @@ impl Circuit {
             &self.out_sched,
         );
         // Phase B: the circuit, last kernel first; the product-state prefix on mode vectors.
-        let (len, c) = (self.geom.len, self.cutoff);
+        let len = self.geom.len;
         let nk = self.kernels.len();
         let p = self.prefix.len;
         let fin = &self.states[nk * len..(nk + 1) * len];
@@ -146,16 +146,24 @@ impl Circuit {
                 // once the adjoint application has made it (for the first kernel too when
                 // they need it).
                 let plan = gate.closed.filter(|_| derivs).map(|p| &self.closed[p]);
-                let s = match k.shape {
-                    KShape::Dense { s } | KShape::Diag { s } => s,
-                    KShape::Sector { offs, .. } => self.tables.offsets[offs].stride_b,
+                let (s, two) = match k.shape {
+                    KShape::Dense { s } | KShape::Diag { s } => (s, None),
+                    KShape::Sector { offs, diff } => {
+                        let offs = &self.tables.offsets[offs];
+                        let table = if diff {
+                            &self.tables.diff
+                        } else {
+                            &self.tables.sum
+                        };
+                        (offs.stride_b, Some(SectorAxes { table, offs }))
+                    }
                 };
                 if let Some(pl) = plan {
                     // Sides 0 and 1: (g_out, psi_in) and (g_out, psi_out).
                     for (side, y) in [psi_in, psi_out].into_iter().enumerate() {
                         let r = pl.side(side);
-                        let w = &mut self.pair_w[r.start * c..r.end * c];
-                        group_weights(&self.geom, s, &pl.groups[r], &self.g, y, w);
+                        let w = &mut self.pair_w[pl.at[r.start]..pl.at[r.end]];
+                        group_weights(&self.geom, s, two, &pl.groups[r], &self.g, y, w);
                     }
                 }
                 let needs_g_in = plan.is_some_and(|pl| pl.needs_g_in());
@@ -175,15 +183,16 @@ impl Circuit {
                 if let Some(pl) = plan {
                     if needs_g_in {
                         let r = pl.side(2);
-                        let w = &mut self.pair_w[r.start * c..r.end * c];
-                        group_weights(&self.geom, s, &pl.groups[r], &self.g2, psi_in, w);
+                        let w = &mut self.pair_w[pl.at[r.start]..pl.at[r.end]];
+                        group_weights(&self.geom, s, two, &pl.groups[r], &self.g2, psi_in, w);
                     }
-                    let mut coefs =
-                        self.coefs[pl.coef_at..pl.coef_at + pl.coef_len()].chunks_exact(c);
+                    let mut coefs = &self.coefs[pl.coef_at..pl.coef_at + pl.coef_len()];
                     for a in &pl.args {
                         let mut d = 0.0;
-                        for (&gi, z) in a.groups.iter().zip(&mut coefs) {
-                            d += contract(z, &self.pair_w[gi * c..(gi + 1) * c], k.conj);
+                        for &gi in &a.groups {
+                            let (z, rest) = coefs.split_at(pl.at[gi + 1] - pl.at[gi]);
+                            coefs = rest;
+                            d += contract(z, &self.pair_w[pl.at[gi]..pl.at[gi + 1]], k.conj);
                         }
                         self.adj[a.node as usize] += d;
                     }

@@ -17,8 +17,15 @@
 //!   only in the columns `n >= c - b` (`q = n + b`). Then `Re <g_out, L A G R psi_in> = Re
 //!   <R g_in, G R psi_in> = Re sum conj(R_k) G[k, n] R_n W_{g_in psi_in}[k, n]` over the two
 //!   bands, and `Re <g_out, L E R psi_in> = Re sum L_m A[m, n + b] G[n + b, n] R_n
-//!   W_{g_out psi_in}[m, n]` over `n >= c - b`: `(4 + b) c` dot products of rows against the
-//!   `c` of a weights pass, and no derivative matrix.
+//!   W_{g_out psi_in}[m, n]` over `n >= c - b`: `(2 + b) c` dot products of rows against the
+//!   `c^2` of a weights pass, and no derivative matrix;
+//! - a beamsplitter angle, `B = exp(theta G)` with `G = e^{i phi} a b^+ - e^{-i phi} a^+ b`
+//!   (sector kernel, axes `a`, `b`): the same with `G`'s two shifts `(-1, +1)` and `(+1, -1)`
+//!   of the photon numbers, `Re <g_in, G psi_in>` on `W_{g_in psi_in}[q, q + d]` for
+//!   `d = (1, -1), (-1, 1)`, and the truncation's correction `E[m, n] = B[m, q] G[q, n]` for
+//!   the states `q` with one photon number `c`, which `G` reaches only from the first and the
+//!   last state of each sector `N >= c` (`sim::gates::bsgate::edge_columns`), on those
+//!   columns of `W_{g_out psi_in}`.
 //!
 //! A kernel applying `conj(U)` (the bra side of a density matrix) takes the conjugated
 //! coefficients on its own weights.
@@ -27,6 +34,7 @@ use crate::exec::compile::GateInst;
 use crate::exec::gates::ClosedForm;
 pub(crate) use crate::exec::kernel::Group;
 use crate::ir::tape::NodeId;
+use crate::sim::gates::SectorTable;
 use num_complex::Complex64 as C;
 
 /// Which vectors a group's rows come from.
@@ -54,28 +62,58 @@ pub(crate) enum Source {
     Right(fn(usize) -> f64),
 }
 
+impl Source {
+    /// The (side, group) pairs its derivative reads at cutoff `c`.
+    fn wants(&self, c: usize) -> Vec<(Side, Group)> {
+        match *self {
+            Source::Own { form, .. } => match form {
+                ClosedForm::Diagonal(_) => vec![(Side::OutOut, Group::Diag(0))],
+                ClosedForm::Conjugation(_) => {
+                    vec![(Side::OutOut, Group::Diag(0)), (Side::InIn, Group::Diag(0))]
+                }
+                ClosedForm::Generator { band, .. } => {
+                    let b = band as isize;
+                    let mut v = vec![(Side::InIn, Group::Diag(-b)), (Side::InIn, Group::Diag(b))];
+                    v.extend((c.saturating_sub(band)..c).map(|n| (Side::OutIn, Group::Col(n))));
+                    v
+                }
+                ClosedForm::Beamsplitter { .. } => vec![
+                    (Side::InIn, Group::Shift2(1, -1)),
+                    (Side::InIn, Group::Shift2(-1, 1)),
+                    (Side::OutIn, Group::SectorEdges),
+                ],
+            },
+            Source::Left(_) => vec![(Side::OutOut, Group::Diag(0))],
+            Source::Right(_) => vec![(Side::InIn, Group::Diag(0))],
+        }
+    }
+}
+
 /// One argument taken in closed form.
 #[derive(Clone, Debug)]
 pub(crate) struct ClosedArg {
     /// The tape node whose adjoint the derivative feeds.
     pub node: NodeId,
     pub src: Source,
-    /// The plan's groups its derivative reads, each with `c` coefficients (in this order).
+    /// The plan's groups its derivative reads, each with [`Group::len`] coefficients (in
+    /// this order).
     pub groups: Vec<usize>,
 }
 
 /// The closed-form derivatives of one gate (see the module docs).
 #[derive(Clone, Debug)]
 pub(crate) struct ClosedPlan {
-    /// Groups of `c` row pairs ([`Group`]), ordered by side as [`SIDES`]; `ends[s]` ends side
-    /// `s`.
+    /// Groups of row pairs ([`Group`]), ordered by side as [`SIDES`]; `ends[s]` ends side
+    /// `s`; group `g`'s weights start at `at[g]` (`at[groups.len()]`: their total).
     pub groups: Vec<Group>,
     pub ends: [usize; 3],
+    pub at: Vec<usize>,
     pub args: Vec<ClosedArg>,
     /// The diagonal factors fused on the left and right (gate indices).
     pub left: Vec<usize>,
     pub right: Vec<usize>,
-    /// Offset of the coefficients in `Circuit::coefs`: per arg, `c` per group it reads.
+    /// Offset of the coefficients in `Circuit::coefs`: per arg, per group it reads, that
+    /// group's length.
     pub coef_at: usize,
     pub cutoff: usize,
 }
@@ -90,29 +128,9 @@ impl ClosedPlan {
         c: usize,
         coef_at: usize,
     ) -> ClosedPlan {
-        // What each arg reads, as (side, group).
-        let wants = |src: &Source| -> Vec<(Side, Group)> {
-            match *src {
-                Source::Own { form, .. } => match form {
-                    ClosedForm::Diagonal(_) => vec![(Side::OutOut, Group::Diag(0))],
-                    ClosedForm::Conjugation(_) => {
-                        vec![(Side::OutOut, Group::Diag(0)), (Side::InIn, Group::Diag(0))]
-                    }
-                    ClosedForm::Generator { band, .. } => {
-                        let b = band as isize;
-                        let mut v =
-                            vec![(Side::InIn, Group::Diag(-b)), (Side::InIn, Group::Diag(b))];
-                        v.extend((c.saturating_sub(band)..c).map(|n| (Side::OutIn, Group::Col(n))));
-                        v
-                    }
-                },
-                Source::Left(_) => vec![(Side::OutOut, Group::Diag(0))],
-                Source::Right(_) => vec![(Side::InIn, Group::Diag(0))],
-            }
-        };
         let mut by_side: [Vec<Group>; 3] = Default::default();
         for (_, src) in &args {
-            for (side, g) in wants(src) {
+            for (side, g) in src.wants(c) {
                 let list = &mut by_side[side_index(side)];
                 if !list.contains(&g) {
                     list.push(g);
@@ -125,10 +143,15 @@ impl ClosedPlan {
             groups.extend_from_slice(list);
             ends[s] = groups.len();
         }
+        let mut at = vec![0];
+        for g in &groups {
+            at.push(at[at.len() - 1] + g.len(c));
+        }
         let args = args
             .into_iter()
             .map(|(node, src)| {
-                let groups = wants(&src)
+                let groups = src
+                    .wants(c)
                     .into_iter()
                     .map(|(side, g)| {
                         let r = range(&ends, side_index(side));
@@ -141,6 +164,7 @@ impl ClosedPlan {
         ClosedPlan {
             groups,
             ends,
+            at,
             args,
             left,
             right,
@@ -151,7 +175,17 @@ impl ClosedPlan {
 
     /// Number of coefficients the plan needs.
     pub fn coef_len(&self) -> usize {
-        self.args.iter().map(|a| a.groups.len()).sum::<usize>() * self.cutoff
+        let c = self.cutoff;
+        self.args
+            .iter()
+            .flat_map(|a| &a.groups)
+            .map(|&g| self.groups[g].len(c))
+            .sum()
+    }
+
+    /// Length of the plan's weights (all its groups).
+    pub fn weights_len(&self) -> usize {
+        self.at[self.groups.len()]
     }
 
     /// The groups of side `s` (an index into [`SIDES`]), as a range of `groups`.
@@ -166,12 +200,14 @@ impl ClosedPlan {
     }
 
     /// Writes the coefficients (`coefs`: this plan's `coef_len()` slots) from the gates'
-    /// current matrices `mats` and argument values; `tmp` of [`scratch_len`]`(c)`.
+    /// current matrices `mats` and argument values (`sectors`: the layout of two-mode sector
+    /// data); `tmp` of [`scratch_len`]`(c)`.
     pub fn fill_coefs(
         &self,
         gates: &[GateInst],
         values: &[f64],
         mats: &[C],
+        sectors: &SectorTable,
         tmp: &mut [C],
         coefs: &mut [C],
     ) {
@@ -188,38 +224,42 @@ impl ClosedPlan {
         };
         diag_product(&self.left, l);
         diag_product(&self.right, r);
-        let mut rows = coefs.chunks_exact_mut(c.max(1));
+        let mut coefs = coefs;
         for a in &self.args {
-            let mut band = 0;
-            if let Source::Own {
-                gate,
-                form: ClosedForm::Generator { band: b, generator },
-            } = a.src
-            {
+            // The gate's own data for a generator: its bands and columns past the cutoff.
+            let mut phase = one;
+            if let Source::Own { gate, form } = a.src {
                 let g = &gates[gate];
                 let mut args = [0.0f64; 8];
                 for (x, &id) in args.iter_mut().zip(&g.args) {
                     *x = values[id as usize];
                 }
-                let u = &mats[g.u..g.u + g.len];
-                generator(&args[..g.args.len()], c, u, up, down, &mut ext[..b * c]);
-                band = b;
+                let (args, u) = (&args[..g.args.len()], &mats[g.u..g.u + g.len]);
+                match form {
+                    ClosedForm::Generator { band, generator } => {
+                        generator(args, c, u, up, down, &mut ext[..band * c])
+                    }
+                    ClosedForm::Beamsplitter { edges } => {
+                        edges(args, sectors, u, &mut ext[..c * c.saturating_sub(1)]);
+                        phase = C::from_polar(1.0, args[1]);
+                    }
+                    _ => {}
+                }
             }
             for &gi in &a.groups {
                 let side = SIDES[(0..3).find(|&s| self.side(s).contains(&gi)).unwrap_or(0)];
-                let Some(row) = rows.next() else { return };
-                for (e, z) in row.iter_mut().enumerate() {
-                    let pair = match self.groups[gi] {
-                        Group::Diag(d) => (e, e as isize + d),
-                        Group::Col(n) => (e, n as isize),
-                    };
-                    *z = match usize::try_from(pair.1) {
-                        Ok(k) if k < c => {
-                            coefficient(&a.src, side, pair.0, k, c, band, l, r, up, down, ext)
-                        }
-                        _ => C::new(0.0, 0.0),
-                    };
-                }
+                let (row, rest) = std::mem::take(&mut coefs).split_at_mut(self.groups[gi].len(c));
+                coefs = rest;
+                let data = Data {
+                    c,
+                    l,
+                    r,
+                    up,
+                    down,
+                    ext,
+                    phase,
+                };
+                fill_group(&a.src, side, self.groups[gi], &data, row);
             }
         }
     }
@@ -234,46 +274,100 @@ fn range(ends: &[usize; 3], s: usize) -> std::ops::Range<usize> {
     start..ends[s]
 }
 
-/// Scratch length of [`ClosedPlan::fill_coefs`]: `L`, `R`, two bands and two columns past the
-/// cutoff.
+/// Scratch length of [`ClosedPlan::fill_coefs`]: `L`, `R`, two bands and the entries past the
+/// cutoff (two columns of a one-mode gate, `c (c - 1)` of a beamsplitter).
 pub(crate) fn scratch_len(c: usize) -> usize {
-    6 * c
+    4 * c + (2 * c).max(c * c)
 }
 
-/// The coefficient of pair `(i, k)` on `side` for one argument (see the module docs).
-#[allow(clippy::too_many_arguments)]
-fn coefficient(
-    src: &Source,
-    side: Side,
-    i: usize,
-    k: usize,
+/// What the coefficients of one argument are made from.
+struct Data<'a> {
     c: usize,
-    band: usize,
-    l: &[C],
-    r: &[C],
-    up: &[C],
-    down: &[C],
-    ext: &[C],
-) -> C {
-    let zero = C::new(0.0, 0.0);
+    /// Products of the left and right diagonal factors.
+    l: &'a [C],
+    r: &'a [C],
+    /// A one-mode generator's bands and columns past the cutoff, or a beamsplitter's edge
+    /// columns (`ext`) and `e^{i phi}` (`phase`).
+    up: &'a [C],
+    down: &'a [C],
+    ext: &'a [C],
+    phase: C,
+}
+
+/// The coefficients of one argument on group `gr` of `side` (see the module docs), in the
+/// order of the group's pairs (0 where the argument reads nothing).
+fn fill_group(src: &Source, side: Side, gr: Group, d: &Data, row: &mut [C]) {
+    let c = d.c;
     let ih = |h: f64| C::new(0.0, h);
-    match (*src, side) {
-        (Source::Left(h), Side::OutOut) | (Source::Right(h), Side::InIn) if i == k => ih(h(i)),
-        (Source::Own { form, .. }, _) => match (form, side) {
-            (ClosedForm::Diagonal(h), Side::OutOut) if i == k => ih(h(i)),
-            (ClosedForm::Conjugation(f), Side::OutOut) if i == k => ih(f * i as f64),
-            (ClosedForm::Conjugation(f), Side::InIn) if i == k => ih(-f * i as f64),
-            (ClosedForm::Generator { .. }, Side::InIn) if k + band == i => {
-                r[i].conj() * up[k] * r[k]
+    row.fill(C::new(0.0, 0.0));
+    let sq = |n: usize| (n as f64).sqrt();
+    match (*src, side, gr) {
+        (Source::Left(h), Side::OutOut, Group::Diag(0))
+        | (Source::Right(h), Side::InIn, Group::Diag(0)) => {
+            for (n, z) in row.iter_mut().enumerate() {
+                *z = ih(h(n));
             }
-            (ClosedForm::Generator { .. }, Side::InIn) if i + band == k => {
-                r[i].conj() * down[k] * r[k]
+        }
+        (Source::Own { form, .. }, _, _) => match (form, side, gr) {
+            (ClosedForm::Diagonal(h), Side::OutOut, Group::Diag(0)) => {
+                for (n, z) in row.iter_mut().enumerate() {
+                    *z = ih(h(n));
+                }
             }
-            (ClosedForm::Generator { .. }, Side::OutIn) if k + band >= c => {
-                l[i] * ext[(k + band - c) * c + i] * up[k] * r[k]
+            (ClosedForm::Conjugation(f), Side::OutOut | Side::InIn, Group::Diag(0)) => {
+                let sign = if side == Side::OutOut { f } else { -f };
+                for (n, z) in row.iter_mut().enumerate() {
+                    *z = ih(sign * n as f64);
+                }
             }
-            _ => zero,
+            // Pairs (k, k - b): G[k, k - b] = up[k - b]; pairs (k, k + b): down[k + b].
+            (ClosedForm::Generator { band, .. }, Side::InIn, Group::Diag(dd)) => {
+                for (k, z) in row.iter_mut().enumerate() {
+                    let n = k as isize + dd;
+                    if n < 0 || n >= c as isize {
+                        continue;
+                    }
+                    let n = n as usize;
+                    let gkn = if n + band == k { d.up[n] } else { d.down[n] };
+                    *z = d.r[k].conj() * gkn * d.r[n];
+                }
+            }
+            // Pairs (m, n), n >= c - b: L_m A[m, n + b] G[n + b, n] R_n.
+            (ClosedForm::Generator { band, .. }, Side::OutIn, Group::Col(n)) => {
+                for (m, z) in row.iter_mut().enumerate() {
+                    *z = d.l[m] * d.ext[(n + band - c) * c + m] * d.up[n] * d.r[n];
+                }
+            }
+            // Pairs (q, q + (1, -1)): G[q, n] = e^{i phi} sqrt(n0) sqrt(n1 + 1) from a b^+;
+            // pairs (q, q + (-1, 1)): -e^{-i phi} sqrt(n0 + 1) sqrt(n1) from a^+ b.
+            (ClosedForm::Beamsplitter { .. }, Side::InIn, Group::Shift2(d0, _)) => {
+                for (e, z) in row.iter_mut().enumerate() {
+                    let (q0, q1) = (e / c, e % c);
+                    *z = if d0 > 0 && q0 + 1 < c && q1 >= 1 {
+                        d.phase * (sq(q0 + 1) * sq(q1))
+                    } else if d0 < 0 && q0 >= 1 && q1 + 1 < c {
+                        -d.phase.conj() * (sq(q0) * sq(q1 + 1))
+                    } else {
+                        C::new(0.0, 0.0)
+                    };
+                }
+            }
+            // Per sector N >= c, per row: B[m, (N - c, c)] G[(N - c, c), first] and
+            // B[m, (c, N - c)] G[(c, N - c), last], G = e^{i phi} sqrt(N - c + 1) sqrt(c) and
+            // -e^{-i phi} sqrt(c) sqrt(N - c + 1).
+            (ClosedForm::Beamsplitter { .. }, Side::OutIn, Group::SectorEdges) => {
+                let mut e = 0;
+                for big_n in c..(2 * c).saturating_sub(1) {
+                    let f = sq(big_n - c + 1) * sq(c);
+                    for _ in 0..2 * c - 1 - big_n {
+                        row[2 * e] = d.ext[2 * e] * d.phase * f;
+                        row[2 * e + 1] = -d.ext[2 * e + 1] * d.phase.conj() * f;
+                        e += 1;
+                    }
+                }
+            }
+            _ => {}
         },
-        _ => zero,
+        _ => {}
     }
 }

@@ -661,7 +661,7 @@ impl Circuit {
             opts.closed_forms,
         );
         let coef_len = closed.last().map_or(0, |p| p.coef_at + p.coef_len());
-        let pairs_len = closed.iter().map(|p| p.groups.len() * c).max().unwrap_or(0);
+        let pairs_len = closed.iter().map(|p| p.weights_len()).max().unwrap_or(0);
 
         let slots: Vec<ObsSlot> = tape.observables().to_vec();
         let obs = Observables::new(&slots, modes, c, mixed);
@@ -1396,7 +1396,8 @@ impl Circuit {
             let pl = &self.closed[p];
             let coefs = &mut self.coefs[pl.coef_at..pl.coef_at + pl.coef_len()];
             let (gates, values, mats) = (&self.gates, &self.values, &self.mats);
-            pl.fill_coefs(gates, values, mats, &mut self.closed_tmp, coefs);
+            let sectors = &self.tables.sim_sum;
+            pl.fill_coefs(gates, values, mats, sectors, &mut self.closed_tmp, coefs);
         }
     }
 

@@ -43,6 +43,18 @@ pub enum ClosedForm {
     /// `dU/dtheta = U G` in the untruncated space; `generator` gives `G` and the columns past
     /// the cutoff that the truncated product misses.
     Generator { band: usize, generator: GeneratorFn },
+    /// The angle of a beamsplitter `U = exp(theta G)`, `G = e^{i phi} a b^+ - e^{-i phi} a^+
+    /// b` (args `theta, phi`): `dU/dtheta = U G` in the untruncated space; `edges` gives the
+    /// columns past the cutoff that the truncated product misses
+    /// ([`crate::sim::gates::bsgate::edge_columns`]).
+    Beamsplitter { edges: EdgeFn },
+}
+
+/// `edges(args, table, u, ext)`: for [`ClosedForm::Beamsplitter`].
+pub type EdgeFn = fn(&[f64], &g::SectorTable, &[C], &mut [C]);
+
+fn edges_bsgate(a: &[f64], t: &g::SectorTable, u: &[C], ext: &mut [C]) {
+    g::bsgate::edge_columns(a[0], a[1], t, u, ext)
 }
 
 fn gen_dgate(a: &[f64], c: usize, u: &[C], up: &mut [C], down: &mut [C], ext: &mut [C]) {
@@ -361,7 +373,12 @@ pub static GATES: &[GateDef] = &[
         active: &[],
         build: b_bsgate,
         preparation: false,
-        closed: &[None, Some(ClosedForm::Conjugation(1.0))],
+        closed: &[
+            Some(ClosedForm::Beamsplitter {
+                edges: edges_bsgate,
+            }),
+            Some(ClosedForm::Conjugation(1.0)),
+        ],
     },
     GateDef {
         name: "MZgate",

@@ -132,7 +132,8 @@ impl Geometry {
 pub struct SectorOffsets {
     pub bases: Vec<usize>,
     pub elem: Vec<usize>,
-    /// Stride of axis `b` (the second mode's number operator acts along it).
+    /// Strides of axes `a` and `b` (the second mode's number operator acts along `b`).
+    pub stride_a: usize,
     pub stride_b: usize,
 }
 
@@ -150,6 +151,7 @@ impl SectorOffsets {
         SectorOffsets {
             bases,
             elem,
+            stride_a: sa,
             stride_b: sb,
         }
     }
@@ -444,6 +446,31 @@ pub enum Group {
     Diag(isize),
     /// Pairs `(m, n)`, `m < c`: a column of `W`.
     Col(usize),
+    /// Two axes `(a, b)` of a sector kernel: pairs `((k0, k1), (k0 + d0, k1 + d1))`, entry
+    /// `k0 c + k1` (`c^2` entries).
+    Shift2(isize, isize),
+    /// Two axes of an `n_a + n_b` sector kernel: for each sector `N = c ..= 2c - 2`, each row
+    /// `m` of its block paired with the block's first and with its last element (two entries
+    /// per row, `c (c - 1)` in all).
+    SectorEdges,
+}
+
+impl Group {
+    /// Number of pairs (entries) at cutoff `c`.
+    pub fn len(&self, c: usize) -> usize {
+        match self {
+            Group::Diag(_) | Group::Col(_) => c,
+            Group::Shift2(..) => c * c,
+            Group::SectorEdges => c * c.saturating_sub(1),
+        }
+    }
+}
+
+/// The two axes of a sector kernel, for [`Group::Shift2`] and [`Group::SectorEdges`].
+#[derive(Clone, Copy)]
+pub struct SectorAxes<'a> {
+    pub table: &'a SectorTable,
+    pub offs: &'a SectorOffsets,
 }
 
 /// `o += conj(a) b` elementwise, the real and imaginary parts each a chain of two fused
@@ -476,59 +503,134 @@ fn conj_mul_acc_scalar(a: &[C], b: &[C], acc: &mut C) {
     }
 }
 
-/// `w[g c + e]` = the dot product over every other index of rows `i` of `x` and `k` of `y`
-/// (`sum_j conj(x[i, j]) y[k, j]`) on the axis of stride `s`, for pair `e` of group
-/// `groups[g]` (overwritten; 0 for pairs out of range).
+/// For each group in turn (at consecutive offsets of `w`, [`Group::len`] entries each), the
+/// dot product over every other index of row `i` of `x` and row `k` of `y`, `sum_j conj(x[i,
+/// j]) y[k, j]`, for every pair `(i, k)` of the group (overwritten; 0 for pairs out of
+/// range). One-axis groups run on the axis of stride `s`, two-axis groups on `two`.
 #[inline(always)]
-fn group_weights_impl(g: &Geometry, s: usize, groups: &[Group], x: &[C], y: &[C], w: &mut [C]) {
+fn group_weights_impl(
+    g: &Geometry,
+    s: usize,
+    two: Option<SectorAxes>,
+    groups: &[Group],
+    x: &[C],
+    y: &[C],
+    w: &mut [C],
+) {
     let c = g.c;
-    let w = &mut w[..groups.len() * c];
-    w.fill(C::new(0.0, 0.0));
-    if c == 0 {
-        return;
-    }
-    // Pairs (k, k + d) in range: k in lo..hi.
-    let span = |d: isize| {
-        let lo = ((-d).max(0) as usize).min(c);
-        let hi = ((c as isize - d.max(0)).max(0) as usize).max(lo);
-        (lo, hi)
-    };
-    if s == 1 {
-        // The last axis: each block of c is one value of every other index; the pairs of a
-        // group run along it, so each group is one elementwise pass per block.
-        for (xb, yb) in x.chunks_exact(c).zip(y.chunks_exact(c)) {
-            for (gr, wg) in groups.iter().zip(w.chunks_exact_mut(c)) {
-                match *gr {
-                    Group::Diag(d) => {
-                        let (lo, hi) = span(d);
-                        if lo == hi {
-                            continue;
-                        }
-                        let (ylo, yhi) = ((lo as isize + d) as usize, (hi as isize + d) as usize);
-                        conj_mul_acc(&xb[lo..hi], &yb[ylo..yhi], &mut wg[lo..hi]);
-                    }
-                    Group::Col(n) => axpy_conj(yb[n], xb, wg),
-                }
-            }
+    let mut rest = w;
+    for gr in groups {
+        let (wg, tail) = rest.split_at_mut(gr.len(c));
+        rest = tail;
+        wg.fill(C::new(0.0, 0.0));
+        match (*gr, two) {
+            (Group::Diag(_) | Group::Col(_), _) => one_axis_group(c, s, *gr, x, y, wg),
+            (Group::Shift2(d0, d1), Some(ax)) => shift2_group(c, ax.offs, d0, d1, x, y, wg),
+            (Group::SectorEdges, Some(ax)) => sector_edges_group(c, ax, x, y, wg),
+            _ => {}
         }
+    }
+}
+
+/// Indices `lo..hi` of `k` with `0 <= k + d < c`.
+#[inline(always)]
+fn span(c: usize, d: isize) -> (usize, usize) {
+    let lo = ((-d).max(0) as usize).min(c);
+    let hi = ((c as isize - d.max(0)).max(0) as usize).max(lo);
+    (lo, hi)
+}
+
+/// A [`Group::Diag`] or [`Group::Col`] on the axis of stride `s`.
+#[inline(always)]
+fn one_axis_group(c: usize, s: usize, gr: Group, x: &[C], y: &[C], wg: &mut [C]) {
+    if c == 0 {
         return;
     }
     let block = c * s;
     for (xb, yb) in x.chunks_exact(block).zip(y.chunks_exact(block)) {
-        for (gr, wg) in groups.iter().zip(w.chunks_exact_mut(c)) {
-            match *gr {
-                Group::Diag(d) => {
-                    let (lo, hi) = span(d);
+        match gr {
+            Group::Diag(d) => {
+                let (lo, hi) = span(c, d);
+                if lo == hi {
+                    continue;
+                }
+                if s == 1 {
+                    // The last axis: the pairs of the group run along the block.
+                    let (ylo, yhi) = ((lo as isize + d) as usize, (hi as isize + d) as usize);
+                    conj_mul_acc(&xb[lo..hi], &yb[ylo..yhi], &mut wg[lo..hi]);
+                } else {
                     for k in lo..hi {
                         let n = (k as isize + d) as usize;
                         wg[k] += row_dot(&xb[k * s..(k + 1) * s], &yb[n * s..(n + 1) * s]);
                     }
                 }
-                Group::Col(n) => {
+            }
+            Group::Col(n) => {
+                if s == 1 {
+                    axpy_conj(yb[n], xb, wg);
+                } else {
                     for (m, o) in wg.iter_mut().enumerate() {
                         *o += row_dot(&xb[m * s..(m + 1) * s], &yb[n * s..(n + 1) * s]);
                     }
                 }
+            }
+            _ => {}
+        }
+    }
+}
+
+/// A [`Group::Shift2`] on a sector kernel's axes.
+#[inline(always)]
+fn shift2_group(
+    c: usize,
+    offs: &SectorOffsets,
+    d0: isize,
+    d1: isize,
+    x: &[C],
+    y: &[C],
+    wg: &mut [C],
+) {
+    let (sa, sb) = (offs.stride_a, offs.stride_b);
+    let ((lo0, hi0), (lo1, hi1)) = (span(c, d0), span(c, d1));
+    if lo1 == hi1 {
+        return;
+    }
+    for &base in &offs.bases {
+        for k0 in lo0..hi0 {
+            let xr = base + k0 * sa;
+            let yr = (base as isize + (k0 as isize + d0) * sa as isize + d1 * sb as isize) as usize;
+            let wr = &mut wg[k0 * c + lo1..k0 * c + hi1];
+            if sb == 1 {
+                conj_mul_acc(&x[xr + lo1..xr + hi1], &y[yr + lo1..yr + hi1], wr);
+            } else {
+                for (t, o) in wr.iter_mut().enumerate() {
+                    let k1 = lo1 + t;
+                    let (a, b) = (x[xr + k1 * sb], y[yr + k1 * sb]);
+                    o.re = a.re.mul_add(b.re, a.im.mul_add(b.im, o.re));
+                    o.im = a.re.mul_add(b.im, (-a.im).mul_add(b.re, o.im));
+                }
+            }
+        }
+    }
+}
+
+/// A [`Group::SectorEdges`] on a sector kernel's axes.
+#[inline(always)]
+fn sector_edges_group(c: usize, ax: SectorAxes, x: &[C], y: &[C], wg: &mut [C]) {
+    let el = &ax.offs.elem;
+    for &base in &ax.offs.bases {
+        let mut e = 0;
+        for &(start, size, _) in ax.table.blocks.iter().skip(c) {
+            let (first, last) = (y[base + el[start]], y[base + el[start + size - 1]]);
+            for &off in &el[start..start + size] {
+                let a = x[base + off];
+                let (o, p) = (&mut wg[2 * e], first);
+                o.re = a.re.mul_add(p.re, a.im.mul_add(p.im, o.re));
+                o.im = a.re.mul_add(p.im, (-a.im).mul_add(p.re, o.im));
+                let (o, p) = (&mut wg[2 * e + 1], last);
+                o.re = a.re.mul_add(p.re, a.im.mul_add(p.im, o.re));
+                o.im = a.re.mul_add(p.im, (-a.im).mul_add(p.re, o.im));
+                e += 1;
             }
         }
     }
@@ -717,7 +819,7 @@ dispatch!(
 dispatch!(
     /// The dot products over every other index of the row pairs of `groups` on the axis of
     /// stride `s` (see [`Group`]), `c` per group: what closed-form derivatives read.
-    group_weights => group_weights_impl(g: &Geometry, s: usize, groups: &[Group], x: &[C], y: &[C], w: &mut [C]));
+    group_weights => group_weights_impl(g: &Geometry, s: usize, two: Option<SectorAxes>, groups: &[Group], x: &[C], y: &[C], w: &mut [C]));
 dispatch!(
     /// `Re sum dA ∘ W` (with `conj`: `Re sum conj(dA) ∘ W`): a parameter derivative from weights.
     contract => contract_impl(da: &[C], w: &[C], conj: bool) -> f64);
@@ -914,6 +1016,49 @@ mod tests {
             sector_weights(&t, &offs, &gout, &inp, &mut wa, &mut ks);
             sector_weights_impl(&t, &offs, &gout, &inp, &mut wb, &mut ks2);
             assert_eq!(bits(&wa), bits(&wb));
+            if !t.diff {
+                // Two-axis groups: dispatched against baseline, and against the definition.
+                let two = Some(SectorAxes {
+                    table: &t,
+                    offs: &offs,
+                });
+                let groups = [
+                    Group::Shift2(1, -1),
+                    Group::Shift2(-1, 1),
+                    Group::SectorEdges,
+                ];
+                let n: usize = groups.iter().map(|gr| gr.len(5)).sum();
+                let (mut fast, mut base) = (vec![C::new(0.0, 0.0); n], vec![C::new(0.0, 0.0); n]);
+                group_weights(&g, 5, two, &groups, &gout, &inp, &mut fast);
+                group_weights_impl(&g, 5, two, &groups, &gout, &inp, &mut base);
+                assert_eq!(bits(&fast), bits(&base));
+                let pair = |a: usize, b: usize| -> C {
+                    offs.bases
+                        .iter()
+                        .map(|&o| gout[o + a].conj() * inp[o + b])
+                        .sum()
+                };
+                let (sa, sb) = (offs.stride_a, offs.stride_b);
+                for (e, w) in fast[..25].iter().enumerate() {
+                    let (q0, q1) = (e / 5, e % 5);
+                    let want = if q0 + 1 < 5 && q1 >= 1 {
+                        pair(q0 * sa + q1 * sb, (q0 + 1) * sa + (q1 - 1) * sb)
+                    } else {
+                        C::new(0.0, 0.0)
+                    };
+                    assert!((w - want).norm() < 1e-12, "shift (1, -1) entry {e}");
+                }
+                let mut e = 50;
+                for &(start, size, _) in t.blocks.iter().skip(5) {
+                    let (first, last) = (offs.elem[start], offs.elem[start + size - 1]);
+                    for &m in &offs.elem[start..start + size] {
+                        assert!((fast[e] - pair(m, first)).norm() < 1e-12);
+                        assert!((fast[e + 1] - pair(m, last)).norm() < 1e-12);
+                        e += 2;
+                    }
+                }
+                assert_eq!(e, n);
+            }
         }
         let m = rnd(&mut r, 25);
         for s in [1, 5, 25] {
@@ -925,8 +1070,8 @@ mod tests {
                 Group::Col(0),
             ];
             let (mut fast, mut base) = (vec![C::new(0.0, 0.0); 25], vec![C::new(0.0, 0.0); 25]);
-            group_weights(&g, s, &groups, &gout, &inp, &mut fast);
-            group_weights_impl(&g, s, &groups, &gout, &inp, &mut base);
+            group_weights(&g, s, None, &groups, &gout, &inp, &mut fast);
+            group_weights_impl(&g, s, None, &groups, &gout, &inp, &mut base);
             assert_eq!(bits(&fast), bits(&base));
             // and the values: sum over the other digits of conj(gout[.., i, ..]) inp[.., k, ..]
             for (gi, gr) in groups.iter().enumerate() {
@@ -934,6 +1079,7 @@ mod tests {
                     let (i, k) = match *gr {
                         Group::Diag(d) => (e as isize, e as isize + d),
                         Group::Col(n) => (e as isize, n as isize),
+                        _ => unreachable!("one-axis groups only"),
                     };
                     let naive: C = if (0..5).contains(&k) {
                         (0..g.len)

@@ -103,3 +103,51 @@ pub fn d_matrix(
         }
     }
 }
+
+/// The entries of `B(theta, phi)` in the columns just past the cutoff that the closed form
+/// `dB/dtheta = B G`, `G = e^{i phi} a0 a1^+ - e^{-i phi} a0^+ a1`, needs in the truncated
+/// space (see `exec::closed`): for every sector `N = c ..= 2c - 2` and row `m` of its
+/// truncated block (in order), `ext[2e] = B[m, (N - c, c)]` and `ext[2e + 1] = B[m, (c, N -
+/// c)]`, `e` counting those rows (`c (c - 1) / 2` in all). From the sector data `u` of the
+/// truncated matrix by the recurrences of [`super::passive`] with the complex mode matrix:
+/// lowering the input's second mode for the first column, its first mode for the second,
+/// both reaching only entries inside the cutoff.
+pub fn edge_columns(theta: f64, phi: f64, table: &SectorTable, u: &[C], ext: &mut [C]) {
+    assert_eq!(table.kind, SectorKind::Sum, "BSgate uses n0 + n1 sectors");
+    let c = table.cutoff;
+    let w = mode_matrix(theta, phi);
+    let mut e = 0;
+    for big_n in c..table.sectors.len() {
+        let (sec, prev) = (table.sectors[big_n], table.sectors[big_n - 1]);
+        // Entry (r0, N - 1 - r0) x (col0, N - 1 - col0) of sector N - 1.
+        let at = |r0: usize, col0: usize| {
+            u[prev.start + (r0 - prev.n0_lo) * prev.len + col0 - prev.n0_lo]
+        };
+        let inv = 1.0 / super::sq(c);
+        for i in 0..sec.len {
+            let (m0, m1) = sec.state(i);
+            // (m0 - 1, m1) and (m0, m1 - 1) lie in sector N - 1's block (both modes < c).
+            let down0 = |col0: usize| {
+                if m0 >= 1 && m0 > prev.n0_lo {
+                    at(m0 - 1, col0)
+                } else {
+                    C::new(0.0, 0.0)
+                }
+            };
+            let down1 = |col0: usize| {
+                if m1 >= 1 {
+                    at(m0, col0)
+                } else {
+                    C::new(0.0, 0.0)
+                }
+            };
+            let (f0, f1) = (super::sq(m0), super::sq(m1));
+            // Column (N - c, c): lower q = c by one, to (N - c, c - 1) in sector N - 1.
+            let q = big_n - c;
+            ext[2 * e] = (w[0][1] * f0 * down0(q) + w[1][1] * f1 * down1(q)) * inv;
+            // Column (c, N - c): lower p = c by one, to (c - 1, N - c).
+            ext[2 * e + 1] = (w[0][0] * f0 * down0(c - 1) + w[1][0] * f1 * down1(c - 1)) * inv;
+            e += 1;
+        }
+    }
+}
