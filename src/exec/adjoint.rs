@@ -4,7 +4,8 @@
 use crate::exec::compile::{check_len, one_axis, Circuit, GateInst, KShape, Tables};
 use crate::exec::kernel::{
     contract, dense_adjoint, dense_apply_prepared, dense_prepared_len, dense_weights, diag_apply,
-    diag_weights, group_weights, sector_adjoint, sector_weights, Geometry, SectorAxes,
+    diag_weights, group_weights, sector_adjoint, sector_apply_real, sector_real_prepared_len,
+    sector_weights, Geometry, SectorAxes,
 };
 use crate::exec::ExecError;
 use crate::ir::tape::LeafGrads;
@@ -175,6 +176,9 @@ impl Circuit {
                         let plen = dense_prepared_len(self.cutoff);
                         let pre = &self.prep[at + plen..at + 2 * plen];
                         dense_apply_prepared(&self.geom, s, pre, g, g2, ks);
+                    } else if let (Some(ax), true) = (two, at != usize::MAX && self.prep_real[i]) {
+                        let pre = &self.prep[at..at + sector_real_prepared_len(ax.table)];
+                        sector_apply_real(ax.table, ax.offs, pre, true, g, g2, ks);
                     } else {
                         let m = &self.mats[gate.u..gate.u + gate.len];
                         kernel_adjoint(&self.geom, &self.tables, k.shape, m, k.conj, g, g2, ks);

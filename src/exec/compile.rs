@@ -6,12 +6,13 @@ use crate::exec::closed::{ClosedPlan, Source};
 use crate::exec::gates::{self, ClosedForm, Ctx, Form, GateDef};
 use crate::exec::kernel::{
     dense_apply, dense_apply_prepared, dense_prepare, dense_prepared_len, diag_apply, sector_apply,
-    sector_apply_transposed, sector_transpose, Geometry, SectorOffsets, SectorTable,
+    sector_apply_real, sector_apply_transposed, sector_real_prepare, sector_real_prepared_len,
+    sector_transpose, Geometry, SectorOffsets, SectorTable,
 };
 use crate::exec::observe::Observables;
 use crate::exec::ExecError;
 use crate::ir::program::{Arg, ObservableKind, Program, Stat, Value};
-use crate::ir::tape::{Leaves, NodeId, ObsSlot, Tape};
+use crate::ir::tape::{Leaves, Node, NodeId, ObsSlot, Tape};
 use crate::sim::gates as simg;
 use crate::sim::gaussian::Step as GaussStep;
 use num_complex::Complex64 as C;
@@ -203,6 +204,9 @@ pub struct Circuit {
     pub(crate) prep: Vec<C>,
     /// Per kernel, the offset of its prepared matrices in `prep` (`usize::MAX`: none).
     pub(crate) prep_at: Vec<usize>,
+    /// Per kernel: its prepared matrices are a real sector gate's phases and real columns
+    /// ([`crate::exec::kernel::sector_real_prepare`]).
+    pub(crate) prep_real: Vec<bool>,
     /// Closed-form derivative plans ([`crate::exec::closed`]), their coefficients (made with
     /// the gates' matrices), the coefficients' scratch and the pair weights of one kernel.
     pub(crate) closed: Vec<ClosedPlan>,
@@ -674,14 +678,29 @@ impl Circuit {
         let len = geom.len;
         let plen = crate::exec::kernel::dense_prepared_len(c);
         let mut n_prep = 0;
+        let prep_real: Vec<bool> = kernels
+            .iter()
+            .map(|k| {
+                // Real blocks: a real sector gate at phase 0 (`expand` splits other phases off).
+                let g = &gates_v[k.gate];
+                let phase_zero = g.args.get(1).map(|&a| tape.node(a)) == Some(Node::Const(0));
+                g.def.real_sectors
+                    && phase_zero
+                    && matches!(k.shape, KShape::Sector { diff: false, .. })
+            })
+            .collect();
         let prep_at: Vec<usize> = kernels
             .iter()
             .enumerate()
             .map(|(i, k)| {
                 let bound = !gates_v[k.gate].input_dep;
-                // Dense: forward and adjoint matrices; sector: the transposed blocks.
+                // Dense: forward and adjoint matrices; sector: the transposed blocks (real
+                // sector gates: phases and real columns, see `sector_real_prepare`).
                 let need = match k.shape {
                     KShape::Dense { .. } => 2 * plen,
+                    KShape::Sector { diff: false, .. } if prep_real[i] => {
+                        sector_real_prepared_len(&tables_sum)
+                    }
                     KShape::Sector { diff: false, .. } => tables_sum.data_len,
                     KShape::Sector { diff: true, .. } => tables_diff.data_len,
                     KShape::Diag { .. } => 0,
@@ -746,6 +765,7 @@ impl Circuit {
             ks: vec![C::new(0.0, 0.0); crate::exec::kernel::dense_scratch_len(len, c)],
             prep: vec![C::new(0.0, 0.0); n_prep],
             prep_at,
+            prep_real,
             closed,
             coefs: vec![C::new(0.0, 0.0); coef_len],
             closed_tmp: vec![C::new(0.0, 0.0); crate::exec::closed::scratch_len(c)],
@@ -1072,7 +1092,7 @@ fn factor_parts(
 /// tape expressions of the composite's argument, so gradients flow through the decomposition.
 fn expand(tape: &mut Tape, op: &crate::ir::program::Op) -> Result<Vec<Part>, ExecError> {
     use crate::ir::program::Func as F;
-    use crate::ir::tape::{Binary as B, Node};
+    use crate::ir::tape::Binary as B;
     use std::f64::consts::{FRAC_PI_2, PI};
     let name = op.name.as_str();
     let modes = op.modes.clone();
@@ -1234,6 +1254,20 @@ fn expand(tape: &mut Tape, op: &crate::ir::program::Op) -> Result<Vec<Part>, Exe
                     d.params[i],
                 )?);
             }
+            if d.real_sectors && modes.len() == 2 && tape.node(ids[1]) != Node::Const(0) {
+                // U(.., phi) = R_a(-phi) U(.., 0) R_a(phi) (`GateDef::real_sectors`): the
+                // rotations fold into neighbouring dense gates, the real gate takes half the
+                // arithmetic, and phi's derivative comes from the rotations' closed forms.
+                let phi = ids[1];
+                let minus = neg(tape, phi);
+                ids[1] = k(tape, 0.0);
+                let a = vec![modes[0]];
+                return Ok(vec![
+                    (def("Rgate")?, vec![phi], a.clone()),
+                    (d, ids, modes),
+                    (def("Rgate")?, vec![minus], a),
+                ]);
+            }
             Ok(vec![(d, ids, modes)])
         }
     }
@@ -1324,12 +1358,18 @@ impl Circuit {
             }
         }
         let (c, plen) = (self.cutoff, dense_prepared_len(self.cutoff));
-        for (k, &at) in self.kernels.iter().zip(&self.prep_at) {
+        for (i, (k, &at)) in self.kernels.iter().zip(&self.prep_at).enumerate() {
             if at == usize::MAX {
                 continue;
             }
             let g = &self.gates[k.gate];
             let m = &self.mats[g.u..g.u + g.len];
+            if self.prep_real[i] {
+                let t = &self.tables.sum;
+                let n = sector_real_prepared_len(t);
+                sector_real_prepare(t, m, &mut self.prep[at..at + n]);
+                continue;
+            }
             match k.shape {
                 KShape::Dense { s } => {
                     let (fwd, adj) = self.prep[at..at + 2 * plen].split_at_mut(plen);
@@ -1450,9 +1490,14 @@ impl Circuit {
                     } else {
                         &self.tables.sum
                     };
-                    let pre = &self.prep[at..at + t.data_len];
                     let offs = &self.tables.offsets[offs];
-                    sector_apply_transposed(t, offs, pre, k.conj, inp, out, &mut self.ks);
+                    if self.prep_real[i] {
+                        let pre = &self.prep[at..at + sector_real_prepared_len(t)];
+                        sector_apply_real(t, offs, pre, false, inp, out, &mut self.ks);
+                    } else {
+                        let pre = &self.prep[at..at + t.data_len];
+                        sector_apply_transposed(t, offs, pre, k.conj, inp, out, &mut self.ks);
+                    }
                     continue;
                 }
                 _ => {}

@@ -113,6 +113,12 @@ pub struct GateDef {
     /// Per real parameter, how the reverse pass may differentiate it in closed form (empty
     /// or `None`: from the derivative matrix `build` makes).
     pub closed: &'static [Option<ClosedForm>],
+    /// A two-mode `n0 + n1` sector gate `U(.., phi) = R_a(-phi) U(.., 0) R_a(phi)` (`phi`
+    /// its second parameter) whose `U(.., 0)` is real (the BSgate): the executor splits the
+    /// phase off as two Rgates on the first mode (`compile::expand`), which fold into
+    /// neighbouring dense gates, and applies the real blocks in real arithmetic
+    /// (`exec::kernel::sector_apply_real`).
+    pub real_sectors: bool,
 }
 
 impl Form {
@@ -302,6 +308,7 @@ pub static GATES: &[GateDef] = &[
         defaults: &[None, Some(0.0)],
         active: &[0],
         build: b_dgate,
+        real_sectors: false,
         preparation: false,
         closed: DGATE_CLOSED,
     },
@@ -312,6 +319,7 @@ pub static GATES: &[GateDef] = &[
         defaults: &[Some(0.0), Some(0.0)],
         active: &[0],
         build: b_dgate,
+        real_sectors: false,
         preparation: true,
         closed: DGATE_CLOSED,
     },
@@ -322,6 +330,7 @@ pub static GATES: &[GateDef] = &[
         defaults: &[None, Some(0.0)],
         active: &[0],
         build: b_sgate,
+        real_sectors: false,
         preparation: false,
         closed: SGATE_CLOSED,
     },
@@ -332,6 +341,7 @@ pub static GATES: &[GateDef] = &[
         defaults: &[Some(0.0), Some(0.0)],
         active: &[0],
         build: b_sgate,
+        real_sectors: false,
         preparation: true,
         closed: SGATE_CLOSED,
     },
@@ -342,6 +352,7 @@ pub static GATES: &[GateDef] = &[
         defaults: &[None],
         active: &[],
         build: b_rgate,
+        real_sectors: false,
         preparation: false,
         closed: &[Some(ClosedForm::Diagonal(|n| n as f64))],
     },
@@ -352,6 +363,7 @@ pub static GATES: &[GateDef] = &[
         defaults: &[None],
         active: &[],
         build: b_kgate,
+        real_sectors: false,
         preparation: false,
         closed: &[Some(ClosedForm::Diagonal(|n| (n * n) as f64))],
     },
@@ -362,6 +374,7 @@ pub static GATES: &[GateDef] = &[
         defaults: &[None],
         active: &[],
         build: b_vgate,
+        real_sectors: false,
         preparation: false,
         closed: &[],
     },
@@ -372,6 +385,7 @@ pub static GATES: &[GateDef] = &[
         defaults: &[Some(PI_4), Some(0.0)],
         active: &[],
         build: b_bsgate,
+        real_sectors: true,
         preparation: false,
         closed: &[
             Some(ClosedForm::Beamsplitter {
@@ -387,6 +401,7 @@ pub static GATES: &[GateDef] = &[
         defaults: &[None, None],
         active: &[],
         build: b_mzgate,
+        real_sectors: false,
         preparation: false,
         closed: &[],
     },
@@ -397,6 +412,7 @@ pub static GATES: &[GateDef] = &[
         defaults: &[None, Some(0.0)],
         active: &[0],
         build: b_s2gate,
+        real_sectors: false,
         preparation: false,
         closed: &[],
     },
@@ -407,6 +423,7 @@ pub static GATES: &[GateDef] = &[
         defaults: &[None],
         active: &[],
         build: b_ckgate,
+        real_sectors: false,
         preparation: false,
         closed: &[],
     },
@@ -419,6 +436,7 @@ pub static GATES: &[GateDef] = &[
         defaults: &[None; 8],
         active: &[],
         build: b_passive2,
+        real_sectors: false,
         preparation: false,
         closed: &[],
     },
@@ -429,6 +447,7 @@ pub static GATES: &[GateDef] = &[
         defaults: &[None],
         active: &[],
         build: b_loss,
+        real_sectors: false,
         preparation: false,
         closed: &[],
     },

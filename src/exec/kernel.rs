@@ -40,6 +40,11 @@ pub struct SectorTable {
     pub pairs: Vec<(usize, usize)>,
     /// Total stored entries (sum of squared block sizes).
     pub data_len: usize,
+    /// Per block, the offset of its real columns in a real prepared layout (see
+    /// [`sector_real_prepare`]): `size` columns of `size` rows padded to a multiple of 8.
+    pub real_offs: Vec<usize>,
+    /// Length of that layout in `f64`.
+    pub real_len: usize,
 }
 
 impl SectorTable {
@@ -70,12 +75,20 @@ impl SectorTable {
             blocks.push((start, size, off));
             off += size * size;
         }
+        let mut real_offs = Vec::with_capacity(blocks.len());
+        let mut real_len = 0;
+        for &(_, size, _) in &blocks {
+            real_offs.push(real_len);
+            real_len += size * size.div_ceil(8) * 8;
+        }
         SectorTable {
             c,
             diff,
             blocks,
             pairs,
             data_len: off,
+            real_offs,
+            real_len,
         }
     }
 
@@ -750,6 +763,196 @@ pub fn sector_adjoint(
     sector_apply_transposed(table, offs, data, !conj, inp, out, scratch)
 }
 
+/// Length (complex slots) of [`sector_real_prepare`]'s output: the real columns of `B` and
+/// of `B^T` (`table.real_len` f64 each).
+pub fn sector_real_prepared_len(table: &SectorTable) -> usize {
+    table.real_len
+}
+
+/// For a sector map with real blocks (sector data `b` with zero imaginary parts, layout of
+/// `table`): each block's columns of `B` for the forward application and of `B^T` for the
+/// adjoint, rows padded with zeros to a multiple of 8 (what [`sector_apply_real`] multiplies
+/// by).
+pub fn sector_real_prepare(table: &SectorTable, b: &[C], out: &mut [C]) {
+    let n = sector_real_prepared_len(table);
+    let (fwd, adj) = as_f64_mut(&mut out[..n]).split_at_mut(table.real_len);
+    for (&(_, size, doff), &ro) in table.blocks.iter().zip(&table.real_offs) {
+        let pad = size.div_ceil(8) * 8;
+        let blk = &b[doff..doff + size * size];
+        for j in 0..size {
+            for i in 0..pad {
+                let (f, a) = if i < size {
+                    (blk[i * size + j].re, blk[j * size + i].re)
+                } else {
+                    (0.0, 0.0)
+                };
+                fwd[ro + j * pad + i] = f;
+                adj[ro + j * pad + i] = a;
+            }
+        }
+    }
+}
+
+/// [`real_tile_avx2`] when `simd`, else [`real_tile`].
+#[inline(always)]
+fn tile(
+    simd: bool,
+    blk: &[f64],
+    pad: usize,
+    t: usize,
+    xr: &[f64],
+    xi: &[f64],
+) -> ([f64; 8], [f64; 8]) {
+    #[cfg(target_arch = "x86_64")]
+    if simd {
+        // SAFETY: the caller checked that the CPU has AVX2 and FMA.
+        return unsafe { real_tile_avx2(blk, pad, t, xr, xi) };
+    }
+    let _ = simd;
+    real_tile(blk, pad, t, xr, xi)
+}
+
+/// Eight rows of a real block times the gathered input: `ar[l] = fma(col_j[t + l], xr[j],
+/// ar[l])` and the same for `ai` with `xi`, over `j = 0..xr.len()` in order (`col_j` the
+/// block's column `j`, `pad` long).
+#[inline(always)]
+fn real_tile(blk: &[f64], pad: usize, t: usize, xr: &[f64], xi: &[f64]) -> ([f64; 8], [f64; 8]) {
+    let (mut ar, mut ai) = ([0.0f64; 8], [0.0f64; 8]);
+    for (j, (&x, &y)) in xr.iter().zip(xi).enumerate() {
+        let col = &blk[j * pad + t..j * pad + t + 8];
+        for l in 0..8 {
+            ar[l] = col[l].mul_add(x, ar[l]);
+            ai[l] = col[l].mul_add(y, ai[l]);
+        }
+    }
+    (ar, ai)
+}
+
+/// [`real_tile`] on AVX2 + FMA, the eight rows in two registers each for `ar` and `ai`: the
+/// same fused multiply-adds in the same order.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn real_tile_avx2(
+    blk: &[f64],
+    pad: usize,
+    t: usize,
+    xr: &[f64],
+    xi: &[f64],
+) -> ([f64; 8], [f64; 8]) {
+    use std::arch::x86_64::*;
+    assert!(xr.len() == xi.len() && t + 8 <= pad && blk.len() >= xr.len() * pad);
+    let (mut r0, mut r1, mut i0, mut i1) = (
+        _mm256_setzero_pd(),
+        _mm256_setzero_pd(),
+        _mm256_setzero_pd(),
+        _mm256_setzero_pd(),
+    );
+    for (j, (&x, &y)) in xr.iter().zip(xi).enumerate() {
+        // SAFETY: j pad + t + 7 < (j + 1) pad <= blk.len() (asserted above).
+        unsafe {
+            let col = blk.as_ptr().add(j * pad + t);
+            let (c0, c1) = (_mm256_loadu_pd(col), _mm256_loadu_pd(col.add(4)));
+            let (bx, by) = (_mm256_set1_pd(x), _mm256_set1_pd(y));
+            r0 = _mm256_fmadd_pd(c0, bx, r0);
+            r1 = _mm256_fmadd_pd(c1, bx, r1);
+            i0 = _mm256_fmadd_pd(c0, by, i0);
+            i1 = _mm256_fmadd_pd(c1, by, i1);
+        }
+    }
+    let (mut ar, mut ai) = ([0.0f64; 8], [0.0f64; 8]);
+    // SAFETY: each array holds 8 f64, two stores of 4.
+    unsafe {
+        _mm256_storeu_pd(ar.as_mut_ptr(), r0);
+        _mm256_storeu_pd(ar.as_mut_ptr().add(4), r1);
+        _mm256_storeu_pd(ai.as_mut_ptr(), i0);
+        _mm256_storeu_pd(ai.as_mut_ptr().add(4), i1);
+    }
+    (ar, ai)
+}
+
+/// `out = B inp` (`adjoint`: `B^T inp`, the adjoint of a real map, and the conjugate maps
+/// are the same) for a sector map with real blocks, `pre` from [`sector_real_prepare`]: per
+/// block the input gathered into real and imaginary parts, eight rows at a time accumulated
+/// in registers over the real columns (two fused multiply-adds per entry, half the complex
+/// form's). `scratch`: at least `c`. Runs on AVX2 + FMA when the CPU has them, the same bits
+/// either way.
+#[allow(clippy::too_many_arguments)]
+pub fn sector_apply_real(
+    table: &SectorTable,
+    offs: &SectorOffsets,
+    pre: &[C],
+    adjoint: bool,
+    inp: &[C],
+    out: &mut [C],
+    scratch: &mut [C],
+) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            #[target_feature(enable = "avx2,fma")]
+            #[allow(clippy::too_many_arguments)]
+            fn fast(
+                table: &SectorTable,
+                offs: &SectorOffsets,
+                pre: &[C],
+                adjoint: bool,
+                inp: &[C],
+                out: &mut [C],
+                scratch: &mut [C],
+            ) {
+                sector_apply_real_body(table, offs, pre, adjoint, inp, out, scratch, true)
+            }
+            // SAFETY: the CPU supports AVX2 and FMA (checked just above).
+            return unsafe { fast(table, offs, pre, adjoint, inp, out, scratch) };
+        }
+    }
+    sector_apply_real_body(table, offs, pre, adjoint, inp, out, scratch, false)
+}
+
+/// [`sector_apply_real`] with its tiles on AVX2 + FMA (`simd`, only where the CPU has them)
+/// or portable.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn sector_apply_real_body(
+    table: &SectorTable,
+    offs: &SectorOffsets,
+    pre: &[C],
+    adjoint: bool,
+    inp: &[C],
+    out: &mut [C],
+    scratch: &mut [C],
+    simd: bool,
+) {
+    let c = table.c;
+    let all = as_f64(&pre[..table.real_len]);
+    let cols = if adjoint {
+        &all[table.real_len..]
+    } else {
+        &all[..table.real_len]
+    };
+    let xs = as_f64_mut(&mut scratch[..c]);
+    for &base in &offs.bases {
+        for (&(start, size, _), &ro) in table.blocks.iter().zip(&table.real_offs) {
+            let pad = size.div_ceil(8) * 8;
+            let el = &offs.elem[start..start + size];
+            let (xr, xi) = xs.split_at_mut(size);
+            for ((r, i), &e) in xr.iter_mut().zip(xi.iter_mut()).zip(el) {
+                let z = inp[base + e];
+                (*r, *i) = (z.re, z.im);
+            }
+            let blk = &cols[ro..ro + size * pad];
+            let (xr, xi) = (&xr[..size], &xi[..size]);
+            for t in (0..pad).step_by(8) {
+                let (ar, ai) = tile(simd, blk, pad, t, xr, xi);
+                for l in 0..8.min(size - t) {
+                    out[base + el[t + l]] = C::new(ar[l], ai[l]);
+                }
+            }
+        }
+    }
+}
+
 /// Block weights `W[row][col] = sum conj(gout[row]) psi[col]` in the layout of the data
 /// (`psi`'s block gathered into `scratch`, at least `c` long).
 #[inline(always)]
@@ -1017,6 +1220,32 @@ mod tests {
             sector_weights_impl(&t, &offs, &gout, &inp, &mut wb, &mut ks2);
             assert_eq!(bits(&wa), bits(&wb));
             if !t.diff {
+                // Real blocks: both tile builds give the same bits, and the complex kernels'
+                // values (forward and adjoint).
+                let real: Vec<C> = data.iter().map(|z| C::new(z.re, 0.0)).collect();
+                let mut pre = vec![C::new(0.0, 0.0); sector_real_prepared_len(&t)];
+                sector_real_prepare(&t, &real, &mut pre);
+                for adjoint in [false, true] {
+                    let (mut a, mut b, mut want) = (
+                        vec![C::new(0.0, 0.0); g.len],
+                        vec![C::new(0.0, 0.0); g.len],
+                        vec![C::new(0.0, 0.0); g.len],
+                    );
+                    sector_apply_real(&t, &offs, &pre, adjoint, &inp, &mut a, &mut ks);
+                    sector_apply_real_body(&t, &offs, &pre, adjoint, &inp, &mut b, &mut ks2, false);
+                    assert_eq!(bits(&a), bits(&b));
+                    if adjoint {
+                        sector_adjoint(&t, &offs, &real, false, &inp, &mut want, &mut ks2);
+                    } else {
+                        sector_apply(&t, &offs, &real, false, &inp, &mut want, &mut ks2);
+                    }
+                    for (x, y) in a.iter().zip(&want) {
+                        assert!(
+                            (x - y).norm() < 1e-12,
+                            "real sector kernel (adjoint {adjoint})"
+                        );
+                    }
+                }
                 // Two-axis groups: dispatched against baseline, and against the definition.
                 let two = Some(SectorAxes {
                     table: &t,
