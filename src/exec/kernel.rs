@@ -242,12 +242,18 @@ fn axpy_conj(a: C, u: &[C], out: &mut [C]) {
 /// (`adjoint`) or `A^T` (both); written transposed when `transpose`.
 fn effective(m: &[C], c: usize, conj: bool, adjoint: bool, transpose: bool, out: &mut [C]) {
     let flip = conj != adjoint;
-    for i in 0..c {
-        for j in 0..c {
-            // E[i][j] = op(A[i][j]) or op(A[j][i]); stored at [j][i] when transposed.
-            let src = if adjoint { m[j * c + i] } else { m[i * c + j] };
-            let dst = if transpose { j * c + i } else { i * c + j };
-            out[dst] = cj(src, flip);
+    let (m, out) = (&m[..c * c], &mut out[..c * c]);
+    // E[i][j] = op(A[i][j]) or op(A[j][i]) (adjoint), stored at [j][i] when transposed: the
+    // output is op(A) itself when both or neither hold, else its transpose.
+    if adjoint == transpose {
+        for (o, &z) in out.iter_mut().zip(m) {
+            *o = cj(z, flip);
+        }
+    } else {
+        for (r, orow) in out.chunks_exact_mut(c).enumerate() {
+            for (q, o) in orow.iter_mut().enumerate() {
+                *o = cj(m[q * c + r], flip);
+            }
         }
     }
 }
@@ -487,13 +493,52 @@ pub struct SectorAxes<'a> {
 }
 
 /// `o += conj(a) b` elementwise, the real and imaginary parts each a chain of two fused
-/// multiply-adds.
+/// multiply-adds, `re = fma(ar, br, fma(ai, bi, re))` and `im = fma(ar, bi, fma(-ai, br,
+/// im))`; on AVX2 + FMA (`simd`, only where the CPU has them) two elements per register, the
+/// same operations.
 #[inline(always)]
-fn conj_mul_acc(a: &[C], b: &[C], out: &mut [C]) {
-    for (o, (x, y)) in out.iter_mut().zip(a.iter().zip(b)) {
+fn conj_mul_acc(a: &[C], b: &[C], out: &mut [C], simd: bool) {
+    let n = a.len().min(b.len()).min(out.len());
+    let mut done = 0;
+    #[cfg(target_arch = "x86_64")]
+    if simd {
+        // SAFETY: the caller checked that the CPU has AVX2 and FMA.
+        done = unsafe { conj_mul_acc_avx2(&a[..n], &b[..n], &mut out[..n]) };
+    }
+    let _ = simd;
+    for (o, (x, y)) in out[done..n]
+        .iter_mut()
+        .zip(a[done..n].iter().zip(&b[done..n]))
+    {
         o.re = x.re.mul_add(y.re, x.im.mul_add(y.im, o.re));
         o.im = x.re.mul_add(y.im, (-x.im).mul_add(y.re, o.im));
     }
+}
+
+/// The pairs of elements of [`conj_mul_acc`] on AVX2 + FMA; returns how many elements it did.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn conj_mul_acc_avx2(a: &[C], b: &[C], out: &mut [C]) -> usize {
+    use std::arch::x86_64::*;
+    let n = (a.len().min(b.len()).min(out.len()) / 2) * 2;
+    let (x, y, o) = (as_f64(a), as_f64(b), as_f64_mut(out));
+    let sign = _mm256_set_pd(-0.0, 0.0, -0.0, 0.0);
+    for k in (0..2 * n).step_by(4) {
+        // SAFETY: k + 3 < 2n <= the lengths of x, y and o.
+        unsafe {
+            let (xv, yv) = (
+                _mm256_loadu_pd(x.as_ptr().add(k)),
+                _mm256_loadu_pd(y.as_ptr().add(k)),
+            );
+            let ov = _mm256_loadu_pd(o.as_ptr().add(k));
+            let re = _mm256_movedup_pd(xv); // (ar, ar)
+            let im = _mm256_xor_pd(_mm256_permute_pd(xv, 0b1111), sign); // (ai, -ai)
+            let ysw = _mm256_permute_pd(yv, 0b0101); // (bi, br)
+            let inner = _mm256_fmadd_pd(im, ysw, ov);
+            _mm256_storeu_pd(o.as_mut_ptr().add(k), _mm256_fmadd_pd(re, yv, inner));
+        }
+    }
+    n
 }
 
 /// `sum_j conj(x_j) y_j` of two rows: in lanes when long enough.
@@ -521,6 +566,7 @@ fn conj_mul_acc_scalar(a: &[C], b: &[C], acc: &mut C) {
 /// j]) y[k, j]`, for every pair `(i, k)` of the group (overwritten; 0 for pairs out of
 /// range). One-axis groups run on the axis of stride `s`, two-axis groups on `two`.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn group_weights_impl(
     g: &Geometry,
     s: usize,
@@ -529,6 +575,7 @@ fn group_weights_impl(
     x: &[C],
     y: &[C],
     w: &mut [C],
+    simd: bool,
 ) {
     let c = g.c;
     let mut rest = w;
@@ -537,12 +584,47 @@ fn group_weights_impl(
         rest = tail;
         wg.fill(C::new(0.0, 0.0));
         match (*gr, two) {
-            (Group::Diag(_) | Group::Col(_), _) => one_axis_group(c, s, *gr, x, y, wg),
-            (Group::Shift2(d0, d1), Some(ax)) => shift2_group(c, ax.offs, d0, d1, x, y, wg),
+            (Group::Diag(_) | Group::Col(_), _) => one_axis_group(c, s, *gr, x, y, wg, simd),
+            (Group::Shift2(d0, d1), Some(ax)) => shift2_group(c, ax.offs, d0, d1, x, y, wg, simd),
             (Group::SectorEdges, Some(ax)) => sector_edges_group(c, ax, x, y, wg),
             _ => {}
         }
     }
+}
+
+/// The dot products over every other index of the row pairs of `groups` (see [`Group`]):
+/// what closed-form derivatives read ([`group_weights_impl`]), on AVX2 + FMA when the CPU
+/// has them (the same bits either way).
+pub fn group_weights(
+    g: &Geometry,
+    s: usize,
+    two: Option<SectorAxes>,
+    groups: &[Group],
+    x: &[C],
+    y: &[C],
+    w: &mut [C],
+) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            #[target_feature(enable = "avx2,fma")]
+            fn fast(
+                g: &Geometry,
+                s: usize,
+                two: Option<SectorAxes>,
+                groups: &[Group],
+                x: &[C],
+                y: &[C],
+                w: &mut [C],
+            ) {
+                group_weights_impl(g, s, two, groups, x, y, w, true)
+            }
+            // SAFETY: the CPU supports AVX2 and FMA (checked just above).
+            return unsafe { fast(g, s, two, groups, x, y, w) };
+        }
+    }
+    group_weights_impl(g, s, two, groups, x, y, w, false)
 }
 
 /// Indices `lo..hi` of `k` with `0 <= k + d < c`.
@@ -555,7 +637,7 @@ fn span(c: usize, d: isize) -> (usize, usize) {
 
 /// A [`Group::Diag`] or [`Group::Col`] on the axis of stride `s`.
 #[inline(always)]
-fn one_axis_group(c: usize, s: usize, gr: Group, x: &[C], y: &[C], wg: &mut [C]) {
+fn one_axis_group(c: usize, s: usize, gr: Group, x: &[C], y: &[C], wg: &mut [C], simd: bool) {
     if c == 0 {
         return;
     }
@@ -570,7 +652,7 @@ fn one_axis_group(c: usize, s: usize, gr: Group, x: &[C], y: &[C], wg: &mut [C])
                 if s == 1 {
                     // The last axis: the pairs of the group run along the block.
                     let (ylo, yhi) = ((lo as isize + d) as usize, (hi as isize + d) as usize);
-                    conj_mul_acc(&xb[lo..hi], &yb[ylo..yhi], &mut wg[lo..hi]);
+                    conj_mul_acc(&xb[lo..hi], &yb[ylo..yhi], &mut wg[lo..hi], simd);
                 } else {
                     for k in lo..hi {
                         let n = (k as isize + d) as usize;
@@ -594,6 +676,7 @@ fn one_axis_group(c: usize, s: usize, gr: Group, x: &[C], y: &[C], wg: &mut [C])
 
 /// A [`Group::Shift2`] on a sector kernel's axes.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn shift2_group(
     c: usize,
     offs: &SectorOffsets,
@@ -602,6 +685,7 @@ fn shift2_group(
     x: &[C],
     y: &[C],
     wg: &mut [C],
+    simd: bool,
 ) {
     let (sa, sb) = (offs.stride_a, offs.stride_b);
     let ((lo0, hi0), (lo1, hi1)) = (span(c, d0), span(c, d1));
@@ -614,7 +698,7 @@ fn shift2_group(
             let yr = (base as isize + (k0 as isize + d0) * sa as isize + d1 * sb as isize) as usize;
             let wr = &mut wg[k0 * c + lo1..k0 * c + hi1];
             if sb == 1 {
-                conj_mul_acc(&x[xr + lo1..xr + hi1], &y[yr + lo1..yr + hi1], wr);
+                conj_mul_acc(&x[xr + lo1..xr + hi1], &y[yr + lo1..yr + hi1], wr, simd);
             } else {
                 for (t, o) in wr.iter_mut().enumerate() {
                     let k1 = lo1 + t;
@@ -1020,10 +1104,6 @@ dispatch!(
     /// `W[n] = sum conj(gout[..n..]) psi[..n..]`.
     diag_weights => diag_weights_impl(g: &Geometry, s: usize, gout: &[C], psi: &[C], w: &mut [C]));
 dispatch!(
-    /// The dot products over every other index of the row pairs of `groups` on the axis of
-    /// stride `s` (see [`Group`]), `c` per group: what closed-form derivatives read.
-    group_weights => group_weights_impl(g: &Geometry, s: usize, two: Option<SectorAxes>, groups: &[Group], x: &[C], y: &[C], w: &mut [C]));
-dispatch!(
     /// `Re sum dA ∘ W` (with `conj`: `Re sum conj(dA) ∘ W`): a parameter derivative from weights.
     contract => contract_impl(da: &[C], w: &[C], conj: bool) -> f64);
 
@@ -1259,7 +1339,7 @@ mod tests {
                 let n: usize = groups.iter().map(|gr| gr.len(5)).sum();
                 let (mut fast, mut base) = (vec![C::new(0.0, 0.0); n], vec![C::new(0.0, 0.0); n]);
                 group_weights(&g, 5, two, &groups, &gout, &inp, &mut fast);
-                group_weights_impl(&g, 5, two, &groups, &gout, &inp, &mut base);
+                group_weights_impl(&g, 5, two, &groups, &gout, &inp, &mut base, false);
                 assert_eq!(bits(&fast), bits(&base));
                 let pair = |a: usize, b: usize| -> C {
                     offs.bases
@@ -1300,7 +1380,7 @@ mod tests {
             ];
             let (mut fast, mut base) = (vec![C::new(0.0, 0.0); 25], vec![C::new(0.0, 0.0); 25]);
             group_weights(&g, s, None, &groups, &gout, &inp, &mut fast);
-            group_weights_impl(&g, s, None, &groups, &gout, &inp, &mut base);
+            group_weights_impl(&g, s, None, &groups, &gout, &inp, &mut base, false);
             assert_eq!(bits(&fast), bits(&base));
             // and the values: sum over the other digits of conj(gout[.., i, ..]) inp[.., k, ..]
             for (gi, gr) in groups.iter().enumerate() {
