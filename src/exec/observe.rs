@@ -13,8 +13,15 @@
 
 use crate::exec::kernel::{dense_apply_banded, dense_weights_banded, Geometry};
 
-/// Every operator here lies within two diagonals of the main one (`x_phi^2` reaches `m - n = 2`).
-const BAND: usize = 2;
+/// How many diagonals off the main one an operator matrix (`c x c`) reaches: 1 for `x_phi`,
+/// 2 for its square, 0 for `n`. Entries further out are never read.
+fn band_of(o: &[C], c: usize) -> usize {
+    (0..c * c)
+        .filter(|&i| o[i] != C::new(0.0, 0.0))
+        .map(|i| (i / c).abs_diff(i % c))
+        .max()
+        .unwrap_or(0)
+}
 use crate::ir::program::{ObservableKind, Stat};
 use crate::ir::tape::ObsSlot;
 use num_complex::Complex64 as C;
@@ -81,8 +88,10 @@ pub struct Observables {
     terms: Vec<(usize, Vec<C>)>,
     /// Per slot: (mean term, Some(square term) for a variance).
     slots: Vec<(usize, Option<usize>)>,
-    /// Modes whose reduced matrix is needed.
+    /// Modes whose reduced matrix is needed, and how many diagonals of it (the widest band
+    /// of that mode's operators).
     used_modes: Vec<bool>,
+    band: Vec<usize>,
     /// Workspaces: per mode `R_k`, per term expectation and adjoint, per mode accumulated B.
     r: Vec<Vec<C>>,
     e: Vec<f64>,
@@ -112,7 +121,12 @@ impl Observables {
             compiled.push((mean, var));
         }
         let n_terms = terms.len();
+        let mut band = vec![0; modes];
+        for (m, o) in &terms {
+            band[*m] = band[*m].max(band_of(o, c));
+        }
         Observables {
+            band,
             scratch: vec![C::new(0.0, 0.0); if mixed { 0 } else { geom.len }],
             geom,
             modes,
@@ -137,7 +151,8 @@ impl Observables {
             let r = &mut self.r[k];
             if !self.mixed {
                 // R_k[n][m] = sum conj(psi[..n..]) psi[..m..]
-                dense_weights_banded(&self.geom, self.geom.stride(k), BAND, state, state, r);
+                let band = self.band[k];
+                dense_weights_banded(&self.geom, self.geom.stride(k), band, state, state, r);
             } else {
                 // rho_k[m][n] = sum_rest rho[(rest, m), (rest, n)]; R_k[n][m] = rho_k[m][n].
                 r.fill(C::new(0.0, 0.0));
@@ -219,7 +234,7 @@ impl Observables {
                 dense_apply_banded(
                     &self.geom,
                     self.geom.stride(k),
-                    BAND,
+                    self.band[k],
                     b,
                     state,
                     &mut self.scratch,

@@ -26,14 +26,15 @@ pub fn d_matrix(r: f64, phi: f64, cutoff: usize, u: &mut [C], d_r: &mut [C], d_p
     }
 }
 
+/// The recurrence for the real `D(r, 0)` (`alpha = r`; and its r-derivative, forward mode),
+/// column by column (each column needs only the previous one, so the rows pipeline), then
+/// `D(r, phi)[m, n] = e^{i phi (m - n)} D(r, 0)[m, n]` (`D(r, phi) = R(phi) D(r, 0)
+/// R(-phi)`): half the arithmetic of the complex recurrence.
 fn build(r: f64, phi: f64, c: usize, out: &mut [C], mut dr: Option<&mut [C]>) {
     assert_eq!(out.len(), c * c);
     if c == 0 {
         return;
     }
-    let e = C::from_polar(1.0, phi);
-    let a = e * r;
-    let ac = a.conj();
     let g = (-0.5 * r * r).exp();
     out[0] = C::new(g, 0.0);
     if let Some(d) = dr.as_deref_mut() {
@@ -42,28 +43,54 @@ fn build(r: f64, phi: f64, c: usize, out: &mut [C], mut dr: Option<&mut [C]>) {
     }
     for m in 1..c {
         let f = 1.0 / sq(m);
-        let prev = out[(m - 1) * c];
-        out[m * c] = a * prev * f;
+        let prev = out[(m - 1) * c].re;
+        out[m * c] = C::new(r * prev * f, 0.0);
         if let Some(d) = dr.as_deref_mut() {
-            d[m * c] = (e * prev + a * d[(m - 1) * c]) * f;
+            d[m * c] = C::new((prev + r * d[(m - 1) * c].re) * f, 0.0);
         }
     }
-    // Column by column: every entry of column n needs only column n - 1, so the inner loop
-    // over rows has no serial dependency (row by row, each entry waited for its left one).
     for n in 1..c {
         let f = 1.0 / sq(n);
         for m in 0..c {
-            let left = out[m * c + n - 1];
+            let left = out[m * c + n - 1].re;
             let diag = if m > 0 {
-                out[(m - 1) * c + n - 1]
+                out[(m - 1) * c + n - 1].re
             } else {
-                ZERO
+                0.0
             };
-            out[m * c + n] = (sq(m) * diag - ac * left) * f;
+            out[m * c + n] = C::new((sq(m) * diag - r * left) * f, 0.0);
             if let Some(d) = dr.as_deref_mut() {
-                let dl = d[m * c + n - 1];
-                let dd = if m > 0 { d[(m - 1) * c + n - 1] } else { ZERO };
-                d[m * c + n] = (sq(m) * dd - e.conj() * left - ac * dl) * f;
+                let dl = d[m * c + n - 1].re;
+                let dd = if m > 0 {
+                    d[(m - 1) * c + n - 1].re
+                } else {
+                    0.0
+                };
+                d[m * c + n] = C::new((sq(m) * dd - left - r * dl) * f, 0.0);
+            }
+        }
+    }
+    if phi == 0.0 {
+        return;
+    }
+    // e^{i phi k} for k = -(c-1) ..= c-1 at ph[c - 1 + k] (a stack table up to cutoff 64).
+    let mut stack = [ZERO; 128];
+    let mut heap = Vec::new();
+    let ph: &mut [C] = if 2 * c <= stack.len() {
+        &mut stack[..2 * c]
+    } else {
+        heap.resize(2 * c, ZERO);
+        &mut heap
+    };
+    for k in 0..c {
+        let z = C::from_polar(1.0, phi * k as f64);
+        ph[c - 1 + k] = z;
+        ph[c - 1 - k] = z.conj();
+    }
+    for mat in std::iter::once(out).chain(dr) {
+        for (m, row) in mat.chunks_exact_mut(c).enumerate() {
+            for (n, z) in row.iter_mut().enumerate() {
+                *z = ph[c - 1 + m - n] * z.re;
             }
         }
     }
