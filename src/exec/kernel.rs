@@ -296,8 +296,14 @@ pub fn dense_apply_prepared(
     scratch: &mut [C],
 ) {
     let c = g.c;
-    let len = inp.len().min(out.len());
     let (e, ej) = pre[..2 * c * c].split_at(c * c);
+    apply_e(g, s, e, ej, inp, out, scratch)
+}
+
+/// The products of [`dense_apply_prepared`] with `E` and (for `s = 1`) `J E^T` given apart.
+fn apply_e(g: &Geometry, s: usize, e: &[C], ej: &[C], inp: &[C], out: &mut [C], scratch: &mut [C]) {
+    let c = g.c;
+    let len = inp.len().min(out.len());
     if s == 1 {
         gemm_j(inp, e, ej, out, len / c, c, c);
     } else {
@@ -326,6 +332,11 @@ fn dense_mul(
     out: &mut [C],
     scratch: &mut [C],
 ) {
+    if s != 1 && !conj && !adjoint {
+        // E is the matrix itself (and no J E^T is needed off the last axis): no copy.
+        let c = g.c;
+        return apply_e(g, s, &m[..c * c], &[], inp, out, scratch);
+    }
     let (pre, rest) = scratch.split_at_mut(dense_prepared_len(g.c));
     dense_prepare(g.c, s, m, conj, adjoint, pre);
     dense_apply_prepared(g, s, pre, inp, out, rest);
