@@ -509,12 +509,7 @@ fn fused_gates_and_product_prefix_keep_values_and_gradients() {
             mixed,
             ..CompileOptions::default()
         };
-        let mut c = Circuit::compile(&prog, &opts).expect("compile");
-        c.bind_params(&params).expect("bind");
-        let n_out = c.output_len();
-        let mut out = vec![0.0; n_out];
-        let mut jac = vec![0.0; n_out * 12];
-        c.jacobian(&x, &mut out, &mut jac, None).expect("jacobian");
+        let (c, out, jac, _) = jacobian_at(&prog, &opts, &params, &x, false);
         (c, out, jac)
     };
     let (mut pure, out, jac) = run(false);
@@ -526,6 +521,26 @@ fn fused_gates_and_product_prefix_keep_values_and_gradients() {
         assert!((a - b).abs() < 1e-10, "pure {a} vs mixed {b}");
     }
     assert_jacobian_matches_fd(&mut pure, &params, &x, &jac, "");
+}
+
+/// `prog` compiled with `opts` and bound to `params`, with its outputs and Jacobians by
+/// params and (`inputs`) by inputs at `x`.
+fn jacobian_at(
+    prog: &cvc::ir::program::Program,
+    opts: &CompileOptions,
+    params: &[f64],
+    x: &[f64],
+    inputs: bool,
+) -> (Circuit, Vec<f64>, Vec<f64>, Vec<f64>) {
+    let mut c = Circuit::compile(prog, opts).expect("compile");
+    c.bind_params(params).expect("bind");
+    let n_out = c.output_len();
+    let mut out = vec![0.0; n_out];
+    let mut jac = vec![0.0; n_out * params.len()];
+    let mut jac_x = vec![0.0; if inputs { n_out * x.len() } else { 0 }];
+    let ji = if inputs { Some(&mut jac_x[..]) } else { None };
+    c.jacobian(x, &mut out, &mut jac, ji).expect("jacobian");
+    (c, out, jac, jac_x)
 }
 
 /// The Jacobians (`jac` by params, `jac_x` by inputs) of `prog` compiled with `opts` equal,
@@ -544,18 +559,7 @@ fn assert_closed_forms_match_matrices(
         closed_forms: false,
         ..opts.clone()
     };
-    let mut c = Circuit::compile(prog, &opts).unwrap();
-    c.bind_params(params).unwrap();
-    let n_out = c.output_len();
-    let mut out = vec![0.0; n_out];
-    let mut mj = vec![0.0; jac.len()];
-    let mut mjx = vec![0.0; jac_x.len()];
-    let ji = if jac_x.is_empty() {
-        None
-    } else {
-        Some(&mut mjx[..])
-    };
-    c.jacobian(x, &mut out, &mut mj, ji).unwrap();
+    let (_, _, mj, mjx) = jacobian_at(prog, &opts, params, x, !jac_x.is_empty());
     for (what, a, b) in [("param", jac, &mj), ("input", jac_x, &mjx)] {
         let scale = 1.0 + b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         for (i, (u, v)) in a.iter().zip(b.iter()).enumerate() {
@@ -593,14 +597,7 @@ fn closed_form_derivatives_match_derivative_matrices_at_every_cutoff() {
                 mixed,
                 ..CompileOptions::default()
             };
-            let mut c = Circuit::compile(&prog, &opts).expect("compile");
-            c.bind_params(&params).expect("bind");
-            let n_out = c.output_len();
-            let mut out = vec![0.0; n_out];
-            let mut jac = vec![0.0; n_out * 14];
-            let mut jac_x = vec![0.0; n_out * 2];
-            c.jacobian(&x, &mut out, &mut jac, Some(&mut jac_x))
-                .expect("jacobian");
+            let (_, _, jac, jac_x) = jacobian_at(&prog, &opts, &params, &x, true);
             assert!(
                 jac.iter().any(|v| v.abs() > 1e-3),
                 "cutoff {cutoff}: a zero Jacobian"

@@ -603,41 +603,6 @@ fn group_weights_impl(
     }
 }
 
-/// The dot products over every other index of the row pairs of `groups` (see [`Group`]):
-/// what closed-form derivatives read ([`group_weights_impl`]), on AVX2 + FMA when the CPU
-/// has them (the same bits either way).
-pub fn group_weights(
-    g: &Geometry,
-    s: usize,
-    two: Option<SectorAxes>,
-    groups: &[Group],
-    x: &[C],
-    y: &[C],
-    w: &mut [C],
-) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
-            #[target_feature(enable = "avx2,fma")]
-            fn fast(
-                g: &Geometry,
-                s: usize,
-                two: Option<SectorAxes>,
-                groups: &[Group],
-                x: &[C],
-                y: &[C],
-                w: &mut [C],
-            ) {
-                group_weights_impl(g, s, two, groups, x, y, w, true)
-            }
-            // SAFETY: the CPU supports AVX2 and FMA (checked just above).
-            return unsafe { fast(g, s, two, groups, x, y, w) };
-        }
-    }
-    group_weights_impl(g, s, two, groups, x, y, w, false)
-}
-
 /// Indices `lo..hi` of `k` with `0 <= k + d < c`.
 #[inline(always)]
 fn span(c: usize, d: isize) -> (usize, usize) {
@@ -965,46 +930,6 @@ fn real_tile_avx2(
     (ar, ai)
 }
 
-/// `out = B inp` (`adjoint`: `B^T inp`, the adjoint of a real map, and the conjugate maps
-/// are the same) for a sector map with real blocks, `pre` from [`sector_real_prepare`]: per
-/// block the input gathered into real and imaginary parts, eight rows at a time accumulated
-/// in registers over the real columns (two fused multiply-adds per entry, half the complex
-/// form's). `scratch`: at least `c`. Runs on AVX2 + FMA when the CPU has them, the same bits
-/// either way.
-#[allow(clippy::too_many_arguments)]
-pub fn sector_apply_real(
-    table: &SectorTable,
-    offs: &SectorOffsets,
-    pre: &[C],
-    adjoint: bool,
-    inp: &[C],
-    out: &mut [C],
-    scratch: &mut [C],
-) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
-            #[target_feature(enable = "avx2,fma")]
-            #[allow(clippy::too_many_arguments)]
-            fn fast(
-                table: &SectorTable,
-                offs: &SectorOffsets,
-                pre: &[C],
-                adjoint: bool,
-                inp: &[C],
-                out: &mut [C],
-                scratch: &mut [C],
-            ) {
-                sector_apply_real_body(table, offs, pre, adjoint, inp, out, scratch, true)
-            }
-            // SAFETY: the CPU supports AVX2 and FMA (checked just above).
-            return unsafe { fast(table, offs, pre, adjoint, inp, out, scratch) };
-        }
-    }
-    sector_apply_real_body(table, offs, pre, adjoint, inp, out, scratch, false)
-}
-
 /// [`sector_apply_real`] with its tiles on AVX2 + FMA (`simd`, only where the CPU has them)
 /// or portable.
 #[inline(always)]
@@ -1101,6 +1026,46 @@ macro_rules! dispatch {
         }
     };
 }
+
+/// Public kernels whose body takes a `simd` flag (explicit AVX2 + FMA intrinsics inside,
+/// which it may only run where the CPU has them): `true` in the AVX2 + FMA build when the CPU
+/// has them (checked at run time), else `false` in the baseline build. Both flags do the same
+/// operations in the same order, so results do not depend on the CPU.
+macro_rules! dispatch_simd {
+    ($(#[$doc:meta])* $name:ident => $imp:ident ( $($arg:ident : $ty:ty),* )) => {
+        $(#[$doc])*
+        #[allow(clippy::too_many_arguments)]
+        pub fn $name($($arg: $ty),*) {
+            #[cfg(target_arch = "x86_64")]
+            {
+                if std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
+                {
+                    #[target_feature(enable = "avx2,fma")]
+                    #[allow(clippy::too_many_arguments)]
+                    fn fast($($arg: $ty),*) {
+                        $imp($($arg,)* true)
+                    }
+                    // SAFETY: the CPU supports AVX2 and FMA (checked just above).
+                    return unsafe { fast($($arg),*) };
+                }
+            }
+            $imp($($arg,)* false)
+        }
+    };
+}
+
+dispatch_simd!(
+    /// The dot products over every other index of the row pairs of `groups` (see [`Group`]):
+    /// what closed-form derivatives read ([`group_weights_impl`]).
+    group_weights => group_weights_impl(g: &Geometry, s: usize, two: Option<SectorAxes>, groups: &[Group], x: &[C], y: &[C], w: &mut [C]));
+dispatch_simd!(
+    /// `out = B inp` (`adjoint`: `B^T inp`, the adjoint of a real map, and the conjugate maps
+    /// are the same) for a sector map with real blocks, `pre` from [`sector_real_prepare`]: per
+    /// block the input gathered into real and imaginary parts, eight rows at a time accumulated
+    /// in registers over the real columns (two fused multiply-adds per entry, half the complex
+    /// form's). `scratch`: at least `c`.
+    sector_apply_real => sector_apply_real_body(table: &SectorTable, offs: &SectorOffsets, pre: &[C], adjoint: bool, inp: &[C], out: &mut [C], scratch: &mut [C]));
 
 dispatch!(
     /// [`dense_weights`] restricted to `|m - n| <= band` (other entries 0).
