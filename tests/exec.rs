@@ -1072,16 +1072,24 @@ fn gaussian_preparation_rejects_bad_covariances() {
     assert!(reached >= 2, "{reached}");
 }
 
-/// A BSgate that is the circuit's first kernel (its phase derivative, a closed form, needs the
-/// adjoint application that the reverse pass otherwise skips for kernel 0): reverse-mode
-/// Jacobian against finite differences, pure and mixed (its conj kernel follows it).
+/// A BSgate that is the circuit's first kernel (its angle's closed form needs the adjoint
+/// application that the reverse pass otherwise skips for kernel 0; with a phase, the
+/// executor splits it into Rgates around a real BSgate, so an Rgate comes first):
+/// reverse-mode Jacobian against finite differences, pure and mixed (its conj kernel follows
+/// it).
 #[test]
 fn first_kernel_beamsplitter_phase_gradient_matches_finite_differences() {
-    for (what, loss) in [("pure", ""), ("mixed", "LossChannel(0.8) | 1\n")] {
+    let cases = [
+        ("pure", "", "th[1]"),
+        ("mixed", "LossChannel(0.8) | 1\n", "th[1]"),
+        ("pure, no phase", "", "0"),
+        ("mixed, no phase", "LossChannel(0.8) | 1\n", "0"),
+    ];
+    for (what, loss, phase) in cases {
         let src = format!(
             "name bs_first\nversion 1.0\ntarget fock (cutoff_dim=7)\n\n\
              param th[3] ~ normal(0.0, 0.1)\n\n\
-             Catstate(0.6, 0.0) | 0\nBSgate(th[0], th[1]) | [0, 1]\nKgate(th[2]) | 1\n{loss}\n\
+             Catstate(0.6, 0.0) | 0\nBSgate(th[0], {phase}) | [0, 1]\nKgate(th[2]) | 1\n{loss}\n\
              output y = [var(X(1)), mean(P(0)), mean(N(1))]\n"
         );
         let checked = cvc::check_source("bs.cv", &src, &cvc::Options::default());
@@ -1089,13 +1097,16 @@ fn first_kernel_beamsplitter_phase_gradient_matches_finite_differences() {
             .program
             .unwrap_or_else(|| panic!("{what}: {:?}", checked.diagnostics));
         let mut c = Circuit::compile(&prog, &CompileOptions::default()).expect("compile");
-        assert_eq!(c.is_mixed(), what == "mixed", "{what}");
+        assert_eq!(c.is_mixed(), what.starts_with("mixed"), "{what}");
         let params = [0.7, 0.45, 0.2];
         c.bind_params(&params).expect("bind");
         let n_out = c.output_len();
         let (mut out, mut jac) = (vec![0.0; n_out], vec![0.0; n_out * 3]);
         c.jacobian(&[], &mut out, &mut jac, None).expect("jacobian");
-        assert!(jac[1].abs() > 1e-3, "{what}: the phase moves var(X(1))");
+        assert!(jac[0].abs() > 1e-3, "{what}: the angle moves var(X(1))");
+        if phase != "0" {
+            assert!(jac[1].abs() > 1e-3, "{what}: the phase moves var(X(1))");
+        }
         assert_jacobian_matches_fd(&mut c, &params, &[], &jac, what);
     }
 }
