@@ -73,27 +73,40 @@ fn build(r: f64, phi: f64, c: usize, out: &mut [C], mut dr: Option<&mut [C]>) {
     if phi == 0.0 {
         return;
     }
-    // e^{i phi k} for k = -(c-1) ..= c-1 at ph[c - 1 + k] (a stack table up to cutoff 64).
-    let mut stack = [ZERO; 128];
-    let mut heap = Vec::new();
-    let ph: &mut [C] = if 2 * c <= stack.len() {
-        &mut stack[..2 * c]
-    } else {
-        heap.resize(2 * c, ZERO);
-        &mut heap
-    };
-    for k in 0..c {
-        let z = C::from_polar(1.0, phi * k as f64);
-        ph[c - 1 + k] = z;
-        ph[c - 1 - k] = z.conj();
-    }
-    for mat in std::iter::once(out).chain(dr) {
-        for (m, row) in mat.chunks_exact_mut(c).enumerate() {
-            for (n, z) in row.iter_mut().enumerate() {
-                *z = ph[c - 1 + m - n] * z.re;
+    with_phases(phi, c, |ph| {
+        for mat in std::iter::once(out).chain(dr) {
+            for (m, row) in mat.chunks_exact_mut(c).enumerate() {
+                for (n, z) in row.iter_mut().enumerate() {
+                    *z = ph[c - 1 + m - n] * z.re;
+                }
             }
         }
+    })
+}
+
+/// Runs `f` on the table `ph[c - 1 + k] = e^{i phi k}`, `k = -(c-1) ..= c-1` (negative `k` as
+/// conjugates; `k = 0` ends as `1 - 0i`, the conjugate written last), kept per thread for the
+/// last `(phi, c)`: the encoding Dgates rebuild with the same phase at every call, and the
+/// `c` sine-cosine pairs would cost more than the recurrence itself.
+fn with_phases<R>(phi: f64, c: usize, f: impl FnOnce(&[C]) -> R) -> R {
+    thread_local! {
+        static TABLE: std::cell::RefCell<(u64, Vec<C>)> =
+            const { std::cell::RefCell::new((0, Vec::new())) };
     }
+    TABLE.with(|cell| {
+        let mut t = cell.borrow_mut();
+        if t.0 != phi.to_bits() || t.1.len() != 2 * c {
+            t.1.clear();
+            t.1.resize(2 * c, ZERO);
+            for k in 0..c {
+                let z = C::from_polar(1.0, phi * k as f64);
+                t.1[c - 1 + k] = z;
+                t.1[c - 1 - k] = z.conj();
+            }
+            t.0 = phi.to_bits();
+        }
+        f(&t.1)
+    })
 }
 
 /// The generator of `D(r e^{i phi}) = exp(r G)`, `G = e^{i phi} a^+ - e^{-i phi} a` (band 1),
