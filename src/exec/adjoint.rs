@@ -175,7 +175,7 @@ impl Circuit {
                         // The adjoint's prepared matrices follow the forward ones.
                         let plen = dense_prepared_len(self.cutoff);
                         let pre = &self.prep[at + plen..at + 2 * plen];
-                        dense_apply_prepared(&self.geom, s, pre, g, g2, ks);
+                        dense_apply_prepared(&self.geom, s, pre, g, g2);
                     } else if let (Some(ax), true) = (two, at != usize::MAX && self.prep_real[i]) {
                         let pre = &self.prep[at..at + sector_real_prepared_len(ax.table)];
                         sector_apply_real(ax.table, ax.offs, pre, true, g, g2, ks);

@@ -1481,7 +1481,7 @@ impl Circuit {
             match (k.shape, at != usize::MAX) {
                 (KShape::Dense { s }, true) => {
                     let pre = &self.prep[at..at + dense_prepared_len(self.cutoff)];
-                    dense_apply_prepared(&self.geom, s, pre, inp, out, &mut self.ks);
+                    dense_apply_prepared(&self.geom, s, pre, inp, out);
                     continue;
                 }
                 (KShape::Sector { offs, diff }, true) => {

@@ -12,7 +12,7 @@
 //! = Re sum_{mn} dA[m][n] W[m][n]` with `W[m][n] = sum conj(g_out[..m..]) psi_in[..n..]`
 //! (one weight pass serves every real parameter of the gate).
 
-use crate::sim::kernel::{as_f64, as_f64_mut, gemm_j, swap_j};
+use crate::sim::kernel::{as_f64, as_f64_mut, gemm_j, gemm_jfree, swap_j};
 use num_complex::Complex64 as C;
 
 /// Which entries of a map's matrix are stored and how they act.
@@ -286,36 +286,27 @@ pub fn dense_prepare(c: usize, s: usize, m: &[C], conj: bool, adjoint: bool, out
 /// `out = E inp` on the axis of stride `s` with `pre` from [`dense_prepare`], as complex
 /// GEMMs on the shared [`gemm_j`] kernel: the last axis (`s = 1`) is
 /// `OUT (B x c) = IN E^T`, one product over all `B = len / c` rows; any other axis is
-/// `OUT_b (c x s) = E IN_b` per block. `scratch`: at least the state length.
-pub fn dense_apply_prepared(
-    g: &Geometry,
-    s: usize,
-    pre: &[C],
-    inp: &[C],
-    out: &mut [C],
-    scratch: &mut [C],
-) {
+/// `OUT_b (c x s) = E IN_b` per block (with `J IN` formed in registers, [`gemm_jfree`]).
+pub fn dense_apply_prepared(g: &Geometry, s: usize, pre: &[C], inp: &[C], out: &mut [C]) {
     let c = g.c;
     let (e, ej) = pre[..2 * c * c].split_at(c * c);
-    apply_e(g, s, e, ej, inp, out, scratch)
+    apply_e(g, s, e, ej, inp, out)
 }
 
 /// The products of [`dense_apply_prepared`] with `E` and (for `s = 1`) `J E^T` given apart.
-fn apply_e(g: &Geometry, s: usize, e: &[C], ej: &[C], inp: &[C], out: &mut [C], scratch: &mut [C]) {
+fn apply_e(g: &Geometry, s: usize, e: &[C], ej: &[C], inp: &[C], out: &mut [C]) {
     let c = g.c;
     let len = inp.len().min(out.len());
     if s == 1 {
         gemm_j(inp, e, ej, out, len / c, c, c);
     } else {
-        let jin = &mut scratch[..len];
-        swap_j(&inp[..len], jin);
+        // J IN formed in the kernel's registers (the same bits as a J copy).
         let block = c * s;
-        for ((ib, jb), ob) in inp[..len]
+        for (ib, ob) in inp[..len]
             .chunks_exact(block)
-            .zip(jin.chunks_exact(block))
             .zip(out.chunks_exact_mut(block))
         {
-            gemm_j(e, ib, jb, ob, c, c, s);
+            gemm_jfree(e, ib, ob, c, c, s);
         }
     }
 }
@@ -335,11 +326,11 @@ fn dense_mul(
     if s != 1 && !conj && !adjoint {
         // E is the matrix itself (and no J E^T is needed off the last axis): no copy.
         let c = g.c;
-        return apply_e(g, s, &m[..c * c], &[], inp, out, scratch);
+        return apply_e(g, s, &m[..c * c], &[], inp, out);
     }
-    let (pre, rest) = scratch.split_at_mut(dense_prepared_len(g.c));
+    let pre = &mut scratch[..dense_prepared_len(g.c)];
     dense_prepare(g.c, s, m, conj, adjoint, pre);
-    dense_apply_prepared(g, s, pre, inp, out, rest);
+    dense_apply_prepared(g, s, pre, inp, out);
 }
 
 /// `out = A inp` for a dense `c x c` matrix on the axis of stride `s` (`conj`: conj(A));

@@ -11,7 +11,7 @@
 //! return `C = sum conj(g_out) (x) psi_in` so that `Re <g_out, dU psi_in> = re_dot(dU, C)`.
 
 use super::gates::{SectorTable, ZERO};
-use super::kernel::{gemm_j, swap_j};
+use super::kernel::{gemm_j, gemm_jfree, swap_j};
 use num_complex::Complex64 as C;
 
 /// Which operator to apply, given a stored U.
@@ -108,12 +108,12 @@ pub fn apply_1mode(
         return;
     }
     // Strided fibers: per block, out (c x s) = E (c x c) * in (c x s).
+    // (`J in` formed in the kernel's registers.)
     let mat = &ws.mat[..c * c];
-    grow(&mut ws.buf, 2 * block);
-    let (tmp, jb) = ws.buf[..2 * block].split_at_mut(block);
+    grow(&mut ws.buf, block);
+    let tmp = &mut ws.buf[..block];
     for chunk in data.chunks_exact_mut(block) {
-        swap_j(chunk, jb);
-        gemm_j(mat, chunk, jb, tmp, c, c, s);
+        gemm_jfree(mat, chunk, tmp, c, c, s);
         chunk.copy_from_slice(tmp);
     }
 }
