@@ -322,6 +322,19 @@ fn mode_cotangents(geom: &Geometry, v: &[C], g: &[C], out: &mut [C]) {
         }
         return;
     }
+    if modes == 2 {
+        // The two-mode case as a plain double loop: the same products and sums in the same
+        // order as the general counter below.
+        let (v0, v1) = (&v[..c], &v[c..2 * c]);
+        let (o0, o1) = out.split_at_mut(c);
+        for (d0, grow) in g.chunks_exact(c).enumerate() {
+            for (d1, gi) in grow.iter().enumerate() {
+                o0[d0] += *gi * v1[d1].conj();
+                o1[d1] += *gi * v0[d0].conj();
+            }
+        }
+        return;
+    }
     let mut digit = [0usize; MAX_AXES];
     for gi in g.iter() {
         for k in 0..modes {

@@ -76,8 +76,9 @@ fn build(r: f64, phi: f64, c: usize, out: &mut [C], mut dr: Option<&mut [C]>) {
     with_phases(phi, c, |ph| {
         for mat in std::iter::once(out).chain(dr) {
             for (m, row) in mat.chunks_exact_mut(c).enumerate() {
-                for (n, z) in row.iter_mut().enumerate() {
-                    *z = ph[c - 1 + m - n] * z.re;
+                // ph[c - 1 + m - n] for n = 0, 1, ...: the run ph[m..m + c] backwards.
+                for (z, p) in row.iter_mut().zip(ph[m..m + c].iter().rev()) {
+                    *z = p * z.re;
                 }
             }
         }
