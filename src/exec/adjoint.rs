@@ -143,7 +143,7 @@ impl Circuit {
                     kernel_weights(&self.geom, &self.tables, k.shape, &self.g, psi_in, w, ks);
                     add_arg_derivs(gate, &self.mats, w, k.conj, &mut self.adj);
                 }
-                // Closed-form derivatives: the pair weights on `g_out` now, those on `g_in`
+                // Closed-form derivatives: the group weights on `g_out` now, those on `g_in`
                 // once the adjoint application has made it (for the first kernel too when
                 // they need it).
                 let plan = gate.closed.filter(|_| derivs).map(|p| &self.closed[p]);
@@ -163,7 +163,7 @@ impl Circuit {
                     // Sides 0 and 1: (g_out, psi_in) and (g_out, psi_out).
                     for (side, y) in [psi_in, psi_out].into_iter().enumerate() {
                         let r = pl.side(side);
-                        let w = &mut self.pair_w[pl.at[r.start]..pl.at[r.end]];
+                        let w = &mut self.group_w[pl.at[r.start]..pl.at[r.end]];
                         group_weights(&self.geom, s, two, &pl.groups[r], &self.g, y, w);
                     }
                 }
@@ -187,7 +187,7 @@ impl Circuit {
                 if let Some(pl) = plan {
                     if needs_g_in {
                         let r = pl.side(2);
-                        let w = &mut self.pair_w[pl.at[r.start]..pl.at[r.end]];
+                        let w = &mut self.group_w[pl.at[r.start]..pl.at[r.end]];
                         group_weights(&self.geom, s, two, &pl.groups[r], &self.g2, psi_in, w);
                     }
                     let mut coefs = &self.coefs[pl.coef_at..pl.coef_at + pl.coef_len()];
@@ -196,7 +196,7 @@ impl Circuit {
                         for &gi in &a.groups {
                             let (z, rest) = coefs.split_at(pl.at[gi + 1] - pl.at[gi]);
                             coefs = rest;
-                            d += contract(z, &self.pair_w[pl.at[gi]..pl.at[gi + 1]], k.conj);
+                            d += contract(z, &self.group_w[pl.at[gi]..pl.at[gi + 1]], k.conj);
                         }
                         self.adj[a.node as usize] += d;
                     }

@@ -1,5 +1,5 @@
 //! Closed-form gate derivatives of the reverse pass: `Re <g_out, dU/dtheta psi_in>` as a few
-//! dot products of rows of the kept states and cotangents ("pair weights"), with coefficients
+//! dot products of rows of the kept states and cotangents ("group weights"), with coefficients
 //! made when the gate is built, instead of a full weights pass and a derivative matrix.
 //!
 //! A kernel applies `U = L A R` on one axis (`L`, `R`: the unimodular diagonal gates fused into
@@ -10,8 +10,8 @@
 //!   is `Re sum_n i h(n) W_{g_out psi_out}[n, n]`; on the right `dU = U i h(N)`, the same on
 //!   `W_{g_in psi_in}` (an unfused diagonal gate is its own left factor);
 //! - a conjugation `U(phi) = R(k phi) U(0) R(-k phi)`: `dU = i k (N U - U N)`, so `i k n` on
-//!   `W_{g_out psi_out}[n, n]` and `-i k n` on `W_{g_in psi_in}[n, n]` (for a two-mode gate
-//!   along its second mode's axis);
+//!   `W_{g_out psi_out}[n, n]` and `-i k n` on `W_{g_in psi_in}[n, n]` (a beamsplitter's
+//!   phase is split off as Rgates before, see `GateDef::real_sectors`);
 //! - a generator `A = exp(theta G)`, `G` with bands `+-b`: `dA = A G` in the untruncated space,
 //!   so in the truncated one `dA = A G + E` with `E = sum_{q >= c} A[:, q] G[q, :]`, nonzero
 //!   only in the columns `n >= c - b` (`q = n + b`). Then `Re <g_out, L A G R psi_in> = Re
@@ -246,19 +246,19 @@ impl ClosedPlan {
                     _ => {}
                 }
             }
+            let data = Data {
+                c,
+                l,
+                r,
+                up,
+                down,
+                ext,
+                phase,
+            };
             for &gi in &a.groups {
                 let side = SIDES[(0..3).find(|&s| self.side(s).contains(&gi)).unwrap_or(0)];
                 let (row, rest) = std::mem::take(&mut coefs).split_at_mut(self.groups[gi].len(c));
                 coefs = rest;
-                let data = Data {
-                    c,
-                    l,
-                    r,
-                    up,
-                    down,
-                    ext,
-                    phase,
-                };
                 fill_group(&a.src, side, self.groups[gi], &data, row);
             }
         }

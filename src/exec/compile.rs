@@ -29,8 +29,7 @@ pub struct CompileOptions {
     /// Differentiate one-mode gates in closed form where their catalogue entry has one
     /// (`GateDef::closed`, see [`crate::exec::closed`]); `false` takes every such argument
     /// through its derivative matrix and a weights pass instead (the same numbers to
-    /// rounding, slower: for tests comparing the two). Two-mode conjugations (the BSgate
-    /// phase) are always closed-form.
+    /// rounding, slower: for tests comparing the two).
     pub closed_forms: bool,
 }
 
@@ -204,15 +203,15 @@ pub struct Circuit {
     pub(crate) prep: Vec<C>,
     /// Per kernel, the offset of its prepared matrices in `prep` (`usize::MAX`: none).
     pub(crate) prep_at: Vec<usize>,
-    /// Per kernel: its prepared matrices are a real sector gate's phases and real columns
+    /// Per kernel: its prepared matrices are a real sector gate's padded real columns
     /// ([`crate::exec::kernel::sector_real_prepare`]).
     pub(crate) prep_real: Vec<bool>,
     /// Closed-form derivative plans ([`crate::exec::closed`]), their coefficients (made with
-    /// the gates' matrices), the coefficients' scratch and the pair weights of one kernel.
+    /// the gates' matrices), the coefficients' scratch and the group weights of one kernel.
     pub(crate) closed: Vec<ClosedPlan>,
     pub(crate) coefs: Vec<C>,
     pub(crate) closed_tmp: Vec<C>,
-    pub(crate) pair_w: Vec<C>,
+    pub(crate) group_w: Vec<C>,
 }
 
 /// Buffers of the product-state prefix (see [`Circuit::prefix`]).
@@ -665,7 +664,7 @@ impl Circuit {
             opts.closed_forms,
         );
         let coef_len = closed.last().map_or(0, |p| p.coef_at + p.coef_len());
-        let pairs_len = closed.iter().map(|p| p.weights_len()).max().unwrap_or(0);
+        let group_w_len = closed.iter().map(|p| p.weights_len()).max().unwrap_or(0);
 
         let slots: Vec<ObsSlot> = tape.observables().to_vec();
         let obs = Observables::new(&slots, modes, c, mixed);
@@ -695,7 +694,7 @@ impl Circuit {
             .map(|(i, k)| {
                 let bound = !gates_v[k.gate].input_dep;
                 // Dense: forward and adjoint matrices; sector: the transposed blocks (real
-                // sector gates: phases and real columns, see `sector_real_prepare`).
+                // sector gates: padded real columns, see `sector_real_prepare`).
                 let need = match k.shape {
                     KShape::Dense { .. } => 2 * plen,
                     KShape::Sector { diff: false, .. } if prep_real[i] => {
@@ -769,7 +768,7 @@ impl Circuit {
             closed,
             coefs: vec![C::new(0.0, 0.0); coef_len],
             closed_tmp: vec![C::new(0.0, 0.0); crate::exec::closed::scratch_len(c)],
-            pair_w: vec![C::new(0.0, 0.0); pairs_len],
+            group_w: vec![C::new(0.0, 0.0); group_w_len],
             gates: gates_v,
             geom,
             tape,
@@ -1764,13 +1763,9 @@ fn plan_closed_forms(
         if component || !g.need_grad || prefix.iter().any(|k| k.gate == gi) {
             continue;
         }
-        let allowed = |def: &GateDef, form: ClosedForm| {
-            one_mode || (def.form.modes() == 2 && matches!(form, ClosedForm::Conjugation(_)))
-        };
         let own = |gate: usize, j: usize| {
-            let def = gates[gate].def;
-            let form = def.closed.get(j).copied().flatten()?;
-            allowed(def, form).then_some(Source::Own { gate, form })
+            let form = gates[gate].def.closed.get(j).copied().flatten()?;
+            one_mode.then_some(Source::Own { gate, form })
         };
         // Per fused arg: the base's args, then each left factor's, then each right factor's.
         let mut sources: Vec<Option<Source>> = Vec::new();

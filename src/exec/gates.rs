@@ -36,8 +36,8 @@ pub type GeneratorFn = fn(&[f64], usize, &[C], &mut [C], &mut [C], &mut [C]);
 pub enum ClosedForm {
     /// A diagonal `U = exp(i theta h(N))`: `dU/dtheta = i h(N) U`.
     Diagonal(fn(usize) -> f64),
-    /// `U(.., phi) = R(k phi) U(.., 0) R(-k phi)`, `R` the rotation of the gate's mode (of
-    /// its second mode for a two-mode gate): `dU/dphi = i k [N, U]`.
+    /// A one-mode `U(.., phi) = R(k phi) U(.., 0) R(-k phi)`, `R` the rotation of the gate's
+    /// mode: `dU/dphi = i k [N, U]`.
     Conjugation(f64),
     /// A one-mode `U = exp(theta G)` with `G` nonzero only `band` places off its diagonal:
     /// `dU/dtheta = U G` in the untruncated space; `generator` gives `G` and the columns past
@@ -190,8 +190,8 @@ fn b_vgate(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
 fn b_bsgate(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
     match d {
         None => g::bsgate::matrix(a[0], a[1], x.sim_sum, u),
-        // The phi slot stays unused: the reverse pass takes dU/dphi in closed form
-        // (`GateDef::closed`).
+        // The phi slot stays unused: the executor splits phi off as two Rgates
+        // (`GateDef::real_sectors`), so a BSgate's own phi is a constant.
         Some(d) => g::bsgate::d_matrix_theta(a[0], a[1], x.sim_sum, u, &mut d[..u.len()]),
     }
 }
@@ -391,7 +391,8 @@ pub static GATES: &[GateDef] = &[
             Some(ClosedForm::Beamsplitter {
                 edges: edges_bsgate,
             }),
-            Some(ClosedForm::Conjugation(1.0)),
+            // phi: split off as two Rgates (`real_sectors`), so never live on the BSgate.
+            None,
         ],
     },
     GateDef {

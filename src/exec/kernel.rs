@@ -494,10 +494,17 @@ pub struct SectorAxes<'a> {
     pub offs: &'a SectorOffsets,
 }
 
-/// `o += conj(a) b` elementwise, the real and imaginary parts each a chain of two fused
-/// multiply-adds, `re = fma(ar, br, fma(ai, bi, re))` and `im = fma(ar, bi, fma(-ai, br,
-/// im))`; on AVX2 + FMA (`simd`, only where the CPU has them) two elements per register, the
-/// same operations.
+/// `o += conj(a) b` for one element, the real and imaginary parts each a chain of two fused
+/// multiply-adds: `re = fma(ar, br, fma(ai, bi, re))`, `im = fma(ar, bi, fma(-ai, br, im))`.
+/// Every conjugate multiply-accumulate of the closed forms' row dot products is this.
+#[inline(always)]
+fn conj_mul_add(o: &mut C, a: C, b: C) {
+    o.re = a.re.mul_add(b.re, a.im.mul_add(b.im, o.re));
+    o.im = a.re.mul_add(b.im, (-a.im).mul_add(b.re, o.im));
+}
+
+/// [`conj_mul_add`] elementwise; on AVX2 + FMA (`simd`, only where the CPU has them) two
+/// elements per register, the same operations.
 #[inline(always)]
 fn conj_mul_acc(a: &[C], b: &[C], out: &mut [C], simd: bool) {
     let n = a.len().min(b.len()).min(out.len());
@@ -512,8 +519,7 @@ fn conj_mul_acc(a: &[C], b: &[C], out: &mut [C], simd: bool) {
         .iter_mut()
         .zip(a[done..n].iter().zip(&b[done..n]))
     {
-        o.re = x.re.mul_add(y.re, x.im.mul_add(y.im, o.re));
-        o.im = x.re.mul_add(y.im, (-x.im).mul_add(y.re, o.im));
+        conj_mul_add(o, *x, *y);
     }
 }
 
@@ -550,16 +556,10 @@ fn row_dot(x: &[C], y: &[C]) -> C {
         dot_conj(x, y)
     } else {
         let mut acc = C::new(0.0, 0.0);
-        conj_mul_acc_scalar(x, y, &mut acc);
+        for (a, b) in x.iter().zip(y) {
+            conj_mul_add(&mut acc, *a, *b);
+        }
         acc
-    }
-}
-
-#[inline(always)]
-fn conj_mul_acc_scalar(a: &[C], b: &[C], acc: &mut C) {
-    for (x, y) in a.iter().zip(b) {
-        acc.re = x.re.mul_add(y.re, x.im.mul_add(y.im, acc.re));
-        acc.im = x.re.mul_add(y.im, (-x.im).mul_add(y.re, acc.im));
     }
 }
 
@@ -669,9 +669,7 @@ fn shift2_group(
             } else {
                 for (t, o) in wr.iter_mut().enumerate() {
                     let k1 = lo1 + t;
-                    let (a, b) = (x[xr + k1 * sb], y[yr + k1 * sb]);
-                    o.re = a.re.mul_add(b.re, a.im.mul_add(b.im, o.re));
-                    o.im = a.re.mul_add(b.im, (-a.im).mul_add(b.re, o.im));
+                    conj_mul_add(o, x[xr + k1 * sb], y[yr + k1 * sb]);
                 }
             }
         }
@@ -688,12 +686,8 @@ fn sector_edges_group(c: usize, ax: SectorAxes, x: &[C], y: &[C], wg: &mut [C]) 
             let (first, last) = (y[base + el[start]], y[base + el[start + size - 1]]);
             for &off in &el[start..start + size] {
                 let a = x[base + off];
-                let (o, p) = (&mut wg[2 * e], first);
-                o.re = a.re.mul_add(p.re, a.im.mul_add(p.im, o.re));
-                o.im = a.re.mul_add(p.im, (-a.im).mul_add(p.re, o.im));
-                let (o, p) = (&mut wg[2 * e + 1], last);
-                o.re = a.re.mul_add(p.re, a.im.mul_add(p.im, o.re));
-                o.im = a.re.mul_add(p.im, (-a.im).mul_add(p.re, o.im));
+                conj_mul_add(&mut wg[2 * e], a, first);
+                conj_mul_add(&mut wg[2 * e + 1], a, last);
                 e += 1;
             }
         }
@@ -995,10 +989,24 @@ fn sector_weights_impl(
 /// or in libm), so results do not depend on the CPU.
 macro_rules! dispatch {
     ($(#[$doc:meta])* $name:ident => $imp:ident ( $($arg:ident : $ty:ty),* )) => {
-        dispatch!($(#[$doc])* $name => $imp($($arg: $ty),*) -> ());
+        dispatch!(@build $(#[$doc])* $name ($($arg: $ty),*) -> (),
+            $imp($($arg),*), $imp($($arg),*));
     };
     ($(#[$doc:meta])* $name:ident => $imp:ident ( $($arg:ident : $ty:ty),* ) -> $ret:ty) => {
+        dispatch!(@build $(#[$doc])* $name ($($arg: $ty),*) -> $ret,
+            $imp($($arg),*), $imp($($arg),*));
+    };
+    // A body that takes a `simd` flag (explicit AVX2 + FMA intrinsics inside, which it may
+    // only run where the CPU has them): `true` in the AVX2 + FMA build, `false` in the
+    // baseline one, the same operations in the same order either way.
+    (simd $(#[$doc:meta])* $name:ident => $imp:ident ( $($arg:ident : $ty:ty),* )) => {
+        dispatch!(@build $(#[$doc])* $name ($($arg: $ty),*) -> (),
+            $imp($($arg,)* true), $imp($($arg,)* false));
+    };
+    (@build $(#[$doc:meta])* $name:ident ( $($arg:ident : $ty:ty),* ) -> $ret:ty,
+     $fast:expr, $slow:expr) => {
         $(#[$doc])*
+        #[allow(clippy::too_many_arguments)]
         pub fn $name($($arg: $ty),*) -> $ret {
             #[cfg(target_arch = "x86_64")]
             {
@@ -1006,51 +1014,24 @@ macro_rules! dispatch {
                     && std::arch::is_x86_feature_detected!("fma")
                 {
                     #[target_feature(enable = "avx2,fma")]
-                    fn fast($($arg: $ty),*) -> $ret {
-                        $imp($($arg),*)
-                    }
-                    // SAFETY: the CPU supports AVX2 and FMA (checked just above).
-                    return unsafe { fast($($arg),*) };
-                }
-            }
-            $imp($($arg),*)
-        }
-    };
-}
-
-/// Public kernels whose body takes a `simd` flag (explicit AVX2 + FMA intrinsics inside,
-/// which it may only run where the CPU has them): `true` in the AVX2 + FMA build when the CPU
-/// has them (checked at run time), else `false` in the baseline build. Both flags do the same
-/// operations in the same order, so results do not depend on the CPU.
-macro_rules! dispatch_simd {
-    ($(#[$doc:meta])* $name:ident => $imp:ident ( $($arg:ident : $ty:ty),* )) => {
-        $(#[$doc])*
-        #[allow(clippy::too_many_arguments)]
-        pub fn $name($($arg: $ty),*) {
-            #[cfg(target_arch = "x86_64")]
-            {
-                if std::arch::is_x86_feature_detected!("avx2")
-                    && std::arch::is_x86_feature_detected!("fma")
-                {
-                    #[target_feature(enable = "avx2,fma")]
                     #[allow(clippy::too_many_arguments)]
-                    fn fast($($arg: $ty),*) {
-                        $imp($($arg,)* true)
+                    fn fast($($arg: $ty),*) -> $ret {
+                        $fast
                     }
                     // SAFETY: the CPU supports AVX2 and FMA (checked just above).
                     return unsafe { fast($($arg),*) };
                 }
             }
-            $imp($($arg,)* false)
+            $slow
         }
     };
 }
 
-dispatch_simd!(
+dispatch!(simd
     /// The dot products over every other index of the row pairs of `groups` (see [`Group`]):
     /// what closed-form derivatives read ([`group_weights_impl`]).
     group_weights => group_weights_impl(g: &Geometry, s: usize, two: Option<SectorAxes>, groups: &[Group], x: &[C], y: &[C], w: &mut [C]));
-dispatch_simd!(
+dispatch!(simd
     /// `out = B inp` (`adjoint`: `B^T inp`, the adjoint of a real map, and the conjugate maps
     /// are the same) for a sector map with real blocks, `pre` from [`sector_real_prepare`]: per
     /// block the input gathered into real and imaginary parts, eight rows at a time accumulated

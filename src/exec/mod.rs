@@ -29,7 +29,7 @@
 //! (`sim::kernel`: correctly rounded fused multiply-adds in a fixed order, so results do not
 //! depend on the CPU); constant gate arguments get no derivative contraction; arguments
 //! with a closed-form derivative (Dgate and Sgate through their generators, phases by
-//! conjugation, fused Rgate/Kgate factors, the BSgate phase `dB/dphi = i [N_b, B]`) are
+//! conjugation, fused Rgate/Kgate factors, the BSgate angle) are
 //! differentiated from a few row dot products of the kept states and cotangents, without a
 //! derivative matrix or weights pass ([`closed`]); [`Circuit::eval_for_vjp`] +
 //! [`Circuit::vjp`] differentiate a loss of the outputs with one forward pass. [`bench`]

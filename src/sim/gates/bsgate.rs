@@ -5,7 +5,7 @@
 //! `W = [[cos t, -e^{-i phi} sin t], [e^{i phi} sin t, cos t]]` (see [`super::passive`]).
 
 use super::passive::{self, W2};
-use super::{SectorKind, SectorTable, I};
+use super::{with_phase_table, SectorKind, SectorTable, I};
 use num_complex::Complex64 as C;
 
 /// The mode matrix W(theta, phi).
@@ -28,35 +28,21 @@ fn phase(phi: f64, table: &SectorTable, out: &mut [C]) {
     if phi == 0.0 {
         return;
     }
-    // ph[c - 1 + k] = e^{i phi k} for k = -(c-1) ..= c-1 (negative k as the conjugate of
-    // positive k): a stack table for cutoffs up to 64.
     let c = table.cutoff;
-    let kmax = 2 * c;
-    let mut stack = [C::new(0.0, 0.0); 128];
-    let mut heap = Vec::new();
-    let ph: &mut [C] = if kmax <= stack.len() {
-        &mut stack[..kmax]
-    } else {
-        heap.resize(kmax, C::new(0.0, 0.0));
-        &mut heap
-    };
-    for k in 0..c {
-        let z = C::from_polar(1.0, phi * k as f64);
-        ph[c - 1 - k] = z.conj();
-        ph[c - 1 + k] = z; // k = 0: e^0 = 1 + 0i itself, not its conjugate 1 - 0i
-    }
-    for sec in &table.sectors {
-        for i in 0..sec.len {
-            // In an n0 + n1 sector the second mode's number falls by one per state, so
-            // n - q = j - i along the row: one contiguous run of the table.
-            debug_assert_eq!(sec.state(i).1 + i, sec.n1_lo);
-            let row = &mut out[sec.start + i * sec.len..sec.start + (i + 1) * sec.len];
-            let run = &ph[c - 1 - i..c - 1 - i + sec.len];
-            for (z, p) in row.iter_mut().zip(run) {
-                *z *= p;
+    with_phase_table(phi, c, |ph| {
+        for sec in &table.sectors {
+            for i in 0..sec.len {
+                // In an n0 + n1 sector the second mode's number falls by one per state, so
+                // n - q = j - i along the row: one contiguous run of the table.
+                debug_assert_eq!(sec.state(i).1 + i, sec.n1_lo);
+                let row = &mut out[sec.start + i * sec.len..sec.start + (i + 1) * sec.len];
+                let run = &ph[c - 1 - i..c - 1 - i + sec.len];
+                for (z, p) in row.iter_mut().zip(run) {
+                    *z *= p;
+                }
             }
         }
-    }
+    })
 }
 
 /// Sector data of BSgate(theta, phi) (table of kind `Sum`): the real recurrence for
@@ -116,6 +102,7 @@ pub fn edge_columns(theta: f64, phi: f64, table: &SectorTable, u: &[C], ext: &mu
     assert_eq!(table.kind, SectorKind::Sum, "BSgate uses n0 + n1 sectors");
     let c = table.cutoff;
     let w = mode_matrix(theta, phi);
+    let inv = 1.0 / super::sq(c);
     let mut e = 0;
     for big_n in c..table.sectors.len() {
         let (sec, prev) = (table.sectors[big_n], table.sectors[big_n - 1]);
@@ -123,24 +110,12 @@ pub fn edge_columns(theta: f64, phi: f64, table: &SectorTable, u: &[C], ext: &mu
         let at = |r0: usize, col0: usize| {
             u[prev.start + (r0 - prev.n0_lo) * prev.len + col0 - prev.n0_lo]
         };
-        let inv = 1.0 / super::sq(c);
         for i in 0..sec.len {
             let (m0, m1) = sec.state(i);
-            // (m0 - 1, m1) and (m0, m1 - 1) lie in sector N - 1's block (both modes < c).
-            let down0 = |col0: usize| {
-                if m0 >= 1 && m0 > prev.n0_lo {
-                    at(m0 - 1, col0)
-                } else {
-                    C::new(0.0, 0.0)
-                }
-            };
-            let down1 = |col0: usize| {
-                if m1 >= 1 {
-                    at(m0, col0)
-                } else {
-                    C::new(0.0, 0.0)
-                }
-            };
+            // For N >= c both (m0 - 1, m1) and (m0, m1 - 1) lie in sector N - 1's block:
+            // m0 >= N - c + 1 = prev.n0_lo + 1 and m1 = N - m0 >= 1.
+            let down0 = |col0: usize| at(m0 - 1, col0);
+            let down1 = |col0: usize| at(m0, col0);
             let (f0, f1) = (super::sq(m0), super::sq(m1));
             // Column (N - c, c): lower q = c by one, to (N - c, c - 1) in sector N - 1.
             let q = big_n - c;

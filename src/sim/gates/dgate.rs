@@ -4,10 +4,11 @@
 //! negative). Generating function `e^{-r^2/2} exp(alpha x - alpha^* y + x y)` gives
 //!   D[0,0] = e^{-r^2/2},  sqrt(m) D[m,0] = alpha D[m-1,0],
 //!   sqrt(n) D[m,n] = -alpha^* D[m,n-1] + sqrt(m) D[m-1,n-1].
-//! d/dr: forward mode of the recurrence (d alpha/dr = e^{i phi}). d/dphi:
-//! `D(r,phi) = R(phi) D(r,0) R(-phi)`, so `dD/dphi[m,n] = i (m - n) D[m,n]`.
+//! Built as the real `D(r, 0)` (alpha = r) and the phases of `D(r,phi) = R(phi) D(r,0)
+//! R(-phi)`, `D[m,n] = e^{i phi (m - n)} D(r,0)[m,n]`. d/dr: forward mode of the real
+//! recurrence, with the same phases. d/dphi: `dD/dphi[m,n] = i (m - n) D[m,n]`.
 
-use super::{sq, I, ZERO};
+use super::{sq, with_phase_table, I, ZERO};
 use num_complex::Complex64 as C;
 
 /// Row-major `cutoff x cutoff` matrix of Dgate(r, phi).
@@ -29,7 +30,8 @@ pub fn d_matrix(r: f64, phi: f64, cutoff: usize, u: &mut [C], d_r: &mut [C], d_p
 /// The recurrence for the real `D(r, 0)` (`alpha = r`; and its r-derivative, forward mode),
 /// column by column (each column needs only the previous one, so the rows pipeline), then
 /// `D(r, phi)[m, n] = e^{i phi (m - n)} D(r, 0)[m, n]` (`D(r, phi) = R(phi) D(r, 0)
-/// R(-phi)`): half the arithmetic of the complex recurrence.
+/// R(-phi)`). About as fast as the complex recurrence (docs/benchmarks_circuit.md, fourth
+/// pass).
 fn build(r: f64, phi: f64, c: usize, out: &mut [C], mut dr: Option<&mut [C]>) {
     assert_eq!(out.len(), c * c);
     if c == 0 {
@@ -73,7 +75,7 @@ fn build(r: f64, phi: f64, c: usize, out: &mut [C], mut dr: Option<&mut [C]>) {
     if phi == 0.0 {
         return;
     }
-    with_phases(phi, c, |ph| {
+    with_phase_table(phi, c, |ph| {
         for mat in std::iter::once(out).chain(dr) {
             for (m, row) in mat.chunks_exact_mut(c).enumerate() {
                 // ph[c - 1 + m - n] for n = 0, 1, ...: the run ph[m..m + c] backwards.
@@ -82,31 +84,6 @@ fn build(r: f64, phi: f64, c: usize, out: &mut [C], mut dr: Option<&mut [C]>) {
                 }
             }
         }
-    })
-}
-
-/// Runs `f` on the table `ph[c - 1 + k] = e^{i phi k}`, `k = -(c-1) ..= c-1` (negative `k` as
-/// conjugates; `k = 0` ends as `1 - 0i`, the conjugate written last), kept per thread for the
-/// last `(phi, c)`: the encoding Dgates rebuild with the same phase at every call, and the
-/// `c` sine-cosine pairs would cost more than the recurrence itself.
-fn with_phases<R>(phi: f64, c: usize, f: impl FnOnce(&[C]) -> R) -> R {
-    thread_local! {
-        static TABLE: std::cell::RefCell<(u64, Vec<C>)> =
-            const { std::cell::RefCell::new((0, Vec::new())) };
-    }
-    TABLE.with(|cell| {
-        let mut t = cell.borrow_mut();
-        if t.0 != phi.to_bits() || t.1.len() != 2 * c {
-            t.1.clear();
-            t.1.resize(2 * c, ZERO);
-            for k in 0..c {
-                let z = C::from_polar(1.0, phi * k as f64);
-                t.1[c - 1 + k] = z;
-                t.1[c - 1 - k] = z.conj();
-            }
-            t.0 = phi.to_bits();
-        }
-        f(&t.1)
     })
 }
 

@@ -52,6 +52,31 @@ fn inv_sqrt_table() -> &'static [f64] {
     })
 }
 
+/// Runs `f` on the table `ph[c - 1 + k] = e^{i phi k}`, `k = -(c-1) ..= c-1` (negative `k` as
+/// conjugates; `k = 0` ends as `1 - 0i`, the conjugate written last), kept per thread for the
+/// last `(phi, c)`: the executor's encoding Dgates rebuild with the same phase at every
+/// call, and the `c` sine-cosine pairs would cost more than the Dgate recurrence itself.
+pub(crate) fn with_phase_table<R>(phi: f64, c: usize, f: impl FnOnce(&[C]) -> R) -> R {
+    thread_local! {
+        static TABLE: std::cell::RefCell<(u64, Vec<C>)> =
+            const { std::cell::RefCell::new((0, Vec::new())) };
+    }
+    TABLE.with(|cell| {
+        let mut t = cell.borrow_mut();
+        if t.0 != phi.to_bits() || t.1.len() != 2 * c {
+            t.1.clear();
+            t.1.resize(2 * c, ZERO);
+            for k in 0..c {
+                let z = C::from_polar(1.0, phi * k as f64);
+                t.1[c - 1 + k] = z;
+                t.1[c - 1 - k] = z.conj();
+            }
+            t.0 = phi.to_bits();
+        }
+        f(&t.1)
+    })
+}
+
 /// sqrt(n) as f64 (the ladder-operator factor), from a table for small n.
 #[inline]
 pub(crate) fn sq(n: usize) -> f64 {

@@ -129,28 +129,6 @@ pub fn matrix_real(
             let pj = col_n0 - prev.n0_lo;
             let inv = isqt[den];
             let (ca, cb, dca, dcb) = (ca * inv, cb * inv, dca * inv, dcb * inv);
-            if dout.is_none() {
-                // The same sums without the derivative, rows by index arithmetic: row i reads
-                // rows i + sec.n0_lo - 1 - prev.n0_lo (a) and i + sec.n0_lo - prev.n0_lo (b) of
-                // the previous sector, absent (0) at m = 0 and n = 0.
-                for i in 0..sec.len {
-                    let m = sec.n0_lo + i;
-                    let n = big_n - m;
-                    let za = if m >= 1 {
-                        out[prev.start + (m - 1 - prev.n0_lo) * prev.len + pj].re
-                    } else {
-                        0.0
-                    };
-                    let zb = if n >= 1 {
-                        out[prev.start + (m - prev.n0_lo) * prev.len + pj].re
-                    } else {
-                        0.0
-                    };
-                    out[sec.start + i * sec.len + j] =
-                        C::new(ca * za * sqt[m] + cb * zb * sqt[n], 0.0);
-                }
-                continue;
-            }
             for i in 0..sec.len {
                 let m = sec.n0_lo + i;
                 let n = big_n - m;
