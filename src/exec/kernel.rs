@@ -838,9 +838,12 @@ pub fn sector_real_prepare(table: &SectorTable, b: &[C], out: &mut [C]) {
     }
 }
 
-/// [`real_tile_avx2`] when `simd`, else [`real_tile`].
+/// Eight rows of a real block times the gathered input: `ar[l] = fma(col_j[t + l], xr[j],
+/// ar[l])` and the same for `ai` with `xi`, over `j = 0..xr.len()` in order (`col_j` the
+/// block's column `j`, `pad` long); on AVX2 + FMA ([`real_tile_avx2`]) when `simd` (only
+/// where the CPU has them), the same operations.
 #[inline(always)]
-fn tile(
+fn real_tile(
     simd: bool,
     blk: &[f64],
     pad: usize,
@@ -854,14 +857,6 @@ fn tile(
         return unsafe { real_tile_avx2(blk, pad, t, xr, xi) };
     }
     let _ = simd;
-    real_tile(blk, pad, t, xr, xi)
-}
-
-/// Eight rows of a real block times the gathered input: `ar[l] = fma(col_j[t + l], xr[j],
-/// ar[l])` and the same for `ai` with `xi`, over `j = 0..xr.len()` in order (`col_j` the
-/// block's column `j`, `pad` long).
-#[inline(always)]
-fn real_tile(blk: &[f64], pad: usize, t: usize, xr: &[f64], xi: &[f64]) -> ([f64; 8], [f64; 8]) {
     let (mut ar, mut ai) = ([0.0f64; 8], [0.0f64; 8]);
     for (j, (&x, &y)) in xr.iter().zip(xi).enumerate() {
         let col = &blk[j * pad + t..j * pad + t + 8];
@@ -949,7 +944,7 @@ fn sector_apply_real_body(
             let blk = &cols[ro..ro + size * pad];
             let (xr, xi) = (&xr[..size], &xi[..size]);
             for t in (0..pad).step_by(8) {
-                let (ar, ai) = tile(simd, blk, pad, t, xr, xi);
+                let (ar, ai) = real_tile(simd, blk, pad, t, xr, xi);
                 for l in 0..8.min(size - t) {
                     out[base + el[t + l]] = C::new(ar[l], ai[l]);
                 }
