@@ -785,11 +785,12 @@ fn batch_is_bit_identical_to_single_evaluations() {
 /// of `eval_vjp` with them. `vjp` refuses to run on a stale or missing forward pass.
 #[test]
 fn split_forward_and_vjp_equal_eval_vjp() {
-    // Dgate(s[0], th[2]): an input-dependent gate that a param also feeds.
+    // Dgate(s[0] + th[2], th[2]): an input-dependent gate that a param also feeds (its
+    // phase alone would split off as param-only Rgates, `GateDef::real_phase`).
     let mixed_src = "name mix\nversion 1.0\ntarget fock (cutoff_dim=6)\n\ninput s[2]\n\
                      param th[4] ~ normal(0.0, 0.1)\n\n\
                      Sgate(0.3, 0) | 0\nDgate(s[1], 0) | 1\nBSgate(th[0], th[1]) | [0, 1]\n\
-                     LossChannel(0.9) | 0\nDgate(s[0], th[2]) | 1\nKgate(th[3]) | 0\n\n\
+                     LossChannel(0.9) | 0\nDgate(s[0] + th[2], th[2]) | 1\nKgate(th[3]) | 0\n\n\
                      output y = [mean(X(0)), mean(N(1))]\n";
     let progs = paper_circuits_and_mixed(mixed_src);
     let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();

@@ -1,11 +1,12 @@
 //! The reverse pass: from an output cotangent to d/d(params) and d/d(inputs) through the
 //! observables, every kept intermediate state (adjoint kernel applications) and the tape.
 
-use crate::exec::compile::{check_len, one_axis, Circuit, GateInst, KShape, Tables};
+use crate::exec::compile::{check_len, one_axis, Circuit, GateInst, KShape, PrepKind, Tables};
 use crate::exec::kernel::{
-    contract, dense_adjoint, dense_apply_prepared, dense_prepared_len, dense_weights, diag_apply,
-    diag_weights, group_weights, sector_adjoint, sector_apply_real, sector_real_prepared_len,
-    sector_weights, Geometry, SectorAxes,
+    contract, dense_adjoint, dense_apply_prepared, dense_prepared_len, dense_real_apply,
+    dense_real_apply_prepared, dense_weights, diag_apply, diag_weights, group_weights,
+    sector_adjoint, sector_apply_real, sector_real_prepared_len, sector_weights, Geometry,
+    SectorAxes,
 };
 use crate::exec::ExecError;
 use crate::ir::tape::LeafGrads;
@@ -148,7 +149,7 @@ impl Circuit {
                 // they need it).
                 let plan = gate.closed.filter(|_| derivs).map(|p| &self.closed[p]);
                 let (s, two) = match k.shape {
-                    KShape::Dense { s } | KShape::Diag { s } => (s, None),
+                    KShape::Dense { s, .. } | KShape::Diag { s } => (s, None),
                     KShape::Sector { offs, diff } => {
                         let offs = &self.tables.offsets[offs];
                         let table = if diff {
@@ -171,12 +172,20 @@ impl Circuit {
                 if i > 0 || needs_g_in {
                     let (g, g2, ks) = (&self.g, &mut self.g2, &mut self.ks);
                     let at = self.prep_at[i];
-                    if let (KShape::Dense { s }, true) = (k.shape, at != usize::MAX) {
+                    let kind = self.prep_kind[i];
+                    if let (KShape::Dense { s, .. }, true) = (k.shape, at != usize::MAX) {
                         // The adjoint's prepared matrices follow the forward ones.
                         let plen = dense_prepared_len(self.cutoff);
                         let pre = &self.prep[at + plen..at + 2 * plen];
-                        dense_apply_prepared(&self.geom, s, pre, g, g2);
-                    } else if let (Some(ax), true) = (two, at != usize::MAX && self.prep_real[i]) {
+                        if let PrepKind::DenseReal { left, right } = kind {
+                            // U^H = diag(conj r) A^T diag(conj l): l first.
+                            dense_real_apply_prepared(&self.geom, s, pre, left, right, g, g2, ks);
+                        } else {
+                            dense_apply_prepared(&self.geom, s, pre, g, g2);
+                        }
+                    } else if let (Some(ax), true) =
+                        (two, at != usize::MAX && kind == PrepKind::SectorReal)
+                    {
                         let pre = &self.prep[at..at + sector_real_prepared_len(ax.table)];
                         sector_apply_real(ax.table, ax.offs, pre, true, g, g2, ks);
                     } else {
@@ -257,7 +266,7 @@ fn kernel_weights(
     ks: &mut [C],
 ) {
     match shape {
-        KShape::Dense { s } => dense_weights(geom, s, g, psi_in, w, ks),
+        KShape::Dense { s, .. } => dense_weights(geom, s, g, psi_in, w, ks),
         KShape::Diag { s } => diag_weights(geom, s, g, psi_in, w),
         KShape::Sector { offs, diff } => {
             let t = if diff { &tables.diff } else { &tables.sum };
@@ -279,7 +288,8 @@ fn kernel_adjoint(
     ks: &mut [C],
 ) {
     match shape {
-        KShape::Dense { s } => dense_adjoint(geom, s, m, conj, g, out, ks),
+        KShape::Dense { s, real: true } => dense_real_apply(geom, s, m, true, g, out, ks),
+        KShape::Dense { s, .. } => dense_adjoint(geom, s, m, conj, g, out, ks),
         // diag(d)^H g: conj(d) elementwise (conj kernels use d itself).
         KShape::Diag { s } => diag_apply(geom, s, m, !conj, g, out),
         KShape::Sector { offs, diff } => {

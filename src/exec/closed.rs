@@ -11,7 +11,7 @@
 //!   `W_{g_in psi_in}` (an unfused diagonal gate is its own left factor);
 //! - a conjugation `U(phi) = R(k phi) U(0) R(-k phi)`: `dU = i k (N U - U N)`, so `i k n` on
 //!   `W_{g_out psi_out}[n, n]` and `-i k n` on `W_{g_in psi_in}[n, n]` (a beamsplitter's
-//!   phase is split off as Rgates before, see `GateDef::real_sectors`);
+//!   phase is split off as Rgates before, see `GateDef::real_phase`);
 //! - a generator `A = exp(theta G)`, `G` with bands `+-b`: `dA = A G` in the untruncated space,
 //!   so in the truncated one `dA = A G + E` with `E = sum_{q >= c} A[:, q] G[q, :]`, nonzero
 //!   only in the columns `n >= c - b` (`q = n + b`). Then `Re <g_out, L A G R psi_in> = Re

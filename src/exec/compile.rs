@@ -5,9 +5,10 @@
 use crate::exec::closed::{ClosedPlan, Source};
 use crate::exec::gates::{self, ClosedForm, Ctx, Form, GateDef};
 use crate::exec::kernel::{
-    dense_apply, dense_apply_prepared, dense_prepare, dense_prepared_len, diag_apply, sector_apply,
-    sector_apply_real, sector_apply_transposed, sector_real_prepare, sector_real_prepared_len,
-    sector_transpose, Geometry, SectorOffsets, SectorTable,
+    dense_apply, dense_apply_prepared, dense_prepare, dense_prepared_len, dense_real_apply,
+    dense_real_apply_prepared, dense_real_prepare, diag_apply, sector_apply, sector_apply_real,
+    sector_apply_transposed, sector_real_prepare, sector_real_prepared_len, sector_transpose,
+    Geometry, SectorOffsets, SectorTable,
 };
 use crate::exec::observe::Observables;
 use crate::exec::ExecError;
@@ -109,9 +110,19 @@ pub(crate) struct Fusion {
 
 #[derive(Clone, Copy, Debug)]
 pub(crate) enum KShape {
-    Dense { s: usize },
-    Diag { s: usize },
-    Sector { offs: usize, diff: bool },
+    /// `real`: the gate's matrix data is a real core (`GateDef::real_phase` at phase 0,
+    /// not fused), applied in real arithmetic.
+    Dense {
+        s: usize,
+        real: bool,
+    },
+    Diag {
+        s: usize,
+    },
+    Sector {
+        offs: usize,
+        diff: bool,
+    },
 }
 
 /// One linear map of the forward pass: gate `gate`'s matrix (or its conjugate) on some axes.
@@ -164,6 +175,8 @@ pub struct Circuit {
     pub(crate) out_sched: Vec<NodeId>,
     pub(crate) nonobs_sched: Vec<NodeId>,
     pub(crate) input_gates: Vec<usize>,
+    /// The input gates whose matrices `prepare_input` builds (the others share one of these).
+    pub(crate) input_builds: Vec<usize>,
     pub(crate) obs: Observables,
     pub(crate) mats: Vec<C>,
     pub(crate) values: Vec<f64>,
@@ -203,15 +216,28 @@ pub struct Circuit {
     pub(crate) prep: Vec<C>,
     /// Per kernel, the offset of its prepared matrices in `prep` (`usize::MAX`: none).
     pub(crate) prep_at: Vec<usize>,
-    /// Per kernel: its prepared matrices are a real sector gate's padded real columns
-    /// ([`crate::exec::kernel::sector_real_prepare`]).
-    pub(crate) prep_real: Vec<bool>,
+    /// Per kernel: what its prepared data holds.
+    pub(crate) prep_kind: Vec<PrepKind>,
     /// Closed-form derivative plans ([`crate::exec::closed`]), their coefficients (made with
     /// the gates' matrices), the coefficients' scratch and the group weights of one kernel.
     pub(crate) closed: Vec<ClosedPlan>,
     pub(crate) coefs: Vec<C>,
     pub(crate) closed_tmp: Vec<C>,
     pub(crate) group_w: Vec<C>,
+}
+
+/// What a kernel's prepared data in [`Circuit::prep`] holds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum PrepKind {
+    /// The complex matrices of `dense_prepare` or the transposed blocks of `sector_transpose`
+    /// (or nothing, for kernels without prepared data).
+    Plain,
+    /// A real sector gate's padded real columns ([`crate::exec::kernel::sector_real_prepare`]).
+    SectorReal,
+    /// A dense gate `diag(l) A diag(r)` with a real core `A`: forward then adjoint
+    /// [`crate::exec::kernel::dense_real_prepare`]; `left` / `right`: `l` / `r` are not 1
+    /// (fused Rgates or Kgates on that side).
+    DenseReal { left: bool, right: bool },
 }
 
 /// Buffers of the product-state prefix (see [`Circuit::prefix`]).
@@ -405,6 +431,7 @@ impl Circuit {
                 }
                 None => expand(&mut tape, op)?,
             };
+            let parts = split_real_phases(&mut tape, parts)?;
             let prep = matches!(name, "Coherent" | "Squeezed" | "DisplacedSqueezed");
             for &m in &op.modes {
                 if prep && touched[m] {
@@ -530,10 +557,11 @@ impl Circuit {
             };
             match gate.def.form {
                 Form::Dense | Form::Diag => {
+                    let real = gate.fuse.is_none() && real_core(&tape, gate);
                     let mk = |ax: usize| {
                         let s = geom.stride(ax);
                         if gate.def.form == Form::Dense {
-                            KShape::Dense { s }
+                            KShape::Dense { s, real }
                         } else {
                             KShape::Diag { s }
                         }
@@ -669,23 +697,49 @@ impl Circuit {
         let slots: Vec<ObsSlot> = tape.observables().to_vec();
         let obs = Observables::new(&slots, modes, c, mixed);
         let w_len = c * c.max(1) + tables_sum.data_len.max(tables_diff.data_len);
-        let input_gates = (0..gates_v.len())
+        let input_gates: Vec<usize> = (0..gates_v.len())
             .filter(|&i| gates_v[i].input_dep)
             .collect();
+        // Input gates equal to an earlier one (same gate, same argument nodes: the encoding
+        // of a re-uploading circuit, once per layer) share its matrices, built once.
+        let mut input_builds: Vec<usize> = Vec::new();
+        for &i in &input_gates {
+            let same = input_builds.iter().copied().find(|&j| {
+                std::ptr::eq(gates_v[j].def, gates_v[i].def) && gates_v[j].args == gates_v[i].args
+            });
+            match same {
+                Some(j) => {
+                    let derivs = gates_v[i].build_derivs;
+                    gates_v[j].build_derivs |= derivs;
+                    let (u, d) = (gates_v[j].u, gates_v[j].d);
+                    gates_v[i].u = u;
+                    gates_v[i].d = d;
+                }
+                None => input_builds.push(i),
+            }
+        }
         let n_free = tape.free_names.len();
         let n_states = kernels.len() + 1;
         let len = geom.len;
         let plen = crate::exec::kernel::dense_prepared_len(c);
         let mut n_prep = 0;
-        let prep_real: Vec<bool> = kernels
+        let prep_kind: Vec<PrepKind> = kernels
             .iter()
             .map(|k| {
-                // Real blocks: a real sector gate at phase 0 (`expand` splits other phases off).
                 let g = &gates_v[k.gate];
-                let phase_zero = g.args.get(1).map(|&a| tape.node(a)) == Some(Node::Const(0));
-                g.def.real_sectors
-                    && phase_zero
-                    && matches!(k.shape, KShape::Sector { diff: false, .. })
+                let base = g.fuse.as_ref().map_or(g, |f| &gates_v[f.base]);
+                match k.shape {
+                    // Real blocks: a real sector gate at phase 0 (`expand` splits other
+                    // phases off).
+                    KShape::Sector { diff: false, .. } if real_core(&tape, g) => {
+                        PrepKind::SectorReal
+                    }
+                    KShape::Dense { .. } if real_core(&tape, base) => PrepKind::DenseReal {
+                        left: g.fuse.as_ref().is_some_and(|f| !f.left.is_empty()),
+                        right: g.fuse.as_ref().is_some_and(|f| !f.right.is_empty()),
+                    },
+                    _ => PrepKind::Plain,
+                }
             })
             .collect();
         let prep_at: Vec<usize> = kernels
@@ -697,7 +751,7 @@ impl Circuit {
                 // sector gates: padded real columns, see `sector_real_prepare`).
                 let need = match k.shape {
                     KShape::Dense { .. } => 2 * plen,
-                    KShape::Sector { diff: false, .. } if prep_real[i] => {
+                    KShape::Sector { diff: false, .. } if prep_kind[i] == PrepKind::SectorReal => {
                         sector_real_prepared_len(&tables_sum)
                     }
                     KShape::Sector { diff: false, .. } => tables_sum.data_len,
@@ -740,6 +794,7 @@ impl Circuit {
             out_sched,
             nonobs_sched,
             input_gates,
+            input_builds,
             obs,
             mats: vec![C::new(0.0, 0.0); mats_len],
             values: vec![0.0; n_nodes],
@@ -764,7 +819,7 @@ impl Circuit {
             ks: vec![C::new(0.0, 0.0); crate::exec::kernel::dense_scratch_len(len, c)],
             prep: vec![C::new(0.0, 0.0); n_prep],
             prep_at,
-            prep_real,
+            prep_kind,
             closed,
             coefs: vec![C::new(0.0, 0.0); coef_len],
             closed_tmp: vec![C::new(0.0, 0.0); crate::exec::closed::scratch_len(c)],
@@ -1253,23 +1308,44 @@ fn expand(tape: &mut Tape, op: &crate::ir::program::Op) -> Result<Vec<Part>, Exe
                     d.params[i],
                 )?);
             }
-            if d.real_sectors && modes.len() == 2 && tape.node(ids[1]) != Node::Const(0) {
-                // U(.., phi) = R_a(-phi) U(.., 0) R_a(phi) (`GateDef::real_sectors`): the
-                // rotations fold into neighbouring dense gates, the real gate takes half the
-                // arithmetic, and phi's derivative comes from the rotations' closed forms.
-                let phi = ids[1];
-                let minus = neg(tape, phi);
-                ids[1] = k(tape, 0.0);
-                let a = vec![modes[0]];
-                return Ok(vec![
-                    (def("Rgate")?, vec![phi], a.clone()),
-                    (d, ids, modes),
-                    (def("Rgate")?, vec![minus], a),
-                ]);
-            }
             Ok(vec![(d, ids, modes)])
         }
     }
+}
+
+/// Splits the phase off every part whose gate has a real core (`GateDef::real_phase`):
+/// `U(.., phi) = R_a(k phi) U(.., 0) R_a(-k phi)` becomes `Rgate(-k phi)`, `U(.., 0)`,
+/// `Rgate(k phi)` in order of application. The rotations fold into neighbouring dense gates,
+/// the real gate takes half the arithmetic, and phi's derivative comes from the rotations'
+/// closed forms. A constant phase 0 is left alone (nothing to split).
+fn split_real_phases(tape: &mut Tape, parts: Vec<Part>) -> Result<Vec<Part>, ExecError> {
+    let mut out = Vec::with_capacity(parts.len());
+    for (d, mut ids, modes) in parts {
+        let (Some(k), Some(&phi)) = (d.real_phase, ids.get(1)) else {
+            out.push((d, ids, modes));
+            continue;
+        };
+        if tape.node(phi) == Node::Const(0) {
+            out.push((d, ids, modes));
+            continue;
+        }
+        // theta = k phi, exactly phi or -phi for |k| = 1.
+        let (theta, minus) = if k == 1.0 {
+            (phi, tape.push(Node::Neg(phi)))
+        } else if k == -1.0 {
+            (tape.push(Node::Neg(phi)), phi)
+        } else {
+            let kc = tape.constant(k);
+            let t = tape.push(Node::Binary(crate::ir::tape::Binary::Mul, phi, kc));
+            (t, tape.push(Node::Neg(t)))
+        };
+        ids[1] = tape.constant(0.0);
+        let a = vec![modes[0]];
+        out.push((def("Rgate")?, vec![minus], a.clone()));
+        out.push((d, ids, modes));
+        out.push((def("Rgate")?, vec![theta], a));
+    }
+    Ok(out)
 }
 
 impl Circuit {
@@ -1363,19 +1439,37 @@ impl Circuit {
             }
             let g = &self.gates[k.gate];
             let m = &self.mats[g.u..g.u + g.len];
-            if self.prep_real[i] {
-                let t = &self.tables.sum;
-                let n = sector_real_prepared_len(t);
-                sector_real_prepare(t, m, &mut self.prep[at..at + n]);
-                continue;
-            }
-            match k.shape {
-                KShape::Dense { s } => {
+            match (self.prep_kind[i], k.shape) {
+                (PrepKind::SectorReal, _) => {
+                    let t = &self.tables.sum;
+                    let n = sector_real_prepared_len(t);
+                    sector_real_prepare(t, m, &mut self.prep[at..at + n]);
+                }
+                (PrepKind::DenseReal { .. }, KShape::Dense { s, .. }) => {
+                    let (mats, gates) = (&self.mats, &self.gates);
+                    let (base, left, right) = match &g.fuse {
+                        Some(f) => (&gates[f.base], &f.left[..], &f.right[..]),
+                        None => (g, &[][..], &[][..]),
+                    };
+                    let core = &mats[base.u..base.u + base.len];
+                    let l = |n: usize| phase_product(gates, left, mats, n);
+                    let r = |n: usize| phase_product(gates, right, mats, n);
+                    let cj = |z: C, on: bool| if on { z.conj() } else { z };
+                    let conj = k.conj;
+                    let (fwd, adj) = self.prep[at..at + 2 * plen].split_at_mut(plen);
+                    // U = diag(l) A diag(r); U^H = diag(conj r) A^T diag(conj l); a bra axis
+                    // (conj) conjugates both.
+                    let (rf, lf) = (|n| cj(r(n), conj), |n| cj(l(n), conj));
+                    dense_real_prepare(c, s, core, false, rf, lf, fwd);
+                    let (la, ra) = (|n| cj(l(n), !conj), |n| cj(r(n), !conj));
+                    dense_real_prepare(c, s, core, true, la, ra, adj);
+                }
+                (_, KShape::Dense { s, .. }) => {
                     let (fwd, adj) = self.prep[at..at + 2 * plen].split_at_mut(plen);
                     dense_prepare(c, s, m, k.conj, false, fwd);
                     dense_prepare(c, s, m, k.conj, true, adj);
                 }
-                KShape::Sector { diff, .. } => {
+                (_, KShape::Sector { diff, .. }) => {
                     let t = if diff {
                         &self.tables.diff
                     } else {
@@ -1383,7 +1477,7 @@ impl Circuit {
                     };
                     sector_transpose(t, m, &mut self.prep[at..at + t.data_len]);
                 }
-                KShape::Diag { .. } => {}
+                (_, KShape::Diag { .. }) => {}
             }
         }
         self.bound = true;
@@ -1407,7 +1501,7 @@ impl Circuit {
         self.tape
             .forward_subset(&leaves, &mut self.values, &self.input_sched);
         let ctx = self.tables.ctx(self.cutoff);
-        for &gi in &self.input_gates {
+        for &gi in &self.input_builds {
             let g = &self.gates[gi];
             build_gate(
                 g,
@@ -1478,9 +1572,14 @@ impl Circuit {
             let out = &mut rest[..len];
             let at = self.prep_at[i];
             match (k.shape, at != usize::MAX) {
-                (KShape::Dense { s }, true) => {
+                (KShape::Dense { s, .. }, true) => {
                     let pre = &self.prep[at..at + dense_prepared_len(self.cutoff)];
-                    dense_apply_prepared(&self.geom, s, pre, inp, out);
+                    if let PrepKind::DenseReal { left, right } = self.prep_kind[i] {
+                        let ks = &mut self.ks;
+                        dense_real_apply_prepared(&self.geom, s, pre, right, left, inp, out, ks);
+                    } else {
+                        dense_apply_prepared(&self.geom, s, pre, inp, out);
+                    }
                     continue;
                 }
                 (KShape::Sector { offs, diff }, true) => {
@@ -1490,7 +1589,7 @@ impl Circuit {
                         &self.tables.sum
                     };
                     let offs = &self.tables.offsets[offs];
-                    if self.prep_real[i] {
+                    if self.prep_kind[i] == PrepKind::SectorReal {
                         let pre = &self.prep[at..at + sector_real_prepared_len(t)];
                         sector_apply_real(t, offs, pre, false, inp, out, &mut self.ks);
                     } else {
@@ -1618,7 +1717,8 @@ pub(crate) fn apply_kernel(
     ks: &mut [C],
 ) {
     match shape {
-        KShape::Dense { s } => dense_apply(geom, s, m, conj, inp, out, ks),
+        KShape::Dense { s, real: true } => dense_real_apply(geom, s, m, false, inp, out, ks),
+        KShape::Dense { s, .. } => dense_apply(geom, s, m, conj, inp, out, ks),
         KShape::Diag { s } => diag_apply(geom, s, m, conj, inp, out),
         KShape::Sector { offs, diff } => {
             let t = if diff { &tables.diff } else { &tables.sum };
@@ -1630,7 +1730,7 @@ pub(crate) fn apply_kernel(
 /// A one-mode kernel shape moved onto a one-axis (mode vector) geometry: stride 1.
 pub(crate) fn one_axis(shape: KShape) -> KShape {
     match shape {
-        KShape::Dense { .. } => KShape::Dense { s: 1 },
+        KShape::Dense { real, .. } => KShape::Dense { s: 1, real },
         KShape::Diag { .. } => KShape::Diag { s: 1 },
         other => other,
     }
@@ -1820,6 +1920,19 @@ fn plan_closed_forms(
         }
     }
     plans
+}
+
+/// Gate `g` has a real core at phase 0 (`GateDef::real_phase`; `expand` splits other
+/// phases off), so its matrix data is real.
+fn real_core(tape: &Tape, g: &GateInst) -> bool {
+    g.def.real_phase.is_some() && g.args.get(1).map(|&a| tape.node(a)) == Some(Node::Const(0))
+}
+
+/// `prod_t D_t[n]` over the diagonal gates `list` (fused factors), in the order and with the
+/// rounding of [`compose_fused`].
+fn phase_product(gates: &[GateInst], list: &[usize], mats: &[C], n: usize) -> C {
+    list.iter()
+        .fold(C::new(1.0, 0.0), |acc, &t| acc * mats[gates[t].u + n])
 }
 
 /// Writes fused gate `g`'s matrix and derivatives from its components' (already built).

@@ -113,12 +113,13 @@ pub struct GateDef {
     /// Per real parameter, how the reverse pass may differentiate it in closed form (empty
     /// or `None`: from the derivative matrix `build` makes).
     pub closed: &'static [Option<ClosedForm>],
-    /// A two-mode `n0 + n1` sector gate `U(.., phi) = R_a(-phi) U(.., 0) R_a(phi)` (`phi`
-    /// its second parameter) whose `U(.., 0)` is real (the BSgate): the executor splits the
-    /// phase off as two Rgates on the first mode (`compile::expand`), which fold into
-    /// neighbouring dense gates, and applies the real blocks in real arithmetic
-    /// (`exec::kernel::sector_apply_real`).
-    pub real_sectors: bool,
+    /// `Some(k)`: `U(.., phi) = R_a(k phi) U(.., 0) R_a(-k phi)` with `phi` the second
+    /// parameter, `R_a` an Rgate on the first mode and `U(.., 0)` real: the Dgate (`k = 1`),
+    /// the Sgate (`k = 1/2`) and the BSgate (`k = -1`). The executor splits the phase off as
+    /// two Rgates (`compile::expand`), which fold into neighbouring dense gates, and applies
+    /// the real gate in real arithmetic (`exec::kernel::dense_real_apply`,
+    /// `exec::kernel::sector_apply_real`): half the multiply-adds.
+    pub real_phase: Option<f64>,
 }
 
 impl Form {
@@ -191,7 +192,7 @@ fn b_bsgate(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
     match d {
         None => g::bsgate::matrix(a[0], a[1], x.sim_sum, u),
         // The phi slot stays unused: the executor splits phi off as two Rgates
-        // (`GateDef::real_sectors`), so a BSgate's own phi is a constant.
+        // (`GateDef::real_phase`), so a BSgate's own phi is a constant.
         Some(d) => g::bsgate::d_matrix_theta(a[0], a[1], x.sim_sum, u, &mut d[..u.len()]),
     }
 }
@@ -308,7 +309,7 @@ pub static GATES: &[GateDef] = &[
         defaults: &[None, Some(0.0)],
         active: &[0],
         build: b_dgate,
-        real_sectors: false,
+        real_phase: Some(1.0),
         preparation: false,
         closed: DGATE_CLOSED,
     },
@@ -319,7 +320,7 @@ pub static GATES: &[GateDef] = &[
         defaults: &[Some(0.0), Some(0.0)],
         active: &[0],
         build: b_dgate,
-        real_sectors: false,
+        real_phase: None,
         preparation: true,
         closed: DGATE_CLOSED,
     },
@@ -330,7 +331,7 @@ pub static GATES: &[GateDef] = &[
         defaults: &[None, Some(0.0)],
         active: &[0],
         build: b_sgate,
-        real_sectors: false,
+        real_phase: Some(0.5),
         preparation: false,
         closed: SGATE_CLOSED,
     },
@@ -341,7 +342,7 @@ pub static GATES: &[GateDef] = &[
         defaults: &[Some(0.0), Some(0.0)],
         active: &[0],
         build: b_sgate,
-        real_sectors: false,
+        real_phase: None,
         preparation: true,
         closed: SGATE_CLOSED,
     },
@@ -352,7 +353,7 @@ pub static GATES: &[GateDef] = &[
         defaults: &[None],
         active: &[],
         build: b_rgate,
-        real_sectors: false,
+        real_phase: None,
         preparation: false,
         closed: &[Some(ClosedForm::Diagonal(|n| n as f64))],
     },
@@ -363,7 +364,7 @@ pub static GATES: &[GateDef] = &[
         defaults: &[None],
         active: &[],
         build: b_kgate,
-        real_sectors: false,
+        real_phase: None,
         preparation: false,
         closed: &[Some(ClosedForm::Diagonal(|n| (n * n) as f64))],
     },
@@ -374,7 +375,7 @@ pub static GATES: &[GateDef] = &[
         defaults: &[None],
         active: &[],
         build: b_vgate,
-        real_sectors: false,
+        real_phase: None,
         preparation: false,
         closed: &[],
     },
@@ -385,13 +386,13 @@ pub static GATES: &[GateDef] = &[
         defaults: &[Some(PI_4), Some(0.0)],
         active: &[],
         build: b_bsgate,
-        real_sectors: true,
+        real_phase: Some(-1.0),
         preparation: false,
         closed: &[
             Some(ClosedForm::Beamsplitter {
                 edges: edges_bsgate,
             }),
-            // phi: split off as two Rgates (`real_sectors`), so never live on the BSgate.
+            // phi: split off as two Rgates (`real_phase`), so never live on the BSgate.
             None,
         ],
     },
@@ -402,7 +403,7 @@ pub static GATES: &[GateDef] = &[
         defaults: &[None, None],
         active: &[],
         build: b_mzgate,
-        real_sectors: false,
+        real_phase: None,
         preparation: false,
         closed: &[],
     },
@@ -413,7 +414,7 @@ pub static GATES: &[GateDef] = &[
         defaults: &[None, Some(0.0)],
         active: &[0],
         build: b_s2gate,
-        real_sectors: false,
+        real_phase: None,
         preparation: false,
         closed: &[],
     },
@@ -424,7 +425,7 @@ pub static GATES: &[GateDef] = &[
         defaults: &[None],
         active: &[],
         build: b_ckgate,
-        real_sectors: false,
+        real_phase: None,
         preparation: false,
         closed: &[],
     },
@@ -437,7 +438,7 @@ pub static GATES: &[GateDef] = &[
         defaults: &[None; 8],
         active: &[],
         build: b_passive2,
-        real_sectors: false,
+        real_phase: None,
         preparation: false,
         closed: &[],
     },
@@ -448,7 +449,7 @@ pub static GATES: &[GateDef] = &[
         defaults: &[None],
         active: &[],
         build: b_loss,
-        real_sectors: false,
+        real_phase: None,
         preparation: false,
         closed: &[],
     },

@@ -13,6 +13,7 @@
 //! (one weight pass serves every real parameter of the gate).
 
 use crate::sim::kernel::{as_f64, as_f64_mut, gemm_j, gemm_jfree, swap_j};
+use crate::sim::kernel_real::{gemm_ra, gemm_rb};
 use num_complex::Complex64 as C;
 
 /// Which entries of a map's matrix are stored and how they act.
@@ -266,7 +267,8 @@ pub fn dense_scratch_len(len: usize, c: usize) -> usize {
 
 /// Length of a dense kernel's prepared matrices (see [`dense_prepare`]).
 pub fn dense_prepared_len(c: usize) -> usize {
-    2 * c * c
+    // Also room for a real core's layout and phases (`dense_real_prepare`).
+    2 * c * c + 2 * c
 }
 
 /// The matrices [`dense_apply_prepared`] multiplies by for matrix data `m` on the axis of
@@ -360,6 +362,126 @@ pub fn dense_adjoint(
     dense_mul(g, s, m, conj, true, inp, out, scratch)
 }
 
+/// `E` (`A`, or `A^T` when `adjoint`) of a real `c x c` core `A` (entry `[i][j]` at
+/// `a[(i c + j) step]`; `step = 2` reads the real parts of complex matrix data) in the layout
+/// [`dense_real_apply_prepared`] multiplies by on the axis of stride `s`: `E` row-major (`c^2`
+/// reals) off the last axis, `E^T` with every entry twice (`2 c^2` reals, see
+/// [`gemm_rb`]) on it.
+pub fn real_layout(c: usize, s: usize, a: &[f64], step: usize, adjoint: bool, out: &mut [f64]) {
+    let e = |i: usize, j: usize| {
+        let (i, j) = if adjoint { (j, i) } else { (i, j) };
+        a[(i * c + j) * step]
+    };
+    if s == 1 {
+        for p in 0..c {
+            for q in 0..c {
+                let v = e(q, p);
+                out[p * 2 * c + 2 * q] = v;
+                out[p * 2 * c + 2 * q + 1] = v;
+            }
+        }
+    } else {
+        for i in 0..c {
+            for j in 0..c {
+                out[i * c + j] = e(i, j);
+            }
+        }
+    }
+}
+
+/// Prepared data of a dense kernel whose matrix is a real core between phases,
+/// `U = diag(l) A diag(r)` (a real gate with Rgates and Kgates fused on either side): [`real_layout`]
+/// of `A` in the first `c^2` slots, then the phases multiplied before and after `A`
+/// (`c` each). `pin`, `pout`: `r` and `l` for the forward map, `conj(l)` and `conj(r)` for the
+/// adjoint `U^H = diag(conj r) A^T diag(conj l)` (conjugated again on a density matrix's
+/// bra axes).
+pub fn dense_real_prepare(
+    c: usize,
+    s: usize,
+    core: &[C],
+    adjoint: bool,
+    pin: impl Fn(usize) -> C,
+    pout: impl Fn(usize) -> C,
+    out: &mut [C],
+) {
+    let (e, ph) = out[..c * c + 2 * c].split_at_mut(c * c);
+    real_layout(c, s, as_f64(&core[..c * c]), 2, adjoint, as_f64_mut(e));
+    for n in 0..c {
+        ph[n] = pin(n);
+        ph[c + n] = pout(n);
+    }
+}
+
+/// `out = diag(pout) E diag(pin) inp` on the axis of stride `s`, `pre` from
+/// [`dense_real_prepare`], the phases only where `pin_on` / `pout_on` (else 1): the input
+/// phased into `scratch` (`len`), then real-matrix GEMMs ([`gemm_rb`] on the last axis over all
+/// rows, [`gemm_ra`] per block off it: two fused multiply-adds per entry, half the complex
+/// product's), then the output phased in place.
+#[allow(clippy::too_many_arguments)]
+pub fn dense_real_apply_prepared(
+    g: &Geometry,
+    s: usize,
+    pre: &[C],
+    pin_on: bool,
+    pout_on: bool,
+    inp: &[C],
+    out: &mut [C],
+    scratch: &mut [C],
+) {
+    let c = g.c;
+    let len = inp.len().min(out.len());
+    let (e, ph) = pre[..c * c + 2 * c].split_at(c * c);
+    let src = if pin_on {
+        let t = &mut scratch[..len];
+        diag_apply(g, s, &ph[..c], false, &inp[..len], t);
+        &*t
+    } else {
+        &inp[..len]
+    };
+    real_gemm(g, s, as_f64(e), 1, src, &mut out[..len]);
+    if pout_on {
+        diag_scale(g, s, &ph[c..], &mut out[..len]);
+    }
+}
+
+/// `out = E inp` for `E` in [`real_layout`] (`step` between its entries off the last axis).
+fn real_gemm(g: &Geometry, s: usize, e: &[f64], step: usize, inp: &[C], out: &mut [C]) {
+    let c = g.c;
+    let len = inp.len().min(out.len());
+    if s == 1 {
+        gemm_rb(inp, e, out, len / c, c, c);
+    } else {
+        let block = c * s;
+        for (ib, ob) in inp[..len]
+            .chunks_exact(block)
+            .zip(out.chunks_exact_mut(block))
+        {
+            gemm_ra(e, step, ib, ob, c, c, s);
+        }
+    }
+}
+
+/// `out = A inp` (`adjoint`: `A^T inp`) for a real core's matrix data `m` (complex, imaginary
+/// parts 0) on the axis of stride `s`, unprepared: the forward map off the last axis reads
+/// `m` in place, the others lay it out in `scratch` first. `conj` changes nothing.
+pub fn dense_real_apply(
+    g: &Geometry,
+    s: usize,
+    m: &[C],
+    adjoint: bool,
+    inp: &[C],
+    out: &mut [C],
+    scratch: &mut [C],
+) {
+    let c = g.c;
+    if s != 1 && !adjoint {
+        return real_gemm(g, s, as_f64(&m[..c * c]), 2, inp, out);
+    }
+    let e = as_f64_mut(&mut scratch[..c * c]);
+    real_layout(c, s, as_f64(&m[..c * c]), 2, adjoint, e);
+    real_gemm(g, s, e, 1, inp, out);
+}
+
 /// `W[m][n] = sum conj(gout[..m..]) psi[..n..]` on the axis of stride `s` (overwritten), as
 /// one GEMM `W = conj(G) P^T` where `G`, `P` are `gout`, `psi` viewed as `c x (len / c)`
 /// matrices (axis `s` as rows, every other index as columns, in the same order).
@@ -406,10 +528,31 @@ fn dense_weights_banded_impl(
     gout: &[C],
     psi: &[C],
     w: &mut [C],
+    simd: bool,
 ) {
     let c = g.c;
     let block = c * s;
     w.fill(C::new(0.0, 0.0));
+    const ACC: usize = 256;
+    if s == 1 && (2 * band + 1) * c <= ACC {
+        // The last axis: each diagonal `n = m + d` accumulated over the blocks as one
+        // elementwise run along `m` (rows of one element are too short for dot products).
+        let mut acc = [C::new(0.0, 0.0); ACC];
+        for (gb, pb) in gout.chunks_exact(c).zip(psi.chunks_exact(c)) {
+            for di in 0..=2 * band {
+                let (m0, m1, n0) = diagonal_span(c, band, di);
+                let out = &mut acc[di * c + m0..di * c + m1];
+                conj_mul_acc(&gb[m0..m1], &pb[n0..n0 + m1 - m0], out, simd);
+            }
+        }
+        for di in 0..=2 * band {
+            let (m0, m1, n0) = diagonal_span(c, band, di);
+            for m in m0..m1 {
+                w[m * c + n0 + m - m0] = acc[di * c + m];
+            }
+        }
+        return;
+    }
     for (gb, pb) in gout.chunks_exact(block).zip(psi.chunks_exact(block)) {
         for m in 0..c {
             let grow = &gb[m * s..(m + 1) * s];
@@ -424,6 +567,15 @@ fn dense_weights_banded_impl(
             }
         }
     }
+}
+
+/// Diagonal `d = di - band` of a `c x c` matrix: its rows `m0..m1` and the column `n0` of
+/// row `m0`.
+fn diagonal_span(c: usize, band: usize, di: usize) -> (usize, usize, usize) {
+    let d = di as isize - band as isize;
+    let m0 = (-d).max(0) as usize;
+    let m1 = (c as isize - d.max(0)).max(m0 as isize) as usize;
+    (m0, m1, (m0 as isize + d) as usize)
 }
 
 /// `out = A inp` for a banded `A` (entries with `|m - n| > band` ignored).
@@ -445,18 +597,97 @@ fn dense_apply_banded_impl(g: &Geometry, s: usize, band: usize, m: &[C], inp: &[
     }
 }
 
-/// `out = diag(d) inp` on the axis of stride `s`.
+/// `x d` as `re = fma(xr, dr, -(xi di))`, `im = fma(xi, dr, xr di)`: the rounding of AVX's
+/// `fmaddsub`, so [`cmul_run`]'s scalar tail and SIMD body give the same bits.
 #[inline(always)]
-fn diag_apply_impl(g: &Geometry, s: usize, d: &[C], conj: bool, inp: &[C], out: &mut [C]) {
-    let block = g.c * s;
-    for (ib, ob) in inp.chunks_exact(block).zip(out.chunks_exact_mut(block)) {
-        for ((irow, orow), dv) in ib.chunks_exact(s).zip(ob.chunks_exact_mut(s)).zip(d) {
-            let dv = cj(*dv, conj);
-            for (o, x) in orow.iter_mut().zip(irow) {
-                *o = dv * x;
+fn cmul1(x: C, d: C) -> C {
+    C::new(
+        x.re.mul_add(d.re, -(x.im * d.im)),
+        x.im.mul_add(d.re, x.re * d.im),
+    )
+}
+
+/// `dst[j] = src[j] d` for a run of `n` complex numbers (`src == dst` allowed: in place), by
+/// the formula of [`cmul1`]; `simd`: AVX2 + FMA intrinsics (`fmaddsub`, the same bits).
+///
+/// # Safety
+/// `src` and `dst` are valid for `2 n` f64 reads / writes; with `simd` the CPU has AVX2 and FMA.
+#[inline(always)]
+unsafe fn cmul_run(src: *const f64, dst: *mut f64, n: usize, d: C, simd: bool) {
+    let mut j = 0;
+    #[cfg(target_arch = "x86_64")]
+    if simd {
+        use std::arch::x86_64::*;
+        // SAFETY: the caller's guarantees; j + 2 <= n.
+        unsafe {
+            let (dr, di) = (_mm256_set1_pd(d.re), _mm256_set1_pd(d.im));
+            while j + 2 <= n {
+                let x = _mm256_loadu_pd(src.add(2 * j));
+                let t = _mm256_mul_pd(_mm256_permute_pd(x, 0b0101), di);
+                _mm256_storeu_pd(dst.add(2 * j), _mm256_fmaddsub_pd(x, dr, t));
+                j += 2;
             }
         }
     }
+    let _ = simd;
+    for q in j..n {
+        // SAFETY: q < n.
+        unsafe {
+            let x = C::new(*src.add(2 * q), *src.add(2 * q + 1));
+            let y = cmul1(x, d);
+            *dst.add(2 * q) = y.re;
+            *dst.add(2 * q + 1) = y.im;
+        }
+    }
+}
+
+/// `out = diag(d) inp` (`conj`: `diag(conj d)`) on the axis of stride `s`; `inp = None`: in
+/// place on `out`. Each run of equal factors is one [`cmul_run`]: rows of `s` off the last
+/// axis, single entries (at stride `c`, all blocks) on it.
+#[inline(always)]
+fn diag_mul(
+    g: &Geometry,
+    s: usize,
+    d: &[C],
+    conj: bool,
+    inp: Option<&[C]>,
+    out: &mut [C],
+    simd: bool,
+) {
+    let c = g.c;
+    let len = inp.map_or(out.len(), |x| x.len().min(out.len()));
+    let dst = as_f64_mut(&mut out[..len]).as_mut_ptr();
+    let src = inp.map_or(dst as *const f64, |x| as_f64(&x[..len]).as_ptr());
+    let blocks = len / (c * s);
+    for (n, &dn) in d[..c].iter().enumerate() {
+        let dn = cj(dn, conj);
+        for b in 0..blocks {
+            let at = 2 * (b * c * s + n * s);
+            // SAFETY: the run [at, at + 2 s) lies in both buffers (len entries each); on the
+            // fast path the caller runs with AVX2 and FMA.
+            unsafe { cmul_run(src.add(at), dst.add(at), s, dn, simd) };
+        }
+    }
+}
+
+/// `out = diag(d) inp` on the axis of stride `s`.
+#[inline(always)]
+fn diag_apply_impl(
+    g: &Geometry,
+    s: usize,
+    d: &[C],
+    conj: bool,
+    inp: &[C],
+    out: &mut [C],
+    simd: bool,
+) {
+    diag_mul(g, s, d, conj, Some(inp), out, simd)
+}
+
+/// `v = diag(d) v` on the axis of stride `s`.
+#[inline(always)]
+fn diag_scale_impl(g: &Geometry, s: usize, d: &[C], v: &mut [C], simd: bool) {
+    diag_mul(g, s, d, false, None, v, simd)
 }
 
 /// A group of `c` row pairs of one axis whose dot products over every other index a
@@ -910,6 +1141,68 @@ fn real_tile_avx2(
     (ar, ai)
 }
 
+/// [`real_tile`] for rows `t..t + 16` (`t + 16 <= pad`): on AVX2 + FMA eight accumulators
+/// instead of four, so the fused multiply-adds overlap; the same operations per row.
+#[inline(always)]
+fn real_tile16(
+    simd: bool,
+    blk: &[f64],
+    pad: usize,
+    t: usize,
+    xr: &[f64],
+    xi: &[f64],
+) -> ([f64; 16], [f64; 16]) {
+    #[cfg(target_arch = "x86_64")]
+    if simd {
+        // SAFETY: the caller checked that the CPU has AVX2 and FMA.
+        return unsafe { real_tile16_avx2(blk, pad, t, xr, xi) };
+    }
+    let (mut ar, mut ai) = ([0.0f64; 16], [0.0f64; 16]);
+    for h in 0..2 {
+        let (r, i) = real_tile(false, blk, pad, t + 8 * h, xr, xi);
+        ar[8 * h..8 * h + 8].copy_from_slice(&r);
+        ai[8 * h..8 * h + 8].copy_from_slice(&i);
+    }
+    (ar, ai)
+}
+
+/// [`real_tile16`] on AVX2 + FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn real_tile16_avx2(
+    blk: &[f64],
+    pad: usize,
+    t: usize,
+    xr: &[f64],
+    xi: &[f64],
+) -> ([f64; 16], [f64; 16]) {
+    use std::arch::x86_64::*;
+    assert!(xr.len() == xi.len() && t + 16 <= pad && blk.len() >= xr.len() * pad);
+    let mut r = [_mm256_setzero_pd(); 4];
+    let mut i = [_mm256_setzero_pd(); 4];
+    for (j, (&x, &y)) in xr.iter().zip(xi).enumerate() {
+        // SAFETY: j pad + t + 15 < (j + 1) pad <= blk.len() (asserted above).
+        unsafe {
+            let col = blk.as_ptr().add(j * pad + t);
+            let (bx, by) = (_mm256_set1_pd(x), _mm256_set1_pd(y));
+            for q in 0..4 {
+                let cq = _mm256_loadu_pd(col.add(4 * q));
+                r[q] = _mm256_fmadd_pd(cq, bx, r[q]);
+                i[q] = _mm256_fmadd_pd(cq, by, i[q]);
+            }
+        }
+    }
+    let (mut ar, mut ai) = ([0.0f64; 16], [0.0f64; 16]);
+    for q in 0..4 {
+        // SAFETY: each array holds 16 f64, four stores of 4.
+        unsafe {
+            _mm256_storeu_pd(ar.as_mut_ptr().add(4 * q), r[q]);
+            _mm256_storeu_pd(ai.as_mut_ptr().add(4 * q), i[q]);
+        }
+    }
+    (ar, ai)
+}
+
 /// [`sector_apply_real`] with its tiles on AVX2 + FMA (`simd`, only where the CPU has them)
 /// or portable.
 #[inline(always)]
@@ -943,11 +1236,25 @@ fn sector_apply_real_body(
             }
             let blk = &cols[ro..ro + size * pad];
             let (xr, xi) = (&xr[..size], &xi[..size]);
-            for t in (0..pad).step_by(8) {
-                let (ar, ai) = real_tile(simd, blk, pad, t, xr, xi);
-                for l in 0..8.min(size - t) {
+            let mut t = 0;
+            while t < pad {
+                // Sixteen rows at a time where the block has them (twice the independent
+                // accumulators, the same operations per row).
+                let wide = t + 16 <= pad;
+                let (ar, ai) = if wide {
+                    real_tile16(simd, blk, pad, t, xr, xi)
+                } else {
+                    let (ar, ai) = real_tile(simd, blk, pad, t, xr, xi);
+                    let mut w = ([0.0f64; 16], [0.0f64; 16]);
+                    w.0[..8].copy_from_slice(&ar);
+                    w.1[..8].copy_from_slice(&ai);
+                    w
+                };
+                let rows = if wide { 16 } else { 8 };
+                for l in 0..rows.min(size - t) {
                     out[base + el[t + l]] = C::new(ar[l], ai[l]);
                 }
+                t += rows;
             }
         }
     }
@@ -1034,15 +1341,18 @@ dispatch!(simd
     /// form's). `scratch`: at least `c`.
     sector_apply_real => sector_apply_real_body(table: &SectorTable, offs: &SectorOffsets, pre: &[C], adjoint: bool, inp: &[C], out: &mut [C], scratch: &mut [C]));
 
-dispatch!(
+dispatch!(simd
     /// [`dense_weights`] restricted to `|m - n| <= band` (other entries 0).
     dense_weights_banded => dense_weights_banded_impl(g: &Geometry, s: usize, band: usize, gout: &[C], psi: &[C], w: &mut [C]));
 dispatch!(
     /// `out = A inp` for a banded `A` (entries with `|m - n| > band` ignored).
     dense_apply_banded => dense_apply_banded_impl(g: &Geometry, s: usize, band: usize, m: &[C], inp: &[C], out: &mut [C]));
-dispatch!(
+dispatch!(simd
     /// `out = diag(d) inp` on the axis of stride `s`.
     diag_apply => diag_apply_impl(g: &Geometry, s: usize, d: &[C], conj: bool, inp: &[C], out: &mut [C]));
+dispatch!(simd
+    /// `v = diag(d) v` in place on the axis of stride `s`.
+    diag_scale => diag_scale_impl(g: &Geometry, s: usize, d: &[C], v: &mut [C]));
 dispatch!(
     /// `W[n] = sum conj(gout[..n..]) psi[..n..]`.
     diag_weights => diag_weights_impl(g: &Geometry, s: usize, gout: &[C], psi: &[C], w: &mut [C]));
@@ -1117,6 +1427,70 @@ mod tests {
     fn close(a: &[C], b: &[C]) {
         for (x, y) in a.iter().zip(b) {
             assert!((x - y).norm() < 1e-12, "{x} vs {y}");
+        }
+    }
+
+    /// A real core between phases, `U = diag(l) A diag(r)`, prepared and unprepared, forward
+    /// and adjoint, on every axis of a ket and with `conj` (a bra axis), equals the complex
+    /// kernel on the composed matrix; `diag_scale` equals `diag_apply`.
+    #[test]
+    fn real_core_kernels_match_the_complex_kernels() {
+        let mut r = ChaCha8Rng::seed_from_u64(11);
+        for (c, axes) in [(5usize, 3usize), (16, 2), (3, 1)] {
+            let g = Geometry::new(c, axes);
+            let inp = rnd(&mut r, g.len);
+            let a: Vec<C> = rnd(&mut r, c * c)
+                .iter()
+                .map(|z| C::new(z.re, 0.0))
+                .collect();
+            let phase = |k: f64| -> Vec<C> {
+                (0..c)
+                    .map(|n| C::from_polar(1.0, k * n as f64 + 0.2))
+                    .collect()
+            };
+            let (l, rr) = (phase(0.7), phase(-1.3));
+            let one = vec![C::new(1.0, 0.0); c];
+            let mut ks = vec![C::new(0.0, 0.0); dense_scratch_len(g.len, c)];
+            let mut pre = vec![C::new(0.0, 0.0); dense_prepared_len(c)];
+            let (mut want, mut got) = (vec![C::default(); g.len], vec![C::default(); g.len]);
+            for axis in 0..axes {
+                let s = g.stride(axis);
+                for (left, right) in [(false, false), (true, false), (false, true), (true, true)] {
+                    let lv = if left { &l } else { &one };
+                    let rv = if right { &rr } else { &one };
+                    let u: Vec<C> = (0..c * c).map(|i| lv[i / c] * a[i] * rv[i % c]).collect();
+                    for conj in [false, true] {
+                        let cj2 = |v: &[C], on: bool, n: usize| if on { v[n].conj() } else { v[n] };
+                        dense_apply(&g, s, &u, conj, &inp, &mut want, &mut ks);
+                        let (pin, pout) = (|n| cj2(rv, conj, n), |n| cj2(lv, conj, n));
+                        dense_real_prepare(c, s, &a, false, pin, pout, &mut pre);
+                        dense_real_apply_prepared(
+                            &g, s, &pre, right, left, &inp, &mut got, &mut ks,
+                        );
+                        close(&got, &want);
+                        dense_adjoint(&g, s, &u, conj, &inp, &mut want, &mut ks);
+                        let (pin, pout) = (|n| cj2(lv, !conj, n), |n| cj2(rv, !conj, n));
+                        dense_real_prepare(c, s, &a, true, pin, pout, &mut pre);
+                        dense_real_apply_prepared(
+                            &g, s, &pre, left, right, &inp, &mut got, &mut ks,
+                        );
+                        close(&got, &want);
+                    }
+                }
+                for adjoint in [false, true] {
+                    if adjoint {
+                        dense_adjoint(&g, s, &a, false, &inp, &mut want, &mut ks);
+                    } else {
+                        dense_apply(&g, s, &a, false, &inp, &mut want, &mut ks);
+                    }
+                    dense_real_apply(&g, s, &a, adjoint, &inp, &mut got, &mut ks);
+                    close(&got, &want);
+                }
+                diag_apply(&g, s, &l, false, &inp, &mut want);
+                got.copy_from_slice(&inp);
+                diag_scale(&g, s, &l, &mut got);
+                assert_eq!(got, want);
+            }
         }
     }
 
@@ -1351,7 +1725,7 @@ mod tests {
             }
             let (mut wa, mut wb) = (vec![C::new(0.0, 0.0); 25], vec![C::new(0.0, 0.0); 25]);
             dense_weights_banded(&g, s, 2, &gout, &inp, &mut wa);
-            dense_weights_banded_impl(&g, s, 2, &gout, &inp, &mut wb);
+            dense_weights_banded_impl(&g, s, 2, &gout, &inp, &mut wb, false);
             assert_eq!(bits(&wa), bits(&wb));
             let (mut a, mut b) = (vec![C::new(0.0, 0.0); g.len], vec![C::new(0.0, 0.0); g.len]);
             dense_apply_banded(&g, s, 1, &m, &inp, &mut a);

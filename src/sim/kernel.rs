@@ -194,7 +194,7 @@ simd_body!(
 /// Which build of the GEMM body this CPU runs (detected once; `CVC_GEMM=portable|avx2`
 /// forces a slower one, to compare them).
 #[cfg(target_arch = "x86_64")]
-fn gemm_level() -> u8 {
+pub(crate) fn gemm_level() -> u8 {
     use std::sync::OnceLock;
     static LEVEL: OnceLock<u8> = OnceLock::new();
     *LEVEL.get_or_init(|| {

@@ -60,6 +60,7 @@ pub mod dm;
 pub mod gates;
 pub mod gaussian;
 pub mod kernel;
+pub mod kernel_real;
 pub mod linalg;
 pub mod observe;
 pub mod run;
