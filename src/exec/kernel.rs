@@ -1055,16 +1055,21 @@ pub fn sector_real_prepare(table: &SectorTable, b: &[C], out: &mut [C]) {
     for (&(_, size, doff), &ro) in table.blocks.iter().zip(&table.real_offs) {
         let pad = size.div_ceil(8) * 8;
         let blk = &b[doff..doff + size * size];
-        for j in 0..size {
-            for i in 0..pad {
-                let (f, a) = if i < size {
-                    (blk[i * size + j].re, blk[j * size + i].re)
-                } else {
-                    (0.0, 0.0)
-                };
-                fwd[ro + j * pad + i] = f;
-                adj[ro + j * pad + i] = a;
+        let (fb, ab) = (&mut fwd[ro..ro + size * pad], &mut adj[ro..ro + size * pad]);
+        for (j, (fc, ac)) in fb
+            .chunks_exact_mut(pad)
+            .zip(ab.chunks_exact_mut(pad))
+            .enumerate()
+        {
+            // Column j of B (strided) and of B^T (row j of B), then the zero padding.
+            for (i, f) in fc[..size].iter_mut().enumerate() {
+                *f = blk[i * size + j].re;
             }
+            for (a, z) in ac[..size].iter_mut().zip(&blk[j * size..(j + 1) * size]) {
+                *a = z.re;
+            }
+            fc[size..].fill(0.0);
+            ac[size..].fill(0.0);
         }
     }
 }
@@ -1731,6 +1736,17 @@ mod tests {
             dense_apply_banded(&g, s, 1, &m, &inp, &mut a);
             dense_apply_banded_impl(&g, s, 1, &m, &inp, &mut b);
             assert_eq!(bits(&a), bits(&b));
+            // Phase passes (odd run lengths included: c = 5).
+            for conj in [false, true] {
+                diag_apply(&g, s, &m[..5], conj, &inp, &mut a);
+                diag_apply_impl(&g, s, &m[..5], conj, &inp, &mut b, false);
+                assert_eq!(bits(&a), bits(&b), "diag_apply s={s} conj={conj}");
+            }
+            a.copy_from_slice(&inp);
+            b.copy_from_slice(&inp);
+            diag_scale(&g, s, &m[..5], &mut a);
+            diag_scale_impl(&g, s, &m[..5], &mut b, false);
+            assert_eq!(bits(&a), bits(&b), "diag_scale s={s}");
         }
     }
 }
