@@ -218,6 +218,8 @@ pub struct Circuit {
     pub(crate) prep_at: Vec<usize>,
     /// Per kernel: what its prepared data holds.
     pub(crate) prep_kind: Vec<PrepKind>,
+    /// Per gate: `bind_params` composes its fused matrix (see `compose_fused`).
+    pub(crate) fused_matrix: Vec<bool>,
     /// Closed-form derivative plans ([`crate::exec::closed`]), their coefficients (made with
     /// the gates' matrices), the coefficients' scratch and the group weights of one kernel.
     pub(crate) closed: Vec<ClosedPlan>,
@@ -767,6 +769,17 @@ impl Circuit {
             })
             .collect();
         let input_gates_need_params = gates_v.iter().any(|g| g.input_dep && g.param_dep);
+        // A fused gate's composed matrix serves only kernels that multiply by it: not those
+        // prepared from its real core and phases (`PrepKind::DenseReal`).
+        let fused_matrix = (0..gates_v.len())
+            .map(|gi| {
+                kernels.iter().enumerate().any(|(i, k)| {
+                    k.gate == gi
+                        && (prep_at[i] == usize::MAX
+                            || !matches!(prep_kind[i], PrepKind::DenseReal { .. }))
+                })
+            })
+            .collect();
         Ok(Circuit {
             modes,
             cutoff: c,
@@ -820,6 +833,7 @@ impl Circuit {
             prep: vec![C::new(0.0, 0.0); n_prep],
             prep_at,
             prep_kind,
+            fused_matrix,
             closed,
             coefs: vec![C::new(0.0, 0.0); coef_len],
             closed_tmp: vec![C::new(0.0, 0.0); crate::exec::closed::scratch_len(c)],
@@ -1422,9 +1436,9 @@ impl Circuit {
         {
             build_gate(g, &self.values, &ctx, &mut self.mats, g.build_derivs);
         }
-        for g in &self.gates {
+        for (g, &matrix) in self.gates.iter().zip(&self.fused_matrix) {
             if let Some(f) = &g.fuse {
-                compose_fused(g, f, &self.gates, self.cutoff, &mut self.mats);
+                compose_fused(g, f, &self.gates, self.cutoff, &mut self.mats, matrix);
             }
         }
         for gi in 0..self.gates.len() {
@@ -1936,7 +1950,15 @@ fn phase_product(gates: &[GateInst], list: &[usize], mats: &[C], n: usize) -> C 
 }
 
 /// Writes fused gate `g`'s matrix and derivatives from its components' (already built).
-fn compose_fused(g: &GateInst, f: &Fusion, gates: &[GateInst], c: usize, mats: &mut [C]) {
+/// `matrix`: the fused matrix itself too (else only the derivative matrices).
+fn compose_fused(
+    g: &GateInst,
+    f: &Fusion,
+    gates: &[GateInst],
+    c: usize,
+    mats: &mut [C],
+    matrix: bool,
+) {
     let one = C::new(1.0, 0.0);
     // prod_t D_t[n] over `list`, with D_t replaced by its `j`-th derivative when
     // `swap == Some((t, j))`.
@@ -1954,7 +1976,7 @@ fn compose_fused(g: &GateInst, f: &Fusion, gates: &[GateInst], c: usize, mats: &
     // k == 0: the matrix; k >= 1: the derivative by fused arg k - 1, which differentiates the
     // base matrix (its own args) or one diagonal factor (`lswap`/`rswap`).
     for k in 0..=g.args.len() {
-        if k > 0 && !g.by_matrix[k - 1] {
+        if (k == 0 && !matrix) || (k > 0 && !g.by_matrix[k - 1]) {
             continue;
         }
         let (base_mat, lswap, rswap) = if k == 0 {
