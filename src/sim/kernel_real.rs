@@ -94,70 +94,105 @@ fn body_portable<const PAIR: bool>(
     }
 }
 
-/// A SIMD build of [`body_portable`]: `$tile::<V, PAIR>` computes lanes `j..j + W V` of a
-/// row tile with `2V` accumulators in registers for the whole `p` loop; `$body` covers each
-/// row tile with lane tiles of `4W`, `2W`, `W`, then an optional narrower build (`$small`,
-/// 4 lanes) and the scalar tail.
+/// A SIMD build of [`body_portable`]: `$tile::<V, PAIR, TWO>` computes lanes `j..j + W V`
+/// of a row tile (two rows when `TWO`) with `V` accumulators per row in registers for the
+/// whole `p` loop; `$row` covers a row tile with lane tiles of `4W`, `2W`, `W`; `$body` adds
+/// an optional narrower build (`$small`, 4 lanes) and the scalar tail.
 macro_rules! real_body {
-    ($(#[$doc:meta])* $body:ident, $tile:ident, $feat:literal, $w:literal,
+    ($(#[$doc:meta])* $body:ident, $row:ident, $tile:ident, $feat:literal, $w:literal,
      $zero:ident, $set1:ident, $load:ident, $fmadd:ident, $store:ident, $pair:expr
      $(, small = $small:ident)?) => {
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = $feat)]
         #[inline]
         #[allow(clippy::too_many_arguments)]
-        fn $tile<const V: usize, const PAIR: bool>(
+        fn $tile<const V: usize, const PAIR: bool, const TWO: bool>(
             a: &[f64],
             step: usize,
             b: &[f64],
             out: &mut [f64],
-            (r0, r1): (usize, Option<usize>),
+            (r0, r1): (usize, usize),
             k: usize,
             len: usize,
             j: usize,
         ) {
             use std::arch::x86_64::*;
-            let two = r1.is_some();
-            let r1v = r1.unwrap_or(r0);
             let stride = if PAIR { 2 } else { step };
             assert!(
-                j + $w * V <= len
+                k > 0
+                    && j + $w * V <= len
                     && b.len() >= k * len
-                    && out.len() >= (r0.max(r1v) + 1) * len
-                    && a.len() >= ((r0.max(r1v) * k + k - 1) * stride + 1) + usize::from(PAIR)
+                    && out.len() >= (r0.max(r1) + 1) * len
+                    && a.len() >= ((r0.max(r1) * k + k - 1) * stride + 1) + usize::from(PAIR)
             );
             let mut s0 = [$zero(); V];
             let mut s1 = [$zero(); V];
+            // SAFETY (all pointer reads below): row r's entries (r k + p) stride (+ 1) lie in
+            // `a`, and b's lanes p len + j .. p len + j + W V in `b` (asserted above).
+            let (pa0, pa1) = unsafe { (a.as_ptr().add(r0 * k * stride), a.as_ptr().add(r1 * k * stride)) };
+            let mut pb = unsafe { b.as_ptr().add(j) };
             for p in 0..k {
-                let (i0, i1) = ((r0 * k + p) * stride, (r1v * k + p) * stride);
-                let (x0, x1) = if PAIR {
-                    // SAFETY: i0 + 1, i1 + 1 < a.len() (asserted).
-                    unsafe { ($pair(a.as_ptr().add(i0)), $pair(a.as_ptr().add(i1))) }
-                } else {
-                    if a[i0] == 0.0 && (!two || a[i1] == 0.0) {
-                        continue;
+                let (x0, x1) = unsafe {
+                    let (q0, q1) = (pa0.add(p * stride), pa1.add(p * stride));
+                    if PAIR {
+                        ($pair(q0), $pair(q1))
+                    } else {
+                        if *q0 == 0.0 && (!TWO || *q1 == 0.0) {
+                            pb = pb.add(len);
+                            continue;
+                        }
+                        ($set1(*q0), $set1(*q1))
                     }
-                    ($set1(a[i0]), $set1(a[i1]))
                 };
-                let at = p * len + j;
                 for v in 0..V {
-                    // SAFETY: at + W v + W - 1 < (p + 1) len <= b.len() (asserted).
-                    let y = unsafe { $load(b.as_ptr().add(at + $w * v)) };
+                    let y = unsafe { $load(pb.add($w * v)) };
                     s0[v] = $fmadd(x0, y, s0[v]);
-                    if two {
+                    if TWO {
                         s1[v] = $fmadd(x1, y, s1[v]);
                     }
                 }
+                pb = unsafe { pb.add(len) };
             }
             for v in 0..V {
                 // SAFETY: r len + j + W v + W - 1 < (r + 1) len <= out.len() (asserted).
                 unsafe {
                     $store(out.as_mut_ptr().add(r0 * len + j + $w * v), s0[v]);
-                    if two {
-                        $store(out.as_mut_ptr().add(r1v * len + j + $w * v), s1[v]);
+                    if TWO {
+                        $store(out.as_mut_ptr().add(r1 * len + j + $w * v), s1[v]);
                     }
                 }
             }
+        }
+
+        /// One row tile of `$body`: lane tiles of `4W`, `2W`, `W`, the narrower build, the
+        /// scalar tail.
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $feat)]
+        #[inline]
+        #[allow(clippy::too_many_arguments)]
+        fn $row<const PAIR: bool, const TWO: bool>(
+            a: &[f64],
+            step: usize,
+            b: &[f64],
+            out: &mut [f64],
+            rows: (usize, usize),
+            k: usize,
+            len: usize,
+        ) -> usize {
+            let mut j = 0;
+            while j + 4 * $w <= len {
+                $tile::<4, PAIR, TWO>(a, step, b, out, rows, k, len, j);
+                j += 4 * $w;
+            }
+            if j + 2 * $w <= len {
+                $tile::<2, PAIR, TWO>(a, step, b, out, rows, k, len, j);
+                j += 2 * $w;
+            }
+            if j + $w <= len {
+                $tile::<1, PAIR, TWO>(a, step, b, out, rows, k, len, j);
+                j += $w;
+            }
+            j
         }
 
         $(#[$doc])*
@@ -173,22 +208,22 @@ macro_rules! real_body {
             len: usize,
         ) {
             for rows in tile_rows(m) {
-                let mut j = 0;
-                while j + 4 * $w <= len {
-                    $tile::<4, PAIR>(a, step, b, out, rows, k, len, j);
-                    j += 4 * $w;
-                }
-                if j + 2 * $w <= len {
-                    $tile::<2, PAIR>(a, step, b, out, rows, k, len, j);
-                    j += 2 * $w;
-                }
-                if j + $w <= len {
-                    $tile::<1, PAIR>(a, step, b, out, rows, k, len, j);
-                    j += $w;
-                }
+                // The lane tiles, then (AVX-512) AVX2's 4-lane tile and the scalar tail.
+                #[allow(unused_mut)]
+                let mut j = match rows {
+                    (r0, Some(r1)) => $row::<PAIR, true>(a, step, b, out, (r0, r1), k, len),
+                    (r0, None) => $row::<PAIR, false>(a, step, b, out, (r0, r0), k, len),
+                };
                 $(
                     if j + 4 <= len {
-                        $small::<1, PAIR>(a, step, b, out, rows, k, len, j);
+                        match rows {
+                            (r0, Some(r1)) => {
+                                $small::<1, PAIR, true>(a, step, b, out, (r0, r1), k, len, j)
+                            }
+                            (r0, None) => {
+                                $small::<1, PAIR, false>(a, step, b, out, (r0, r0), k, len, j)
+                            }
+                        }
                         j += 4;
                     }
                 )?
@@ -220,13 +255,13 @@ unsafe fn pair_avx512(p: *const f64) -> std::arch::x86_64::__m512d {
 
 real_body!(
     /// [`body_portable`] on AVX2 + FMA: lane tiles of 16, 8 and 4, then the scalar tail.
-    body_avx2, tile_avx2, "avx2,fma", 4,
+    body_avx2, row_avx2, tile_avx2, "avx2,fma", 4,
     _mm256_setzero_pd, _mm256_set1_pd, _mm256_loadu_pd, _mm256_fmadd_pd, _mm256_storeu_pd,
     pair_avx2);
 real_body!(
     /// [`body_portable`] on AVX-512: lane tiles of 32, 16 and 8, AVX2's 4-lane tile, then the
     /// scalar tail.
-    body_avx512, tile_avx512, "avx512f,avx2,fma", 8,
+    body_avx512, row_avx512, tile_avx512, "avx512f,avx2,fma", 8,
     _mm512_setzero_pd, _mm512_set1_pd, _mm512_loadu_pd, _mm512_fmadd_pd, _mm512_storeu_pd,
     pair_avx512, small = tile_avx2);
 
