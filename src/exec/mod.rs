@@ -25,9 +25,12 @@
 //! Work saved without changing results beyond rounding: bound diagonal gates (Rgate, Kgate)
 //! are folded into an adjacent bound dense gate at bind time (`compile::Fusion`); the leading
 //! one-mode gates of a pure circuit act on a product state and run on per-mode vectors
-//! (`compile::Prefix`); dense kernels are complex GEMMs on the simulator's shared kernel
-//! (`sim::kernel`: correctly rounded fused multiply-adds in a fixed order, so results do not
-//! depend on the CPU); constant gate arguments get no derivative contraction; arguments
+//! (`compile::Prefix`); gates that are real once their phase is split off (Dgate, Sgate,
+//! BSgate: `gates::GateDef::real_phase`) run in real arithmetic with the phase as Rgates,
+//! and identical input gates (a re-uploaded encoding) share one matrix; dense kernels are
+//! GEMMs on the simulator's shared kernels (`sim::kernel`, `sim::kernel_real`: correctly
+//! rounded fused multiply-adds in a fixed order, so results do not depend on the CPU);
+//! constant gate arguments get no derivative contraction; arguments
 //! with a closed-form derivative (Dgate and Sgate through their generators, phases by
 //! conjugation, fused Rgate/Kgate factors, the BSgate angle) are
 //! differentiated from a few row dot products of the kept states and cotangents, without a
