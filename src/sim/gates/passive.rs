@@ -112,6 +112,9 @@ pub fn matrix_real(
         assert_eq!(d.len(), t.total);
         d[0] = ZERO;
     }
+    if dout.is_none() {
+        return matrix_real_values(w, t, sqt, isqt, out);
+    }
     let zero = [[0.0; 2]; 2];
     let dw = dw.unwrap_or(&zero);
     for s in 1..t.sectors.len() {
@@ -154,6 +157,105 @@ pub fn matrix_real(
                     let dzb = zb_k.map_or(0.0, |k| d[k].re);
                     d[idx] = C::new((dca * za + ca * dza) * fa + (dcb * zb + cb * dzb) * fb, 0.0);
                 }
+            }
+        }
+    }
+}
+
+/// [`matrix_real`] without derivatives (what `bind_params` builds for every beamsplitter):
+/// the same recurrence, the same products in the same order, without the derivative's
+/// branches in the inner loop.
+fn matrix_real_values(
+    w: &[[f64; 2]; 2],
+    t: &SectorTable,
+    sqt: &[f64],
+    isqt: &[f64],
+    out: &mut [C],
+) {
+    for s in 1..t.sectors.len() {
+        let sec = t.sectors[s];
+        let prev = t.sectors[s - 1];
+        let big_n = s; // n0 + n1 in this sector
+        let (done, rest) = out.split_at_mut(sec.start);
+        let prev_data = &done[prev.start..prev.start + prev.len * prev.len];
+        let cur = &mut rest[..sec.len * sec.len];
+        // Row i (state (m, n)) reads rows (m - 1, n) and (m, n - 1) of the previous sector,
+        // its rows r0 + i - 1 and r0 + i; r0 = 1 once the sectors are cut by the cutoff.
+        let r0 = sec.n0_lo - prev.n0_lo;
+        for j in 0..sec.len {
+            let p = sec.n0_lo + j;
+            let q = big_n - p;
+            let (col_n0, ca, cb, den) = if q > 0 {
+                (p, w[0][1], w[1][1], q)
+            } else {
+                (p - 1, w[0][0], w[1][0], p)
+            };
+            let pj = col_n0 - prev.n0_lo;
+            let inv = isqt[den];
+            let (ca, cb) = (ca * inv, cb * inv);
+            // Column pj of the previous sector, from its row r0 - 1 (absent when r0 = 0:
+            // then the first row has m = 0 and no (m - 1, n)).
+            let col = &prev_data[pj..];
+            let mut za = if r0 >= 1 {
+                col[(r0 - 1) * prev.len].re
+            } else {
+                0.0
+            };
+            // The last row has n = 0 (no (m, n - 1)) when the sector reaches m = N.
+            let full = sec.n0_lo + sec.len - 1 < big_n;
+            let rows = if full { sec.len } else { sec.len - 1 };
+            let sq = &sqt[sec.n0_lo..];
+            let sqn = &sqt[..=big_n - sec.n0_lo];
+            for i in 0..rows {
+                let zb = col[(r0 + i) * prev.len].re;
+                let v = ca * za * sq[i] + cb * zb * sqn[big_n - sec.n0_lo - i];
+                cur[i * sec.len + j] = C::new(v, 0.0);
+                // Row i + 1's (m' - 1, n') is this row's (m, n - 1).
+                za = zb;
+            }
+            if !full {
+                let i = sec.len - 1;
+                cur[i * sec.len + j] = C::new(ca * za * sq[i] + cb * 0.0 * sqt[0], 0.0);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The values-only recurrence gives the bits of the one that also carries a derivative,
+    /// at cutoffs small and large (sectors cut by the cutoff or not), and equals the complex
+    /// recurrence on the same real mode matrix.
+    #[test]
+    fn real_recurrence_without_derivative_matches_the_full_one() {
+        for c in [1, 2, 3, 7, 16] {
+            let t = SectorTable::new(SectorKind::Sum, c);
+            let (s, co) = 0.37f64.sin_cos();
+            let w = [[co, -s], [s, co]];
+            let dw = [[-s, -co], [co, -s]];
+            let (mut a, mut b, mut d) = (
+                vec![ZERO; t.total],
+                vec![ZERO; t.total],
+                vec![ZERO; t.total],
+            );
+            matrix_real(&w, None, &t, &mut a, None);
+            matrix_real(&w, Some(&dw), &t, &mut b, Some(&mut d));
+            let bits = |v: &[C]| {
+                v.iter()
+                    .map(|z| (z.re.to_bits(), z.im.to_bits()))
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(bits(&a), bits(&b), "cutoff {c}");
+            let wc = [
+                [C::new(co, 0.0), C::new(-s, 0.0)],
+                [C::new(s, 0.0), C::new(co, 0.0)],
+            ];
+            let mut z = vec![ZERO; t.total];
+            matrix(&wc, &t, &mut z);
+            for (x, y) in a.iter().zip(&z) {
+                assert!((x - y).norm() < 1e-13, "cutoff {c}");
             }
         }
     }
