@@ -1056,20 +1056,19 @@ pub fn sector_real_prepare(table: &SectorTable, b: &[C], out: &mut [C]) {
         let pad = size.div_ceil(8) * 8;
         let blk = &b[doff..doff + size * size];
         let (fb, ab) = (&mut fwd[ro..ro + size * pad], &mut adj[ro..ro + size * pad]);
-        for (j, (fc, ac)) in fb
-            .chunks_exact_mut(pad)
-            .zip(ab.chunks_exact_mut(pad))
-            .enumerate()
-        {
-            // Column j of B (strided) and of B^T (row j of B), then the zero padding.
-            for (i, f) in fc[..size].iter_mut().enumerate() {
-                *f = blk[i * size + j].re;
+        // Row i of B is entry i of B's columns and column i of B^T: read each row once.
+        for (i, row) in blk.chunks_exact(size).enumerate() {
+            for (j, z) in row.iter().enumerate() {
+                fb[j * pad + i] = z.re;
             }
-            for (a, z) in ac[..size].iter_mut().zip(&blk[j * size..(j + 1) * size]) {
+            for (a, z) in ab[i * pad..i * pad + size].iter_mut().zip(row) {
                 *a = z.re;
             }
-            fc[size..].fill(0.0);
-            ac[size..].fill(0.0);
+        }
+        // The padding rows of each column.
+        for j in 0..size {
+            fb[j * pad + size..(j + 1) * pad].fill(0.0);
+            ab[j * pad + size..(j + 1) * pad].fill(0.0);
         }
     }
 }
