@@ -204,18 +204,27 @@ fn matrix_real_values(
             // The last row has n = 0 (no (m, n - 1)) when the sector reaches m = N.
             let full = sec.n0_lo + sec.len - 1 < big_n;
             let rows = if full { sec.len } else { sec.len - 1 };
-            let sq = &sqt[sec.n0_lo..];
-            let sqn = &sqt[..=big_n - sec.n0_lo];
+            let sq = &sqt[sec.n0_lo..sec.n0_lo + rows];
+            let sqn = &sqt[big_n - sec.n0_lo + 1 - rows..=big_n - sec.n0_lo];
+            // rows >= 1: a sector of one state (N, 0) is only N = 0, never built here.
+            assert!(rows >= 1 && (r0 + rows - 1) * prev.len < col.len());
+            assert!((rows - 1) * sec.len + j < cur.len());
             for i in 0..rows {
-                let zb = col[(r0 + i) * prev.len].re;
-                let v = ca * za * sq[i] + cb * zb * sqn[big_n - sec.n0_lo - i];
-                cur[i * sec.len + j] = C::new(v, 0.0);
-                // Row i + 1's (m' - 1, n') is this row's (m, n - 1).
-                za = zb;
+                // SAFETY: i < rows, and the row (r0 + i) of column pj and the entry (i, j) of
+                // this sector lie in `col` and `cur` (asserted above for the last i).
+                unsafe {
+                    let zb = col.get_unchecked((r0 + i) * prev.len).re;
+                    let v =
+                        ca * za * sq.get_unchecked(i) + cb * zb * sqn.get_unchecked(rows - 1 - i);
+                    *cur.get_unchecked_mut(i * sec.len + j) = C::new(v, 0.0);
+                    // Row i + 1's (m' - 1, n') is this row's (m, n - 1).
+                    za = zb;
+                }
             }
             if !full {
                 let i = sec.len - 1;
-                cur[i * sec.len + j] = C::new(ca * za * sq[i] + cb * 0.0 * sqt[0], 0.0);
+                cur[i * sec.len + j] =
+                    C::new(ca * za * sqt[sec.n0_lo + i] + cb * 0.0 * sqt[0], 0.0);
             }
         }
     }
