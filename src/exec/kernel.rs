@@ -1229,14 +1229,23 @@ fn sector_apply_real_body(
         &all[..table.real_len]
     };
     let xs = as_f64_mut(&mut scratch[..c]);
+    // Every pair's offset from a base is at most that of (c - 1, c - 1).
+    let last = offs.elem.iter().copied().max().unwrap_or(0);
+    let len = inp.len().min(out.len());
     for &base in &offs.bases {
+        assert!(base + last < len);
         for (&(start, size, _), &ro) in table.blocks.iter().zip(&table.real_offs) {
             let pad = size.div_ceil(8) * 8;
             let el = &offs.elem[start..start + size];
             let (xr, xi) = xs.split_at_mut(size);
-            for ((r, i), &e) in xr.iter_mut().zip(xi.iter_mut()).zip(el) {
-                let z = inp[base + e];
-                (*r, *i) = (z.re, z.im);
+            for k in 0..size {
+                // SAFETY: k < size = el.len() = xr.len() = xi.len(), and base + el[k] <=
+                // base + last < inp.len() (asserted above).
+                unsafe {
+                    let z = *inp.get_unchecked(base + *el.get_unchecked(k));
+                    *xr.get_unchecked_mut(k) = z.re;
+                    *xi.get_unchecked_mut(k) = z.im;
+                }
             }
             let blk = &cols[ro..ro + size * pad];
             let (xr, xi) = (&xr[..size], &xi[..size]);
@@ -1256,7 +1265,12 @@ fn sector_apply_real_body(
                 };
                 let rows = if wide { 16 } else { 8 };
                 for l in 0..rows.min(size - t) {
-                    out[base + el[t + l]] = C::new(ar[l], ai[l]);
+                    // SAFETY: t + l < size = el.len(), l < 16, and base + el[t + l] <= base +
+                    // last < out.len() (asserted above).
+                    unsafe {
+                        let at = base + *el.get_unchecked(t + l);
+                        *out.get_unchecked_mut(at) = C::new(ar[l], ai[l]);
+                    }
                 }
                 t += rows;
             }
