@@ -1512,6 +1512,48 @@ mod tests {
         }
     }
 
+    /// The real sector kernel's dispatched build equals its baseline bit for bit at a cutoff
+    /// whose blocks take the sixteen-row tiles too (sizes up to 16, padded to 16).
+    #[test]
+    fn real_sector_kernel_builds_agree_with_sixteen_row_blocks() {
+        let mut r = ChaCha8Rng::seed_from_u64(5);
+        let c = 16;
+        let g = Geometry::new(c, 2);
+        let t = SectorTable::new(c, false);
+        let offs = SectorOffsets::new(&g, 0, 1, &t);
+        let real: Vec<C> = rnd(&mut r, t.data_len)
+            .iter()
+            .map(|z| C::new(z.re, 0.0))
+            .collect();
+        let mut pre = vec![C::new(0.0, 0.0); sector_real_prepared_len(&t)];
+        sector_real_prepare(&t, &real, &mut pre);
+        let inp = rnd(&mut r, g.len);
+        let mut ks = vec![C::new(0.0, 0.0); dense_scratch_len(g.len, c)];
+        for adjoint in [false, true] {
+            let (mut a, mut b, mut want) = (
+                vec![C::new(0.0, 0.0); g.len],
+                vec![C::new(0.0, 0.0); g.len],
+                vec![C::new(0.0, 0.0); g.len],
+            );
+            sector_apply_real(&t, &offs, &pre, adjoint, &inp, &mut a, &mut ks);
+            sector_apply_real_body(&t, &offs, &pre, adjoint, &inp, &mut b, &mut ks, false);
+            let bits = |v: &[C]| {
+                v.iter()
+                    .map(|z| (z.re.to_bits(), z.im.to_bits()))
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(bits(&a), bits(&b), "adjoint {adjoint}");
+            if adjoint {
+                sector_adjoint(&t, &offs, &real, false, &inp, &mut want, &mut ks);
+            } else {
+                sector_apply(&t, &offs, &real, false, &inp, &mut want, &mut ks);
+            }
+            for (x, y) in a.iter().zip(&want) {
+                assert!((x - y).norm() < 1e-12, "adjoint {adjoint}");
+            }
+        }
+    }
+
     #[test]
     fn kernels_match_naive_full_matrices() {
         let mut r = ChaCha8Rng::seed_from_u64(7);
