@@ -1073,138 +1073,78 @@ pub fn sector_real_prepare(table: &SectorTable, b: &[C], out: &mut [C]) {
     }
 }
 
-/// Eight rows of a real block times the gathered input: `ar[l] = fma(col_j[t + l], xr[j],
-/// ar[l])` and the same for `ai` with `xi`, over `j = 0..xr.len()` in order (`col_j` the
-/// block's column `j`, `pad` long); on AVX2 + FMA ([`real_tile_avx2`]) when `simd` (only
-/// where the CPU has them), the same operations.
+/// Rows `t..t + 4Q` of a real block (`Q` = 2 or 4: eight or sixteen rows, `t + 4Q <= pad`)
+/// times the gathered input into the first `4Q` entries of `ar`, `ai`: `ar[l] = fma(col_j[t +
+/// l], xr[j], ar[l])` and the same for `ai` with `xi`, over `j = 0..xr.len()` in order
+/// (`col_j` the block's column `j`, `pad` long); on AVX2 + FMA ([`real_tile_avx2`]) when
+/// `simd` (only where the CPU has them), the same operations.
 #[inline(always)]
-fn real_tile(
+#[allow(clippy::too_many_arguments)]
+fn real_tile<const Q: usize>(
     simd: bool,
     blk: &[f64],
     pad: usize,
     t: usize,
     xr: &[f64],
     xi: &[f64],
-) -> ([f64; 8], [f64; 8]) {
+    ar: &mut [f64; 16],
+    ai: &mut [f64; 16],
+) {
     #[cfg(target_arch = "x86_64")]
     if simd {
         // SAFETY: the caller checked that the CPU has AVX2 and FMA.
-        return unsafe { real_tile_avx2(blk, pad, t, xr, xi) };
+        return unsafe { real_tile_avx2::<Q>(blk, pad, t, xr, xi, ar, ai) };
     }
     let _ = simd;
-    let (mut ar, mut ai) = ([0.0f64; 8], [0.0f64; 8]);
+    let rows = 4 * Q;
+    ar[..rows].fill(0.0);
+    ai[..rows].fill(0.0);
     for (j, (&x, &y)) in xr.iter().zip(xi).enumerate() {
-        let col = &blk[j * pad + t..j * pad + t + 8];
-        for l in 0..8 {
+        let col = &blk[j * pad + t..j * pad + t + rows];
+        for l in 0..rows {
             ar[l] = col[l].mul_add(x, ar[l]);
             ai[l] = col[l].mul_add(y, ai[l]);
         }
     }
-    (ar, ai)
 }
 
-/// [`real_tile`] on AVX2 + FMA, the eight rows in two registers each for `ar` and `ai`: the
-/// same fused multiply-adds in the same order.
+/// [`real_tile`] on AVX2 + FMA, the rows in `Q` registers each for `ar` and `ai` (sixteen rows:
+/// eight independent accumulators, so the fused multiply-adds overlap): the same operations in
+/// the same order.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn real_tile_avx2(
+fn real_tile_avx2<const Q: usize>(
     blk: &[f64],
     pad: usize,
     t: usize,
     xr: &[f64],
     xi: &[f64],
-) -> ([f64; 8], [f64; 8]) {
+    ar: &mut [f64; 16],
+    ai: &mut [f64; 16],
+) {
     use std::arch::x86_64::*;
-    assert!(xr.len() == xi.len() && t + 8 <= pad && blk.len() >= xr.len() * pad);
-    let (mut r0, mut r1, mut i0, mut i1) = (
-        _mm256_setzero_pd(),
-        _mm256_setzero_pd(),
-        _mm256_setzero_pd(),
-        _mm256_setzero_pd(),
-    );
+    assert!(Q <= 4 && xr.len() == xi.len() && t + 4 * Q <= pad && blk.len() >= xr.len() * pad);
+    let mut r = [_mm256_setzero_pd(); Q];
+    let mut i = [_mm256_setzero_pd(); Q];
     for (j, (&x, &y)) in xr.iter().zip(xi).enumerate() {
-        // SAFETY: j pad + t + 7 < (j + 1) pad <= blk.len() (asserted above).
-        unsafe {
-            let col = blk.as_ptr().add(j * pad + t);
-            let (c0, c1) = (_mm256_loadu_pd(col), _mm256_loadu_pd(col.add(4)));
-            let (bx, by) = (_mm256_set1_pd(x), _mm256_set1_pd(y));
-            r0 = _mm256_fmadd_pd(c0, bx, r0);
-            r1 = _mm256_fmadd_pd(c1, bx, r1);
-            i0 = _mm256_fmadd_pd(c0, by, i0);
-            i1 = _mm256_fmadd_pd(c1, by, i1);
-        }
-    }
-    let (mut ar, mut ai) = ([0.0f64; 8], [0.0f64; 8]);
-    // SAFETY: each array holds 8 f64, two stores of 4.
-    unsafe {
-        _mm256_storeu_pd(ar.as_mut_ptr(), r0);
-        _mm256_storeu_pd(ar.as_mut_ptr().add(4), r1);
-        _mm256_storeu_pd(ai.as_mut_ptr(), i0);
-        _mm256_storeu_pd(ai.as_mut_ptr().add(4), i1);
-    }
-    (ar, ai)
-}
-
-/// [`real_tile`] for rows `t..t + 16` (`t + 16 <= pad`): on AVX2 + FMA eight accumulators
-/// instead of four, so the fused multiply-adds overlap; the same operations per row.
-#[inline(always)]
-fn real_tile16(
-    simd: bool,
-    blk: &[f64],
-    pad: usize,
-    t: usize,
-    xr: &[f64],
-    xi: &[f64],
-) -> ([f64; 16], [f64; 16]) {
-    #[cfg(target_arch = "x86_64")]
-    if simd {
-        // SAFETY: the caller checked that the CPU has AVX2 and FMA.
-        return unsafe { real_tile16_avx2(blk, pad, t, xr, xi) };
-    }
-    let (mut ar, mut ai) = ([0.0f64; 16], [0.0f64; 16]);
-    for h in 0..2 {
-        let (r, i) = real_tile(false, blk, pad, t + 8 * h, xr, xi);
-        ar[8 * h..8 * h + 8].copy_from_slice(&r);
-        ai[8 * h..8 * h + 8].copy_from_slice(&i);
-    }
-    (ar, ai)
-}
-
-/// [`real_tile16`] on AVX2 + FMA.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn real_tile16_avx2(
-    blk: &[f64],
-    pad: usize,
-    t: usize,
-    xr: &[f64],
-    xi: &[f64],
-) -> ([f64; 16], [f64; 16]) {
-    use std::arch::x86_64::*;
-    assert!(xr.len() == xi.len() && t + 16 <= pad && blk.len() >= xr.len() * pad);
-    let mut r = [_mm256_setzero_pd(); 4];
-    let mut i = [_mm256_setzero_pd(); 4];
-    for (j, (&x, &y)) in xr.iter().zip(xi).enumerate() {
-        // SAFETY: j pad + t + 15 < (j + 1) pad <= blk.len() (asserted above).
+        // SAFETY: j pad + t + 4Q - 1 < (j + 1) pad <= blk.len() (asserted above).
         unsafe {
             let col = blk.as_ptr().add(j * pad + t);
             let (bx, by) = (_mm256_set1_pd(x), _mm256_set1_pd(y));
-            for q in 0..4 {
+            for q in 0..Q {
                 let cq = _mm256_loadu_pd(col.add(4 * q));
                 r[q] = _mm256_fmadd_pd(cq, bx, r[q]);
                 i[q] = _mm256_fmadd_pd(cq, by, i[q]);
             }
         }
     }
-    let (mut ar, mut ai) = ([0.0f64; 16], [0.0f64; 16]);
-    for q in 0..4 {
-        // SAFETY: each array holds 16 f64, four stores of 4.
+    for q in 0..Q {
+        // SAFETY: 4q + 3 < 4Q <= 16, the arrays' length.
         unsafe {
             _mm256_storeu_pd(ar.as_mut_ptr().add(4 * q), r[q]);
             _mm256_storeu_pd(ai.as_mut_ptr().add(4 * q), i[q]);
         }
     }
-    (ar, ai)
 }
 
 /// [`sector_apply_real`] with its tiles on AVX2 + FMA (`simd`, only where the CPU has them)
@@ -1249,21 +1189,18 @@ fn sector_apply_real_body(
             }
             let blk = &cols[ro..ro + size * pad];
             let (xr, xi) = (&xr[..size], &xi[..size]);
+            let (mut ar, mut ai) = ([0.0f64; 16], [0.0f64; 16]);
             let mut t = 0;
             while t < pad {
                 // Sixteen rows at a time where the block has them (twice the independent
-                // accumulators, the same operations per row).
-                let wide = t + 16 <= pad;
-                let (ar, ai) = if wide {
-                    real_tile16(simd, blk, pad, t, xr, xi)
+                // accumulators, the same operations per row), else eight.
+                let rows = if t + 16 <= pad {
+                    real_tile::<4>(simd, blk, pad, t, xr, xi, &mut ar, &mut ai);
+                    16
                 } else {
-                    let (ar, ai) = real_tile(simd, blk, pad, t, xr, xi);
-                    let mut w = ([0.0f64; 16], [0.0f64; 16]);
-                    w.0[..8].copy_from_slice(&ar);
-                    w.1[..8].copy_from_slice(&ai);
-                    w
+                    real_tile::<2>(simd, blk, pad, t, xr, xi, &mut ar, &mut ai);
+                    8
                 };
-                let rows = if wide { 16 } else { 8 };
                 for l in 0..rows.min(size - t) {
                     // SAFETY: t + l < size = el.len(), l < 16, and base + el[t + l] <= base +
                     // last < out.len() (asserted above).
