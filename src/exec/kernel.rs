@@ -1449,46 +1449,60 @@ mod tests {
         }
     }
 
-    /// The real sector kernel's dispatched build equals its baseline bit for bit at a cutoff
-    /// whose blocks take the sixteen-row tiles too (sizes up to 16, padded to 16).
+    /// The real sector kernel on `real` blocks: the dispatched build equals its baseline bit
+    /// for bit, and both equal the complex sector kernel's values (forward and adjoint).
+    fn assert_real_sector_kernel(
+        t: &SectorTable,
+        offs: &SectorOffsets,
+        len: usize,
+        real: &[C],
+        inp: &[C],
+    ) {
+        let mut pre = vec![C::new(0.0, 0.0); sector_real_prepared_len(t)];
+        sector_real_prepare(t, real, &mut pre);
+        let mut ks = vec![C::new(0.0, 0.0); dense_scratch_len(len, t.c)];
+        let bits = |v: &[C]| {
+            v.iter()
+                .map(|z| (z.re.to_bits(), z.im.to_bits()))
+                .collect::<Vec<_>>()
+        };
+        for adjoint in [false, true] {
+            let (mut a, mut b, mut want) = (
+                vec![C::new(0.0, 0.0); len],
+                vec![C::new(0.0, 0.0); len],
+                vec![C::new(0.0, 0.0); len],
+            );
+            sector_apply_real(t, offs, &pre, adjoint, inp, &mut a, &mut ks);
+            sector_apply_real_body(t, offs, &pre, adjoint, inp, &mut b, &mut ks, false);
+            assert_eq!(bits(&a), bits(&b), "adjoint {adjoint}");
+            if adjoint {
+                sector_adjoint(t, offs, real, false, inp, &mut want, &mut ks);
+            } else {
+                sector_apply(t, offs, real, false, inp, &mut want, &mut ks);
+            }
+            for (x, y) in a.iter().zip(&want) {
+                assert!(
+                    (x - y).norm() < 1e-12,
+                    "real sector kernel (adjoint {adjoint})"
+                );
+            }
+        }
+    }
+
+    /// The real sector kernel at a cutoff whose blocks take the sixteen-row tiles too (sizes
+    /// up to 16, padded to 16).
     #[test]
     fn real_sector_kernel_builds_agree_with_sixteen_row_blocks() {
         let mut r = ChaCha8Rng::seed_from_u64(5);
-        let c = 16;
-        let g = Geometry::new(c, 2);
-        let t = SectorTable::new(c, false);
+        let g = Geometry::new(16, 2);
+        let t = SectorTable::new(16, false);
         let offs = SectorOffsets::new(&g, 0, 1, &t);
         let real: Vec<C> = rnd(&mut r, t.data_len)
             .iter()
             .map(|z| C::new(z.re, 0.0))
             .collect();
-        let mut pre = vec![C::new(0.0, 0.0); sector_real_prepared_len(&t)];
-        sector_real_prepare(&t, &real, &mut pre);
         let inp = rnd(&mut r, g.len);
-        let mut ks = vec![C::new(0.0, 0.0); dense_scratch_len(g.len, c)];
-        for adjoint in [false, true] {
-            let (mut a, mut b, mut want) = (
-                vec![C::new(0.0, 0.0); g.len],
-                vec![C::new(0.0, 0.0); g.len],
-                vec![C::new(0.0, 0.0); g.len],
-            );
-            sector_apply_real(&t, &offs, &pre, adjoint, &inp, &mut a, &mut ks);
-            sector_apply_real_body(&t, &offs, &pre, adjoint, &inp, &mut b, &mut ks, false);
-            let bits = |v: &[C]| {
-                v.iter()
-                    .map(|z| (z.re.to_bits(), z.im.to_bits()))
-                    .collect::<Vec<_>>()
-            };
-            assert_eq!(bits(&a), bits(&b), "adjoint {adjoint}");
-            if adjoint {
-                sector_adjoint(&t, &offs, &real, false, &inp, &mut want, &mut ks);
-            } else {
-                sector_apply(&t, &offs, &real, false, &inp, &mut want, &mut ks);
-            }
-            for (x, y) in a.iter().zip(&want) {
-                assert!((x - y).norm() < 1e-12, "adjoint {adjoint}");
-            }
-        }
+        assert_real_sector_kernel(&t, &offs, g.len, &real, &inp);
     }
 
     #[test]
@@ -1617,29 +1631,7 @@ mod tests {
                 // Real blocks: both tile builds give the same bits, and the complex kernels'
                 // values (forward and adjoint).
                 let real: Vec<C> = data.iter().map(|z| C::new(z.re, 0.0)).collect();
-                let mut pre = vec![C::new(0.0, 0.0); sector_real_prepared_len(&t)];
-                sector_real_prepare(&t, &real, &mut pre);
-                for adjoint in [false, true] {
-                    let (mut a, mut b, mut want) = (
-                        vec![C::new(0.0, 0.0); g.len],
-                        vec![C::new(0.0, 0.0); g.len],
-                        vec![C::new(0.0, 0.0); g.len],
-                    );
-                    sector_apply_real(&t, &offs, &pre, adjoint, &inp, &mut a, &mut ks);
-                    sector_apply_real_body(&t, &offs, &pre, adjoint, &inp, &mut b, &mut ks2, false);
-                    assert_eq!(bits(&a), bits(&b));
-                    if adjoint {
-                        sector_adjoint(&t, &offs, &real, false, &inp, &mut want, &mut ks2);
-                    } else {
-                        sector_apply(&t, &offs, &real, false, &inp, &mut want, &mut ks2);
-                    }
-                    for (x, y) in a.iter().zip(&want) {
-                        assert!(
-                            (x - y).norm() < 1e-12,
-                            "real sector kernel (adjoint {adjoint})"
-                        );
-                    }
-                }
+                assert_real_sector_kernel(&t, &offs, g.len, &real, &inp);
                 // Two-axis groups: dispatched against baseline, and against the definition.
                 let two = Some(SectorAxes {
                     table: &t,
