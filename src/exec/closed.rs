@@ -30,7 +30,7 @@
 //! A kernel applying `conj(U)` (the bra side of a density matrix) takes the conjugated
 //! coefficients on its own weights.
 
-use crate::exec::compile::GateInst;
+use crate::exec::compile::{phase_product, GateInst};
 use crate::exec::gates::ClosedForm;
 pub(crate) use crate::exec::kernel::Group;
 use crate::ir::tape::NodeId;
@@ -217,13 +217,10 @@ impl ClosedPlan {
         let (r, rest) = rest.split_at_mut(c);
         let (up, rest) = rest.split_at_mut(c);
         let (down, ext) = rest.split_at_mut(c);
-        let diag_product = |list: &[usize], out: &mut [C]| {
-            for (n, o) in out.iter_mut().enumerate() {
-                *o = list.iter().fold(one, |acc, &t| acc * mats[gates[t].u + n]);
-            }
-        };
-        diag_product(&self.left, l);
-        diag_product(&self.right, r);
+        for (n, (ln, rn)) in l.iter_mut().zip(r.iter_mut()).enumerate() {
+            *ln = phase_product(gates, &self.left, mats, n);
+            *rn = phase_product(gates, &self.right, mats, n);
+        }
         let mut coefs = coefs;
         for a in &self.args {
             // The gate's own data for a generator: its bands and columns past the cutoff.
@@ -302,18 +299,22 @@ fn fill_group(src: &Source, side: Side, gr: Group, d: &Data, row: &mut [C]) {
     row.fill(C::new(0.0, 0.0));
     let sq = |n: usize| (n as f64).sqrt();
     match (*src, side, gr) {
+        // A diagonal factor `exp(i theta h(N))`: the gate's own, or fused on either side.
         (Source::Left(h), Side::OutOut, Group::Diag(0))
-        | (Source::Right(h), Side::InIn, Group::Diag(0)) => {
+        | (Source::Right(h), Side::InIn, Group::Diag(0))
+        | (
+            Source::Own {
+                form: ClosedForm::Diagonal(h),
+                ..
+            },
+            Side::OutOut,
+            Group::Diag(0),
+        ) => {
             for (n, z) in row.iter_mut().enumerate() {
                 *z = ih(h(n));
             }
         }
         (Source::Own { form, .. }, _, _) => match (form, side, gr) {
-            (ClosedForm::Diagonal(h), Side::OutOut, Group::Diag(0)) => {
-                for (n, z) in row.iter_mut().enumerate() {
-                    *z = ih(h(n));
-                }
-            }
             (ClosedForm::Conjugation(f), Side::OutOut | Side::InIn, Group::Diag(0)) => {
                 let sign = if side == Side::OutOut { f } else { -f };
                 for (n, z) in row.iter_mut().enumerate() {

@@ -731,8 +731,8 @@ impl Circuit {
                 let g = &gates_v[k.gate];
                 let base = g.fuse.as_ref().map_or(g, |f| &gates_v[f.base]);
                 match k.shape {
-                    // Real blocks: a real sector gate at phase 0 (`expand` splits other
-                    // phases off).
+                    // Real blocks: a real sector gate at phase 0 (`split_real_phases`
+                    // splits other phases off).
                     KShape::Sector { diff: false, .. } if real_core(&tape, g) => {
                         PrepKind::SectorReal
                     }
@@ -1936,15 +1936,15 @@ fn plan_closed_forms(
     plans
 }
 
-/// Gate `g` has a real core at phase 0 (`GateDef::real_phase`; `expand` splits other
-/// phases off), so its matrix data is real.
+/// Gate `g` has a real core at phase 0 (`GateDef::real_phase`; `split_real_phases` splits
+/// other phases off), so its matrix data is real.
 fn real_core(tape: &Tape, g: &GateInst) -> bool {
     g.def.real_phase.is_some() && g.args.get(1).map(|&a| tape.node(a)) == Some(Node::Const(0))
 }
 
 /// `prod_t D_t[n]` over the diagonal gates `list` (fused factors), in the order and with the
-/// rounding of [`compose_fused`].
-fn phase_product(gates: &[GateInst], list: &[usize], mats: &[C], n: usize) -> C {
+/// rounding of [`compose_fused`]: the phases of a real core's kernel and of its closed forms.
+pub(crate) fn phase_product(gates: &[GateInst], list: &[usize], mats: &[C], n: usize) -> C {
     list.iter()
         .fold(C::new(1.0, 0.0), |acc, &t| acc * mats[gates[t].u + n])
 }

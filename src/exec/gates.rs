@@ -116,8 +116,8 @@ pub struct GateDef {
     /// `Some(k)`: `U(.., phi) = R_a(k phi) U(.., 0) R_a(-k phi)` with `phi` the second
     /// parameter, `R_a` an Rgate on the first mode and `U(.., 0)` real: the Dgate (`k = 1`),
     /// the Sgate (`k = 1/2`) and the BSgate (`k = -1`). The executor splits the phase off as
-    /// two Rgates (`compile::expand`), which fold into neighbouring dense gates, and applies
-    /// the real gate in real arithmetic (`exec::kernel::dense_real_apply`,
+    /// two Rgates (`compile::split_real_phases`), which fold into neighbouring dense gates,
+    /// and applies the real gate in real arithmetic (`exec::kernel::dense_real_apply`,
     /// `exec::kernel::sector_apply_real`): half the multiply-adds.
     pub real_phase: Option<f64>,
 }

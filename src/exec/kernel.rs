@@ -534,21 +534,16 @@ fn dense_weights_banded_impl(
     let block = c * s;
     w.fill(C::new(0.0, 0.0));
     const ACC: usize = 256;
-    if s == 1 && (2 * band + 1) * c <= ACC {
-        // The last axis: each diagonal `n = m + d` accumulated over the blocks as one
-        // elementwise run along `m` (rows of one element are too short for dot products).
+    if s == 1 && c > 0 && (2 * band + 1) * c <= ACC {
+        // The last axis: each diagonal `n = m + d` is a closed-form group (elementwise runs
+        // along the blocks, see `one_axis_group`), then spread into `w`.
         let mut acc = [C::new(0.0, 0.0); ACC];
-        for (gb, pb) in gout.chunks_exact(c).zip(psi.chunks_exact(c)) {
-            for di in 0..=2 * band {
-                let (m0, m1, n0) = diagonal_span(c, band, di);
-                let out = &mut acc[di * c + m0..di * c + m1];
-                conj_mul_acc(&gb[m0..m1], &pb[n0..n0 + m1 - m0], out, simd);
-            }
-        }
-        for di in 0..=2 * band {
-            let (m0, m1, n0) = diagonal_span(c, band, di);
-            for m in m0..m1 {
-                w[m * c + n0 + m - m0] = acc[di * c + m];
+        for (di, wd) in acc.chunks_exact_mut(c).take(2 * band + 1).enumerate() {
+            let d = di as isize - band as isize;
+            one_axis_group(c, 1, Group::Diag(d), gout, psi, wd, simd);
+            let (lo, hi) = span(c, d);
+            for m in lo..hi {
+                w[m * c + (m as isize + d) as usize] = wd[m];
             }
         }
         return;
@@ -567,15 +562,6 @@ fn dense_weights_banded_impl(
             }
         }
     }
-}
-
-/// Diagonal `d = di - band` of a `c x c` matrix: its rows `m0..m1` and the column `n0` of
-/// row `m0`.
-fn diagonal_span(c: usize, band: usize, di: usize) -> (usize, usize, usize) {
-    let d = di as isize - band as isize;
-    let m0 = (-d).max(0) as usize;
-    let m1 = (c as isize - d.max(0)).max(m0 as isize) as usize;
-    (m0, m1, (m0 as isize + d) as usize)
 }
 
 /// `out = A inp` for a banded `A` (entries with `|m - n| > band` ignored).

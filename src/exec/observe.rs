@@ -12,6 +12,9 @@
 //! `G = B_k ⊗ 1` for a density matrix (with `dL = Re <G, d rho>`).
 
 use crate::exec::kernel::{dense_apply_banded, dense_weights_banded, Geometry};
+use crate::ir::program::{ObservableKind, Stat};
+use crate::ir::tape::ObsSlot;
+use num_complex::Complex64 as C;
 
 /// How many diagonals off the main one an operator matrix (`c x c`) reaches: 1 for `x_phi`,
 /// 2 for its square, 0 for `n`. Entries further out are never read.
@@ -22,9 +25,6 @@ fn band_of(o: &[C], c: usize) -> usize {
         .max()
         .unwrap_or(0)
 }
-use crate::ir::program::{ObservableKind, Stat};
-use crate::ir::tape::ObsSlot;
-use num_complex::Complex64 as C;
 
 /// The one-mode matrix of an operator term, row-major `c x c`.
 pub fn operator(kind: ObservableKind, squared: bool, c: usize) -> Vec<C> {

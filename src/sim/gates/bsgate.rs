@@ -48,7 +48,7 @@ fn phase(phi: f64, table: &SectorTable, out: &mut [C]) {
 /// Sector data of BSgate(theta, phi) (table of kind `Sum`): the real recurrence for
 /// BS(theta, 0), then the phases `e^{i phi (n - q)}`.
 pub fn matrix(theta: f64, phi: f64, table: &SectorTable, out: &mut [C]) {
-    passive::matrix_real(&real_w(theta), None, table, out, None);
+    passive::matrix_real(&real_w(theta), table, out);
     phase(phi, table, out);
 }
 
@@ -56,13 +56,7 @@ pub fn matrix(theta: f64, phi: f64, table: &SectorTable, out: &mut [C]) {
 /// derivative in closed form (`dU/dphi = i [N_1, U]`, the executor's reverse pass) needs.
 pub fn d_matrix_theta(theta: f64, phi: f64, table: &SectorTable, u: &mut [C], d_theta: &mut [C]) {
     let (s, c) = theta.sin_cos();
-    passive::matrix_real(
-        &real_w(theta),
-        Some(&[[-s, -c], [c, -s]]),
-        table,
-        u,
-        Some(&mut *d_theta),
-    );
+    passive::matrix_real_with_grad(&real_w(theta), &[[-s, -c], [c, -s]], table, u, d_theta);
     phase(phi, table, u);
     phase(phi, table, d_theta);
 }

@@ -54,8 +54,10 @@ fn inv_sqrt_table() -> &'static [f64] {
 
 /// Runs `f` on the table `ph[c - 1 + k] = e^{i phi k}`, `k = -(c-1) ..= c-1` (negative `k` as
 /// conjugates; `k = 0` ends as `1 - 0i`, the conjugate written last), kept per thread for the
-/// last `(phi, c)`: the executor's encoding Dgates rebuild with the same phase at every
-/// call, and the `c` sine-cosine pairs would cost more than the Dgate recurrence itself.
+/// last `(phi, c)`: a circuit that rebuilds a phased Dgate or BSgate with the same phase (the
+/// reference simulator at every call) pays the `c` sine-cosine pairs, which cost more than
+/// the Dgate recurrence itself, once. The executor splits phases off (`exec::gates::GateDef::
+/// real_phase`) and builds these gates at phase 0, which skips the table.
 pub(crate) fn with_phase_table<R>(phi: f64, c: usize, f: impl FnOnce(&[C]) -> R) -> R {
     thread_local! {
         static TABLE: std::cell::RefCell<(u64, Vec<C>)> =

@@ -90,33 +90,34 @@ fn build(w: &W2, dws: &[W2], t: &SectorTable, out: &mut [C], douts: &mut [&mut [
     }
 }
 
-/// Sector data of a passive gate with a *real* mode matrix `w` (e.g. BSgate at phi = 0),
-/// and optionally its derivative for the real direction `dw`: the same recurrences in real
-/// arithmetic, written into the real parts of `out` / `dout` (imaginary parts zeroed).
-pub fn matrix_real(
-    w: &[[f64; 2]; 2],
-    dw: Option<&[[f64; 2]; 2]>,
-    t: &SectorTable,
-    out: &mut [C],
-    mut dout: Option<&mut [C]>,
-) {
+/// The recurrences' start, shared by [`matrix_real`] and [`matrix_real_with_grad`]: the
+/// sector checks, `out[0] = 1` and the square-root tables (`None` for an empty table).
+fn real_start(t: &SectorTable, out: &mut [C]) -> Option<super::SqrtTables> {
     assert_eq!(t.kind, SectorKind::Sum, "passive gates use n0+n1 sectors");
     assert_eq!(out.len(), t.total);
     if t.total == 0 {
-        return;
+        return None;
     }
-    let tabs = super::SqrtTables::new(2 * t.cutoff);
-    let (sqt, isqt) = (tabs.sqrt(), tabs.inv_sqrt());
     out[0] = C::new(1.0, 0.0);
-    if let Some(d) = dout.as_deref_mut() {
-        assert_eq!(d.len(), t.total);
-        d[0] = ZERO;
-    }
-    if dout.is_none() {
-        return matrix_real_values(w, t, sqt, isqt, out);
-    }
-    let zero = [[0.0; 2]; 2];
-    let dw = dw.unwrap_or(&zero);
+    Some(super::SqrtTables::new(2 * t.cutoff))
+}
+
+/// Sector data of a passive gate with a *real* mode matrix `w` (e.g. BSgate at phi = 0), and
+/// its derivative for the real direction `dw`: the recurrences of [`matrix`] in real
+/// arithmetic, written into the real parts of `out` / `dout` (imaginary parts zeroed).
+pub fn matrix_real_with_grad(
+    w: &[[f64; 2]; 2],
+    dw: &[[f64; 2]; 2],
+    t: &SectorTable,
+    out: &mut [C],
+    dout: &mut [C],
+) {
+    let Some(tabs) = real_start(t, out) else {
+        return;
+    };
+    let (sqt, isqt) = (tabs.sqrt(), tabs.inv_sqrt());
+    assert_eq!(dout.len(), t.total);
+    dout[0] = ZERO;
     for s in 1..t.sectors.len() {
         let sec = t.sectors[s];
         let prev = t.sectors[s - 1];
@@ -137,41 +138,33 @@ pub fn matrix_real(
                 let n = big_n - m;
                 let idx = sec.start + i * sec.len + j;
                 // rows (m-1, n) and (m, n-1) of the previous sector (absent at the edges)
-                let za_k = if m >= 1 {
-                    Some(prev.start + (m - 1 - prev.n0_lo) * prev.len + pj)
-                } else {
-                    None
-                };
-                let zb_k = if n >= 1 {
-                    Some(prev.start + (m - prev.n0_lo) * prev.len + pj)
-                } else {
-                    None
-                };
-                let za = za_k.map_or(0.0, |k| out[k].re);
-                let zb = zb_k.map_or(0.0, |k| out[k].re);
+                let za_k = (m >= 1).then(|| prev.start + (m - 1 - prev.n0_lo) * prev.len + pj);
+                let zb_k = (n >= 1).then(|| prev.start + (m - prev.n0_lo) * prev.len + pj);
+                let (za, zb) = (
+                    za_k.map_or(0.0, |k| out[k].re),
+                    zb_k.map_or(0.0, |k| out[k].re),
+                );
+                let (dza, dzb) = (
+                    za_k.map_or(0.0, |k| dout[k].re),
+                    zb_k.map_or(0.0, |k| dout[k].re),
+                );
                 let fa = sqt[m];
                 let fb = sqt[n];
                 out[idx] = C::new(ca * za * fa + cb * zb * fb, 0.0);
-                if let Some(d) = dout.as_deref_mut() {
-                    let dza = za_k.map_or(0.0, |k| d[k].re);
-                    let dzb = zb_k.map_or(0.0, |k| d[k].re);
-                    d[idx] = C::new((dca * za + ca * dza) * fa + (dcb * zb + cb * dzb) * fb, 0.0);
-                }
+                dout[idx] = C::new((dca * za + ca * dza) * fa + (dcb * zb + cb * dzb) * fb, 0.0);
             }
         }
     }
 }
 
-/// [`matrix_real`] without derivatives (what `bind_params` builds for every beamsplitter):
-/// the same recurrence, the same products in the same order, without the derivative's
-/// branches in the inner loop.
-fn matrix_real_values(
-    w: &[[f64; 2]; 2],
-    t: &SectorTable,
-    sqt: &[f64],
-    isqt: &[f64],
-    out: &mut [C],
-) {
+/// [`matrix_real_with_grad`] without the derivative (what `bind_params` builds for every
+/// beamsplitter): the same recurrence, the same products in the same order, in a loop of its
+/// own without bounds checks.
+pub fn matrix_real(w: &[[f64; 2]; 2], t: &SectorTable, out: &mut [C]) {
+    let Some(tabs) = real_start(t, out) else {
+        return;
+    };
+    let (sqt, isqt) = (tabs.sqrt(), tabs.inv_sqrt());
     for s in 1..t.sectors.len() {
         let sec = t.sectors[s];
         let prev = t.sectors[s - 1];
@@ -249,8 +242,8 @@ mod tests {
                 vec![ZERO; t.total],
                 vec![ZERO; t.total],
             );
-            matrix_real(&w, None, &t, &mut a, None);
-            matrix_real(&w, Some(&dw), &t, &mut b, Some(&mut d));
+            matrix_real(&w, &t, &mut a);
+            matrix_real_with_grad(&w, &dw, &t, &mut b, &mut d);
             let bits = |v: &[C]| {
                 v.iter()
                     .map(|z| (z.re.to_bits(), z.im.to_bits()))
