@@ -19,8 +19,8 @@
 //!   bands, and `Re <g_out, L E R psi_in> = Re sum L_m A[m, n + b] G[n + b, n] R_n
 //!   W_{g_out psi_in}[m, n]` over `n >= c - b`: `(2 + b) c` dot products of rows against the
 //!   `c^2` of a weights pass, and no derivative matrix;
-//! - a beamsplitter angle, `B = exp(theta G)` with `G = e^{i phi} a b^+ - e^{-i phi} a^+ b`
-//!   (sector kernel, axes `a`, `b`): the same with `G`'s two shifts `(-1, +1)` and `(+1, -1)`
+//! - a beamsplitter angle, `B = exp(theta G)` with `G = a b^+ - a^+ b` (sector kernel, axes
+//!   `a`, `b`; its phase `phi` is always split off as Rgates first): the same with `G`'s two shifts `(-1, +1)` and `(+1, -1)`
 //!   of the photon numbers, `Re <g_in, G psi_in>` on `W_{g_in psi_in}[q, q + d]` for
 //!   `d = (1, -1), (-1, 1)`, and the truncation's correction `E[m, n] = B[m, q] G[q, n]` for
 //!   the states `q` with one photon number `c`, which `G` reaches only from the first and the
@@ -212,7 +212,6 @@ impl ClosedPlan {
         coefs: &mut [C],
     ) {
         let c = self.cutoff;
-        let one = C::new(1.0, 0.0);
         let (l, rest) = tmp.split_at_mut(c);
         let (r, rest) = rest.split_at_mut(c);
         let (up, rest) = rest.split_at_mut(c);
@@ -224,7 +223,6 @@ impl ClosedPlan {
         let mut coefs = coefs;
         for a in &self.args {
             // The gate's own data for a generator: its bands and columns past the cutoff.
-            let mut phase = one;
             if let Source::Own { gate, form } = a.src {
                 let g = &gates[gate];
                 let mut args = [0.0f64; 8];
@@ -237,8 +235,9 @@ impl ClosedPlan {
                         generator(args, c, u, up, down, &mut ext[..band * c])
                     }
                     ClosedForm::Beamsplitter { edges } => {
+                        // Its phase is always split off as Rgates (`GateDef::real_phase`).
+                        debug_assert_eq!(args[1], 0.0, "a beamsplitter phase left unsplit");
                         edges(args, sectors, u, &mut ext[..c * c.saturating_sub(1)]);
-                        phase = C::from_polar(1.0, args[1]);
                     }
                     _ => {}
                 }
@@ -250,7 +249,6 @@ impl ClosedPlan {
                 up,
                 down,
                 ext,
-                phase,
             };
             for &gi in &a.groups {
                 let side = SIDES[(0..3).find(|&s| self.side(s).contains(&gi)).unwrap_or(0)];
@@ -284,11 +282,10 @@ struct Data<'a> {
     l: &'a [C],
     r: &'a [C],
     /// A one-mode generator's bands and columns past the cutoff, or a beamsplitter's edge
-    /// columns (`ext`) and `e^{i phi}` (`phase`).
+    /// columns (`ext`).
     up: &'a [C],
     down: &'a [C],
     ext: &'a [C],
-    phase: C,
 }
 
 /// The coefficients of one argument on group `gr` of `side` (see the module docs), in the
@@ -339,30 +336,31 @@ fn fill_group(src: &Source, side: Side, gr: Group, d: &Data, row: &mut [C]) {
                     *z = d.l[m] * d.ext[(n + band - c) * c + m] * d.up[n] * d.r[n];
                 }
             }
-            // Pairs (q, q + (1, -1)): G[q, n] = e^{i phi} sqrt(n0) sqrt(n1 + 1) from a b^+;
-            // pairs (q, q + (-1, 1)): -e^{-i phi} sqrt(n0 + 1) sqrt(n1) from a^+ b.
+            // At phi = 0 (the executor's beamsplitters, `GateDef::real_phase`): pairs
+            // (q, q + (1, -1)): G[q, n] = sqrt(n0) sqrt(n1 + 1) from a b^+; pairs
+            // (q, q + (-1, 1)): -sqrt(n0 + 1) sqrt(n1) from a^+ b.
             (ClosedForm::Beamsplitter { .. }, Side::InIn, Group::Shift2(d0, _)) => {
                 for (e, z) in row.iter_mut().enumerate() {
                     let (q0, q1) = (e / c, e % c);
                     *z = if d0 > 0 && q0 + 1 < c && q1 >= 1 {
-                        d.phase * (sq(q0 + 1) * sq(q1))
+                        C::new(sq(q0 + 1) * sq(q1), 0.0)
                     } else if d0 < 0 && q0 >= 1 && q1 + 1 < c {
-                        -d.phase.conj() * (sq(q0) * sq(q1 + 1))
+                        C::new(-(sq(q0) * sq(q1 + 1)), 0.0)
                     } else {
                         C::new(0.0, 0.0)
                     };
                 }
             }
             // Per sector N >= c, per row: B[m, (N - c, c)] G[(N - c, c), first] and
-            // B[m, (c, N - c)] G[(c, N - c), last], G = e^{i phi} sqrt(N - c + 1) sqrt(c) and
-            // -e^{-i phi} sqrt(c) sqrt(N - c + 1).
+            // B[m, (c, N - c)] G[(c, N - c), last], G = sqrt(N - c + 1) sqrt(c) and
+            // -sqrt(c) sqrt(N - c + 1) (phi = 0).
             (ClosedForm::Beamsplitter { .. }, Side::OutIn, Group::SectorEdges) => {
                 let mut e = 0;
                 for big_n in c..(2 * c).saturating_sub(1) {
                     let f = sq(big_n - c + 1) * sq(c);
                     for _ in 0..2 * c - 1 - big_n {
-                        row[2 * e] = d.ext[2 * e] * d.phase * f;
-                        row[2 * e + 1] = -d.ext[2 * e + 1] * d.phase.conj() * f;
+                        row[2 * e] = d.ext[2 * e] * f;
+                        row[2 * e + 1] = -d.ext[2 * e + 1] * f;
                         e += 1;
                     }
                 }

@@ -43,10 +43,10 @@ pub enum ClosedForm {
     /// `dU/dtheta = U G` in the untruncated space; `generator` gives `G` and the columns past
     /// the cutoff that the truncated product misses.
     Generator { band: usize, generator: GeneratorFn },
-    /// The angle of a beamsplitter `U = exp(theta G)`, `G = e^{i phi} a b^+ - e^{-i phi} a^+
-    /// b` (args `theta, phi`): `dU/dtheta = U G` in the untruncated space; `edges` gives the
-    /// columns past the cutoff that the truncated product misses
-    /// ([`crate::sim::gates::bsgate::edge_columns`]).
+    /// The angle of a beamsplitter at phase 0 (args `theta, 0`: the executor splits the phase
+    /// off, [`GateDef::real_phase`]), `U = exp(theta G)`, `G = a b^+ - a^+ b`: `dU/dtheta = U
+    /// G` in the untruncated space; `edges` gives the columns past the cutoff that the
+    /// truncated product misses ([`crate::sim::gates::bsgate::edge_columns`]).
     Beamsplitter { edges: EdgeFn },
 }
 

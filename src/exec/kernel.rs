@@ -878,15 +878,19 @@ fn shift2_group(
     }
     for &base in &offs.bases {
         for k0 in lo0..hi0 {
-            let xr = base + k0 * sa;
-            let yr = (base as isize + (k0 as isize + d0) * sa as isize + d1 * sb as isize) as usize;
+            // Offsets of (k0, lo1) in x and of its partner (k0 + d0, lo1 + d1) in y (both in
+            // range: `span`).
+            let x0 = base + k0 * sa + lo1 * sb;
+            let y0 = (base as isize
+                + (k0 as isize + d0) * sa as isize
+                + (lo1 as isize + d1) * sb as isize) as usize;
+            let n = hi1 - lo1;
             let wr = &mut wg[k0 * c + lo1..k0 * c + hi1];
             if sb == 1 {
-                conj_mul_acc(&x[xr + lo1..xr + hi1], &y[yr + lo1..yr + hi1], wr, simd);
+                conj_mul_acc(&x[x0..x0 + n], &y[y0..y0 + n], wr, simd);
             } else {
                 for (t, o) in wr.iter_mut().enumerate() {
-                    let k1 = lo1 + t;
-                    conj_mul_add(o, x[xr + k1 * sb], y[yr + k1 * sb]);
+                    conj_mul_add(o, x[x0 + t * sb], y[y0 + t * sb]);
                 }
             }
         }
