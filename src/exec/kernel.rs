@@ -554,7 +554,7 @@ fn dense_weights_banded_impl(
             for n in m.saturating_sub(band)..(m + band + 1).min(c) {
                 let prow = &pb[n * s..(n + 1) * s];
                 w[m * c + n] += if s >= 8 {
-                    dot_conj(grow, prow)
+                    row_dot(grow, prow, simd)
                 } else {
                     // Too short for lanes (the last axis: s = 1).
                     grow.iter().zip(prow).map(|(x, y)| x.conj() * y).sum()
@@ -607,6 +607,17 @@ unsafe fn cmul_run(src: *const f64, dst: *mut f64, n: usize, d: C, simd: bool) {
         // SAFETY: the caller's guarantees; j + 2 <= n.
         unsafe {
             let (dr, di) = (_mm256_set1_pd(d.re), _mm256_set1_pd(d.im));
+            while j + 4 <= n {
+                let (x0, x1) = (
+                    _mm256_loadu_pd(src.add(2 * j)),
+                    _mm256_loadu_pd(src.add(2 * j + 4)),
+                );
+                let t0 = _mm256_mul_pd(_mm256_permute_pd(x0, 0b0101), di);
+                let t1 = _mm256_mul_pd(_mm256_permute_pd(x1, 0b0101), di);
+                _mm256_storeu_pd(dst.add(2 * j), _mm256_fmaddsub_pd(x0, dr, t0));
+                _mm256_storeu_pd(dst.add(2 * j + 4), _mm256_fmaddsub_pd(x1, dr, t1));
+                j += 4;
+            }
             while j + 2 <= n {
                 let x = _mm256_loadu_pd(src.add(2 * j));
                 let t = _mm256_mul_pd(_mm256_permute_pd(x, 0b0101), di);
@@ -627,9 +638,51 @@ unsafe fn cmul_run(src: *const f64, dst: *mut f64, n: usize, d: C, simd: bool) {
     }
 }
 
+/// `dst[q] = src[q] d[q]` (`conj`: `conj(d[q])`) for `q < d.len()` (`src == dst` allowed), by
+/// the formula of [`cmul1`] as [`cmul_run`], but with a factor per element.
+///
+/// # Safety
+/// `src` and `dst` are valid for `2 d.len()` f64 reads / writes; with `simd` the CPU has AVX2
+/// and FMA.
+#[inline(always)]
+unsafe fn cmul_lanes(src: *const f64, dst: *mut f64, d: &[C], conj: bool, simd: bool) {
+    let n = d.len();
+    let mut j = 0;
+    #[cfg(target_arch = "x86_64")]
+    if simd {
+        use std::arch::x86_64::*;
+        let dp = as_f64(d).as_ptr();
+        // SAFETY: the caller's guarantees; j + 2 <= n.
+        unsafe {
+            let flip = _mm256_set1_pd(if conj { -0.0 } else { 0.0 });
+            while j + 2 <= n {
+                let x = _mm256_loadu_pd(src.add(2 * j));
+                let dv = _mm256_loadu_pd(dp.add(2 * j));
+                let (dr, di) = (
+                    _mm256_movedup_pd(dv),
+                    _mm256_xor_pd(_mm256_permute_pd(dv, 0b1111), flip),
+                );
+                let t = _mm256_mul_pd(_mm256_permute_pd(x, 0b0101), di);
+                _mm256_storeu_pd(dst.add(2 * j), _mm256_fmaddsub_pd(x, dr, t));
+                j += 2;
+            }
+        }
+    }
+    let _ = simd;
+    for (q, &dq) in d.iter().enumerate().skip(j) {
+        // SAFETY: q < n.
+        unsafe {
+            let x = C::new(*src.add(2 * q), *src.add(2 * q + 1));
+            let y = cmul1(x, cj(dq, conj));
+            *dst.add(2 * q) = y.re;
+            *dst.add(2 * q + 1) = y.im;
+        }
+    }
+}
+
 /// `out = diag(d) inp` (`conj`: `diag(conj d)`) on the axis of stride `s`; `inp = None`: in
-/// place on `out`. Each run of equal factors is one [`cmul_run`]: rows of `s` off the last
-/// axis, single entries (at stride `c`, all blocks) on it.
+/// place on `out`. Off the last axis each run of equal factors is one [`cmul_run`] (a row of
+/// `s`); on it each block is one [`cmul_lanes`].
 #[inline(always)]
 fn diag_mul(
     g: &Geometry,
@@ -645,6 +698,15 @@ fn diag_mul(
     let dst = as_f64_mut(&mut out[..len]).as_mut_ptr();
     let src = inp.map_or(dst as *const f64, |x| as_f64(&x[..len]).as_ptr());
     let blocks = len / (c * s);
+    if s == 1 {
+        // The last axis: one factor per element, so each block is one run of `c` lanes.
+        for b in 0..blocks {
+            // SAFETY: the block [2 b c, 2 (b + 1) c) lies in both buffers; on the fast path
+            // the caller runs with AVX2 and FMA.
+            unsafe { cmul_lanes(src.add(2 * b * c), dst.add(2 * b * c), &d[..c], conj, simd) };
+        }
+        return;
+    }
     for (n, &dn) in d[..c].iter().enumerate() {
         let dn = cj(dn, conj);
         for b in 0..blocks {
@@ -766,10 +828,68 @@ fn conj_mul_acc_avx2(a: &[C], b: &[C], out: &mut [C]) -> usize {
     n
 }
 
-/// `sum_j conj(x_j) y_j` of two rows: in lanes when long enough.
+/// [`dot_conj`]'s eight lanes in two AVX2 registers each for `p` and `q` (LLVM's build of
+/// the lane arrays uses four 128-bit ones), the remainder and the final sums as there: the
+/// same bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn dot_conj_avx2(u: &[C], x: &[C]) -> C {
+    use std::arch::x86_64::*;
+    let n = u.len().min(x.len());
+    let (u, x) = (as_f64(&u[..n]), as_f64(&x[..n]));
+    let full = n / 4 * 8;
+    let (mut p0, mut p1, mut q0, mut q1) = (
+        _mm256_setzero_pd(),
+        _mm256_setzero_pd(),
+        _mm256_setzero_pd(),
+        _mm256_setzero_pd(),
+    );
+    for k in (0..full).step_by(8) {
+        // SAFETY: k + 7 < full <= 2 n, the length of both.
+        unsafe {
+            let (a0, a1) = (
+                _mm256_loadu_pd(u.as_ptr().add(k)),
+                _mm256_loadu_pd(u.as_ptr().add(k + 4)),
+            );
+            let (b0, b1) = (
+                _mm256_loadu_pd(x.as_ptr().add(k)),
+                _mm256_loadu_pd(x.as_ptr().add(k + 4)),
+            );
+            p0 = _mm256_fmadd_pd(a0, b0, p0);
+            p1 = _mm256_fmadd_pd(a1, b1, p1);
+            q0 = _mm256_fmadd_pd(a0, _mm256_permute_pd(b0, 0b0101), q0);
+            q1 = _mm256_fmadd_pd(a1, _mm256_permute_pd(b1, 0b0101), q1);
+        }
+    }
+    let (mut p, mut q) = ([0.0f64; 8], [0.0f64; 8]);
+    // SAFETY: p and q hold eight f64 each.
+    unsafe {
+        _mm256_storeu_pd(p.as_mut_ptr(), p0);
+        _mm256_storeu_pd(p.as_mut_ptr().add(4), p1);
+        _mm256_storeu_pd(q.as_mut_ptr(), q0);
+        _mm256_storeu_pd(q.as_mut_ptr().add(4), q1);
+    }
+    let (a, b) = (&u[full..], &x[full..]);
+    for j in 0..a.len().min(b.len()) {
+        p[j] = a[j].mul_add(b[j], p[j]);
+        q[j] = a[j].mul_add(b[j ^ 1], q[j]);
+    }
+    let even = |v: &[f64; 8]| (v[0] + v[2]) + (v[4] + v[6]);
+    let odd = |v: &[f64; 8]| (v[1] + v[3]) + (v[5] + v[7]);
+    C::new(even(&p) + odd(&p), even(&q) - odd(&q))
+}
+
+/// `sum_j conj(x_j) y_j` of two rows: in lanes when long enough (`simd`: [`dot_conj_avx2`],
+/// only where the CPU has AVX2 and FMA).
 #[inline(always)]
-fn row_dot(x: &[C], y: &[C]) -> C {
+fn row_dot(x: &[C], y: &[C], simd: bool) -> C {
     if x.len() >= 8 {
+        #[cfg(target_arch = "x86_64")]
+        if simd {
+            // SAFETY: the caller checked that the CPU has AVX2 and FMA.
+            return unsafe { dot_conj_avx2(x, y) };
+        }
+        let _ = simd;
         dot_conj(x, y)
     } else {
         let mut acc = C::new(0.0, 0.0);
@@ -825,6 +945,11 @@ fn one_axis_group(c: usize, s: usize, gr: Group, x: &[C], y: &[C], wg: &mut [C],
     if c == 0 {
         return;
     }
+    #[cfg(target_arch = "x86_64")]
+    if simd && s == 1 {
+        // SAFETY: the caller checked that the CPU has AVX2 and FMA.
+        return unsafe { last_axis_group_avx2(c, gr, x, y, wg) };
+    }
     let block = c * s;
     for (xb, yb) in x.chunks_exact(block).zip(y.chunks_exact(block)) {
         match gr {
@@ -840,7 +965,7 @@ fn one_axis_group(c: usize, s: usize, gr: Group, x: &[C], y: &[C], wg: &mut [C],
                 } else {
                     for k in lo..hi {
                         let n = (k as isize + d) as usize;
-                        wg[k] += row_dot(&xb[k * s..(k + 1) * s], &yb[n * s..(n + 1) * s]);
+                        wg[k] += row_dot(&xb[k * s..(k + 1) * s], &yb[n * s..(n + 1) * s], simd);
                     }
                 }
             }
@@ -849,11 +974,92 @@ fn one_axis_group(c: usize, s: usize, gr: Group, x: &[C], y: &[C], wg: &mut [C],
                     axpy_conj(yb[n], xb, wg);
                 } else {
                     for (m, o) in wg.iter_mut().enumerate() {
-                        *o += row_dot(&xb[m * s..(m + 1) * s], &yb[n * s..(n + 1) * s]);
+                        *o += row_dot(&xb[m * s..(m + 1) * s], &yb[n * s..(n + 1) * s], simd);
                     }
                 }
             }
             _ => {}
+        }
+    }
+}
+
+/// [`one_axis_group`] on the last axis with AVX2 + FMA: up to eight lanes of the group at a time
+/// accumulated in registers over all blocks, instead of through `wg` per block. Each entry
+/// takes the same fused multiply-adds in the same (block) order: [`conj_mul_acc`]'s for a
+/// diagonal, [`axpy_conj`]'s for a column.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn last_axis_group_avx2(c: usize, gr: Group, x: &[C], y: &[C], wg: &mut [C]) {
+    use std::arch::x86_64::*;
+    let blocks = x.len().min(y.len()) / c;
+    let (lo, hi, d) = match gr {
+        Group::Diag(d) => {
+            let (lo, hi) = span(c, d);
+            (lo, hi, d)
+        }
+        Group::Col(_) => (0, c, 0),
+        _ => return,
+    };
+    let wg = &mut wg[..hi];
+    let (xf, yf) = (as_f64(&x[..blocks * c]), as_f64(&y[..blocks * c]));
+    let sign = _mm256_set_pd(-0.0, 0.0, -0.0, 0.0);
+    let vend = lo + (hi - lo) / 2 * 2;
+    let mut k = lo;
+    while k < vend {
+        let q = ((vend - k) / 2).min(4);
+        let mut acc = [_mm256_setzero_pd(); 4];
+        let wp = as_f64_mut(&mut wg[k..k + 2 * q]).as_mut_ptr();
+        // SAFETY (all pointer accesses below): lanes k..k + 2 q < hi of block b, and of the
+        // partner lanes k + d.. (in range: `span`), lie in x, y and wg.
+        unsafe {
+            for (v, a) in acc.iter_mut().enumerate().take(q) {
+                *a = _mm256_loadu_pd(wp.add(4 * v));
+            }
+            for b in 0..blocks {
+                let xp = xf.as_ptr().add(2 * (b * c + k));
+                match gr {
+                    Group::Col(n) => {
+                        let a = y[b * c + n];
+                        let direct = _mm256_set_pd(-a.re, a.re, -a.re, a.re);
+                        let swapped = _mm256_set1_pd(a.im);
+                        for (v, s) in acc.iter_mut().enumerate().take(q) {
+                            let u = _mm256_loadu_pd(xp.add(4 * v));
+                            let inner = _mm256_fmadd_pd(swapped, _mm256_permute_pd(u, 0b0101), *s);
+                            *s = _mm256_fmadd_pd(direct, u, inner);
+                        }
+                    }
+                    _ => {
+                        let yp = yf.as_ptr().add(2 * (b * c + k)).offset(2 * d);
+                        for (v, s) in acc.iter_mut().enumerate().take(q) {
+                            let (xv, yv) = (
+                                _mm256_loadu_pd(xp.add(4 * v)),
+                                _mm256_loadu_pd(yp.add(4 * v)),
+                            );
+                            let re = _mm256_movedup_pd(xv);
+                            let im = _mm256_xor_pd(_mm256_permute_pd(xv, 0b1111), sign);
+                            let inner = _mm256_fmadd_pd(im, _mm256_permute_pd(yv, 0b0101), *s);
+                            *s = _mm256_fmadd_pd(re, yv, inner);
+                        }
+                    }
+                }
+            }
+            for (v, a) in acc.iter().enumerate().take(q) {
+                _mm256_storeu_pd(wp.add(4 * v), *a);
+            }
+        }
+        k += 2 * q;
+    }
+    for (k, o) in wg.iter_mut().enumerate().take(hi).skip(vend) {
+        for b in 0..blocks {
+            let u = x[b * c + k];
+            match gr {
+                Group::Col(n) => {
+                    let a = y[b * c + n];
+                    o.re = a.re.mul_add(u.re, a.im.mul_add(u.im, o.re));
+                    o.im = (-a.re).mul_add(u.im, a.im.mul_add(u.re, o.im));
+                }
+                _ => conj_mul_add(o, u, y[((b * c + k) as isize + d) as usize]),
+            }
         }
     }
 }
@@ -1354,6 +1560,11 @@ mod tests {
             .collect()
     }
 
+    /// The exact bits of a complex vector, to compare builds.
+    fn bits(v: &[C]) -> Vec<(u64, u64)> {
+        v.iter().map(|z| (z.re.to_bits(), z.im.to_bits())).collect()
+    }
+
     /// Index digits of flat index `i`.
     fn digits(g: &Geometry, i: usize) -> Vec<usize> {
         (0..g.axes).map(|a| (i / g.stride(a)) % g.c).collect()
@@ -1451,11 +1662,6 @@ mod tests {
         let mut pre = vec![C::new(0.0, 0.0); sector_real_prepared_len(t)];
         sector_real_prepare(t, real, &mut pre);
         let mut ks = vec![C::new(0.0, 0.0); dense_scratch_len(len, t.c)];
-        let bits = |v: &[C]| {
-            v.iter()
-                .map(|z| (z.re.to_bits(), z.im.to_bits()))
-                .collect::<Vec<_>>()
-        };
         for adjoint in [false, true] {
             let (mut a, mut b, mut want) = (
                 vec![C::new(0.0, 0.0); len],
@@ -1493,6 +1699,49 @@ mod tests {
             .collect();
         let inp = rnd(&mut r, g.len);
         assert_real_sector_kernel(&t, &offs, g.len, &real, &inp);
+    }
+
+    /// The AVX2 builds of the group weights (register accumulation on the last axis, AVX2 row
+    /// dot products off it), the banded weights and the phase passes give the baseline's bits
+    /// at cutoffs with eight-lane rows and odd tails.
+    #[test]
+    fn simd_group_weights_and_phase_passes_match_the_baseline_bits() {
+        let mut r = ChaCha8Rng::seed_from_u64(11);
+        for c in [9, 16] {
+            let g = Geometry::new(c, 3);
+            let (x, y) = (rnd(&mut r, g.len), rnd(&mut r, g.len));
+            let d = rnd(&mut r, c);
+            let groups = [
+                Group::Diag(0),
+                Group::Diag(-1),
+                Group::Diag(2),
+                Group::Col(c - 1),
+                Group::Col(0),
+            ];
+            for s in [1, c, c * c] {
+                let (mut fast, mut base) =
+                    (vec![C::new(0.0, 0.0); 5 * c], vec![C::new(0.0, 0.0); 5 * c]);
+                group_weights(&g, s, None, &groups, &x, &y, &mut fast);
+                group_weights_impl(&g, s, None, &groups, &x, &y, &mut base, false);
+                assert_eq!(bits(&fast), bits(&base), "group weights c={c} s={s}");
+                let (mut wa, mut wb) =
+                    (vec![C::new(0.0, 0.0); c * c], vec![C::new(0.0, 0.0); c * c]);
+                dense_weights_banded(&g, s, 2, &x, &y, &mut wa);
+                dense_weights_banded_impl(&g, s, 2, &x, &y, &mut wb, false);
+                assert_eq!(bits(&wa), bits(&wb), "banded weights c={c} s={s}");
+                for conj in [false, true] {
+                    let (mut a, mut b) =
+                        (vec![C::new(0.0, 0.0); g.len], vec![C::new(0.0, 0.0); g.len]);
+                    diag_apply(&g, s, &d, conj, &x, &mut a);
+                    diag_apply_impl(&g, s, &d, conj, &x, &mut b, false);
+                    assert_eq!(bits(&a), bits(&b), "diag_apply c={c} s={s} conj={conj}");
+                }
+                let (mut a, mut b) = (x.clone(), x.clone());
+                diag_scale(&g, s, &d, &mut a);
+                diag_scale_impl(&g, s, &d, &mut b, false);
+                assert_eq!(bits(&a), bits(&b), "diag_scale c={c} s={s}");
+            }
+        }
     }
 
     #[test]
@@ -1582,11 +1831,6 @@ mod tests {
     /// (where `mul_add` is libm's correctly rounded `fma`): the same bits.
     #[test]
     fn dispatched_kernels_are_bit_identical_to_baseline_bodies() {
-        let bits = |v: &[C]| {
-            v.iter()
-                .map(|z| (z.re.to_bits(), z.im.to_bits()))
-                .collect::<Vec<_>>()
-        };
         let mut r = ChaCha8Rng::seed_from_u64(11);
         let g = Geometry::new(5, 3);
         let (inp, gout) = (rnd(&mut r, g.len), rnd(&mut r, g.len));
