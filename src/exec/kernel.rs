@@ -569,6 +569,24 @@ fn dense_weights_banded_impl(
 fn dense_apply_banded_impl(g: &Geometry, s: usize, band: usize, m: &[C], inp: &[C], out: &mut [C]) {
     let c = g.c;
     let block = c * s;
+    if s == 1 {
+        // The last axis: each output is one sum, kept in registers, of [`axpy`]'s products in
+        // the same order.
+        for (ib, ob) in inp.chunks_exact(c).zip(out.chunks_exact_mut(c)) {
+            for (r, o) in ob.iter_mut().enumerate() {
+                let mut acc = C::new(0.0, 0.0);
+                for n in r.saturating_sub(band)..(r + band + 1).min(c) {
+                    let (u, v) = (m[r * c + n], ib[n]);
+                    if u != C::new(0.0, 0.0) {
+                        acc.re = u.re.mul_add(v.re, (-u.im).mul_add(v.im, acc.re));
+                        acc.im = u.re.mul_add(v.im, u.im.mul_add(v.re, acc.im));
+                    }
+                }
+                *o = acc;
+            }
+        }
+        return;
+    }
     for (ib, ob) in inp.chunks_exact(block).zip(out.chunks_exact_mut(block)) {
         for r in 0..c {
             let orow = &mut ob[r * s..(r + 1) * s];
@@ -1456,6 +1474,10 @@ macro_rules! dispatch {
         dispatch!(@build $(#[$doc])* $name ($($arg: $ty),*) -> (),
             $imp($($arg,)* true), $imp($($arg,)* false));
     };
+    (simd $(#[$doc:meta])* $name:ident => $imp:ident ( $($arg:ident : $ty:ty),* ) -> $ret:ty) => {
+        dispatch!(@build $(#[$doc])* $name ($($arg: $ty),*) -> $ret,
+            $imp($($arg,)* true), $imp($($arg,)* false));
+    };
     (@build $(#[$doc:meta])* $name:ident ( $($arg:ident : $ty:ty),* ) -> $ret:ty,
      $fast:expr, $slow:expr) => {
         $(#[$doc])*
@@ -1507,7 +1529,7 @@ dispatch!(simd
 dispatch!(
     /// `W[n] = sum conj(gout[..n..]) psi[..n..]`.
     diag_weights => diag_weights_impl(g: &Geometry, s: usize, gout: &[C], psi: &[C], w: &mut [C]));
-dispatch!(
+dispatch!(simd
     /// `Re sum dA ∘ W` (with `conj`: `Re sum conj(dA) ∘ W`): a parameter derivative from weights.
     contract => contract_impl(da: &[C], w: &[C], conj: bool) -> f64);
 
@@ -1523,18 +1545,24 @@ dispatch!(
 /// sums of elementwise fused multiply-adds, even lanes added and odd lanes subtracted (or
 /// added), in a fixed order so results do not depend on the build.
 #[inline(always)]
-fn contract_impl(da: &[C], w: &[C], conj: bool) -> f64 {
+fn contract_impl(da: &[C], w: &[C], conj: bool, simd: bool) -> f64 {
     let n = da.len().min(w.len());
     let (a, b) = (as_f64(&da[..n]), as_f64(&w[..n]));
     let mut p = [0.0f64; 16];
-    let mut ac = a.chunks_exact(16);
-    let mut bc = b.chunks_exact(16);
-    for (x, y) in (&mut ac).zip(&mut bc) {
-        for j in 0..16 {
-            p[j] = x[j].mul_add(y[j], p[j]);
+    let full = n / 8 * 16;
+    #[cfg(target_arch = "x86_64")]
+    if simd {
+        // SAFETY: the caller checked that the CPU has AVX2 and FMA.
+        unsafe { contract_lanes_avx2(&a[..full], &b[..full], &mut p) };
+    }
+    if !simd {
+        for (x, y) in a[..full].chunks_exact(16).zip(b[..full].chunks_exact(16)) {
+            for j in 0..16 {
+                p[j] = x[j].mul_add(y[j], p[j]);
+            }
         }
     }
-    for (j, (x, y)) in ac.remainder().iter().zip(bc.remainder()).enumerate() {
+    for (j, (x, y)) in a[full..].iter().zip(&b[full..]).enumerate() {
         p[j] = x.mul_add(*y, p[j]);
     }
     // Lane sums in a fixed tree: four registers of four lanes, then even and odd lanes.
@@ -1545,6 +1573,32 @@ fn contract_impl(da: &[C], w: &[C], conj: bool) -> f64 {
         even + odd
     } else {
         even - odd
+    }
+}
+
+/// [`contract_impl`]'s sixteen lane sums over whole chunks in four AVX2 registers (LLVM's
+/// build of the lane array uses 128-bit ones): the same fused multiply-adds per lane.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn contract_lanes_avx2(a: &[f64], b: &[f64], p: &mut [f64; 16]) {
+    use std::arch::x86_64::*;
+    let n = a.len().min(b.len()) / 16 * 16;
+    let mut acc = [_mm256_setzero_pd(); 4];
+    for k in (0..n).step_by(16) {
+        for (q, s) in acc.iter_mut().enumerate() {
+            // SAFETY: k + 4 q + 3 < n <= the lengths of a and b.
+            unsafe {
+                let (x, y) = (
+                    _mm256_loadu_pd(a.as_ptr().add(k + 4 * q)),
+                    _mm256_loadu_pd(b.as_ptr().add(k + 4 * q)),
+                );
+                *s = _mm256_fmadd_pd(x, y, *s);
+            }
+        }
+    }
+    for (q, s) in acc.iter().enumerate() {
+        // SAFETY: 4 q + 3 < 16.
+        unsafe { _mm256_storeu_pd(p.as_mut_ptr().add(4 * q), *s) };
     }
 }
 
@@ -1702,7 +1756,7 @@ mod tests {
     }
 
     /// The AVX2 builds of the group weights (register accumulation on the last axis, AVX2 row
-    /// dot products off it), the banded weights and the phase passes give the baseline's bits
+    /// dot products off it), their contraction, the banded weights and the phase passes give the baseline's bits
     /// at cutoffs with eight-lane rows and odd tails.
     #[test]
     fn simd_group_weights_and_phase_passes_match_the_baseline_bits() {
@@ -1724,6 +1778,13 @@ mod tests {
                 group_weights(&g, s, None, &groups, &x, &y, &mut fast);
                 group_weights_impl(&g, s, None, &groups, &x, &y, &mut base, false);
                 assert_eq!(bits(&fast), bits(&base), "group weights c={c} s={s}");
+                for conj in [false, true] {
+                    let (got, want) = (
+                        contract(&fast, &x, conj),
+                        contract_impl(&fast, &x, conj, false),
+                    );
+                    assert_eq!(got.to_bits(), want.to_bits(), "contract c={c} conj={conj}");
+                }
                 let (mut wa, mut wb) =
                     (vec![C::new(0.0, 0.0); c * c], vec![C::new(0.0, 0.0); c * c]);
                 dense_weights_banded(&g, s, 2, &x, &y, &mut wa);
@@ -1851,7 +1912,7 @@ mod tests {
                 sector_apply_transposed_impl(&t, &offs, &data, !conj, &gout, &mut b, &mut ks2);
                 assert_eq!(bits(&a), bits(&b));
                 let contracted = contract(&data, &inp[..t.data_len], conj);
-                let baseline = contract_impl(&data, &inp[..t.data_len], conj);
+                let baseline = contract_impl(&data, &inp[..t.data_len], conj, false);
                 assert_eq!(contracted.to_bits(), baseline.to_bits());
             }
             let (mut wa, mut wb) = (
