@@ -116,6 +116,8 @@ pub(crate) struct ClosedPlan {
     /// group's length.
     pub coef_at: usize,
     pub cutoff: usize,
+    /// `sqrt(n)` for `n <= c`, made once: the beamsplitter's generator entries.
+    sqrt: Vec<f64>,
 }
 
 impl ClosedPlan {
@@ -170,6 +172,7 @@ impl ClosedPlan {
             right,
             coef_at,
             cutoff: c,
+            sqrt: (0..=c).map(|n| (n as f64).sqrt()).collect(),
         }
     }
 
@@ -244,6 +247,7 @@ impl ClosedPlan {
             }
             let data = Data {
                 c,
+                sqrt: &self.sqrt,
                 l,
                 r,
                 up,
@@ -278,6 +282,8 @@ pub(crate) fn scratch_len(c: usize) -> usize {
 /// What the coefficients of one argument are made from.
 struct Data<'a> {
     c: usize,
+    /// `sqrt(n)`, `n <= c`.
+    sqrt: &'a [f64],
     /// Products of the left and right diagonal factors.
     l: &'a [C],
     r: &'a [C],
@@ -294,7 +300,7 @@ fn fill_group(src: &Source, side: Side, gr: Group, d: &Data, row: &mut [C]) {
     let c = d.c;
     let ih = |h: f64| C::new(0.0, h);
     row.fill(C::new(0.0, 0.0));
-    let sq = |n: usize| (n as f64).sqrt();
+    let sq = |n: usize| d.sqrt[n];
     match (*src, side, gr) {
         // A diagonal factor `exp(i theta h(N))`: the gate's own, or fused on either side.
         (Source::Left(h), Side::OutOut, Group::Diag(0))
