@@ -368,22 +368,31 @@ pub fn dense_adjoint(
 /// reals) off the last axis, `E^T` with every entry twice (`2 c^2` reals, see
 /// [`gemm_rb`]) on it.
 pub fn real_layout(c: usize, s: usize, a: &[f64], step: usize, adjoint: bool, out: &mut [f64]) {
-    let e = |i: usize, j: usize| {
-        let (i, j) = if adjoint { (j, i) } else { (i, j) };
-        a[(i * c + j) * step]
-    };
-    if s == 1 {
-        for p in 0..c {
-            for q in 0..c {
-                let v = e(q, p);
-                out[p * 2 * c + 2 * q] = v;
-                out[p * 2 * c + 2 * q + 1] = v;
-            }
-        }
+    let n = c * c;
+    if n == 0 {
+        return;
+    }
+    assert!(step >= 1 && a.len() > (n - 1) * step);
+    let wide = if s == 1 { 2 } else { 1 };
+    let out = &mut out[..wide * n];
+    // The strides of `a` along the layout's rows and columns: `A` row-major, read transposed
+    // for `E = A^T` and for `E^T` on the last axis (both for `(A^T)^T`).
+    let transposed = adjoint != (s == 1);
+    let (row, col) = if transposed {
+        (step, c * step)
     } else {
-        for i in 0..c {
-            for j in 0..c {
-                out[i * c + j] = e(i, j);
+        (c * step, step)
+    };
+    for (i, orow) in out.chunks_exact_mut(wide * c).enumerate() {
+        for j in 0..c {
+            // SAFETY: i, j < c, so the index is at most (n - 1) step < a.len() (asserted).
+            let v = unsafe { *a.get_unchecked(i * row + j * col) };
+            if s == 1 {
+                // Every entry twice on the last axis (see [`gemm_rb`]).
+                orow[2 * j] = v;
+                orow[2 * j + 1] = v;
+            } else {
+                orow[j] = v;
             }
         }
     }
