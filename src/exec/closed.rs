@@ -346,15 +346,15 @@ fn fill_group(src: &Source, side: Side, gr: Group, d: &Data, row: &mut [C]) {
             // (q, q + (1, -1)): G[q, n] = sqrt(n0) sqrt(n1 + 1) from a b^+; pairs
             // (q, q + (-1, 1)): -sqrt(n0 + 1) sqrt(n1) from a^+ b.
             (ClosedForm::Beamsplitter { .. }, Side::InIn, Group::Shift2(d0, _)) => {
-                for (e, z) in row.iter_mut().enumerate() {
-                    let (q0, q1) = (e / c, e % c);
-                    *z = if d0 > 0 && q0 + 1 < c && q1 >= 1 {
-                        C::new(sq(q0 + 1) * sq(q1), 0.0)
-                    } else if d0 < 0 && q0 >= 1 && q1 + 1 < c {
-                        C::new(-(sq(q0) * sq(q1 + 1)), 0.0)
-                    } else {
-                        C::new(0.0, 0.0)
-                    };
+                // Entry q0 c + q1; the rest of the row stays 0.
+                for (q0, zr) in row.chunks_exact_mut(c.max(1)).enumerate() {
+                    for (q1, z) in zr.iter_mut().enumerate() {
+                        if d0 > 0 && q0 + 1 < c && q1 >= 1 {
+                            *z = C::new(sq(q0 + 1) * sq(q1), 0.0);
+                        } else if d0 < 0 && q0 >= 1 && q1 + 1 < c {
+                            *z = C::new(-(sq(q0) * sq(q1 + 1)), 0.0);
+                        }
+                    }
                 }
             }
             // Per sector N >= c, per row: B[m, (N - c, c)] G[(N - c, c), first] and

@@ -832,6 +832,7 @@ fn conj_mul_acc(a: &[C], b: &[C], out: &mut [C], simd: bool) {
 /// The pairs of elements of [`conj_mul_acc`] on AVX2 + FMA; returns how many elements it did.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
+#[inline]
 fn conj_mul_acc_avx2(a: &[C], b: &[C], out: &mut [C]) -> usize {
     use std::arch::x86_64::*;
     let n = (a.len().min(b.len()).min(out.len()) / 2) * 2;
@@ -860,6 +861,7 @@ fn conj_mul_acc_avx2(a: &[C], b: &[C], out: &mut [C]) -> usize {
 /// same bits.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
+#[inline]
 fn dot_conj_avx2(u: &[C], x: &[C]) -> C {
     use std::arch::x86_64::*;
     let n = u.len().min(x.len());
@@ -1016,6 +1018,7 @@ fn one_axis_group(c: usize, s: usize, gr: Group, x: &[C], y: &[C], wg: &mut [C],
 /// diagonal, [`axpy_conj`]'s for a column.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
+#[inline]
 fn last_axis_group_avx2(c: usize, gr: Group, x: &[C], y: &[C], wg: &mut [C]) {
     use std::arch::x86_64::*;
     let blocks = x.len().min(y.len()) / c;
@@ -1279,19 +1282,25 @@ pub fn sector_real_prepare(table: &SectorTable, b: &[C], out: &mut [C]) {
         let pad = size.div_ceil(8) * 8;
         let blk = &b[doff..doff + size * size];
         let (fb, ab) = (&mut fwd[ro..ro + size * pad], &mut adj[ro..ro + size * pad]);
-        // Row i of B is entry i of B's columns and column i of B^T: read each row once.
-        for (i, row) in blk.chunks_exact(size).enumerate() {
-            for (j, z) in row.iter().enumerate() {
-                fb[j * pad + i] = z.re;
-            }
-            for (a, z) in ab[i * pad..i * pad + size].iter_mut().zip(row) {
-                *a = z.re;
-            }
-        }
-        // The padding rows of each column.
+        // Column j of B^T is row j of B; column j of B is read down B's rows. Each column is
+        // written whole, its padding rows as zeros.
         for j in 0..size {
-            fb[j * pad + size..(j + 1) * pad].fill(0.0);
-            ab[j * pad + size..(j + 1) * pad].fill(0.0);
+            let (fcol, acol) = (
+                &mut fb[j * pad..(j + 1) * pad],
+                &mut ab[j * pad..(j + 1) * pad],
+            );
+            for i in 0..size {
+                // SAFETY: i, j < size <= pad, so i size + j and j size + i < size^2 =
+                // blk.len(), and i < pad = fcol.len() = acol.len().
+                unsafe {
+                    *fcol.get_unchecked_mut(i) = blk.get_unchecked(i * size + j).re;
+                    *acol.get_unchecked_mut(i) = blk.get_unchecked(j * size + i).re;
+                }
+            }
+            for i in size..pad {
+                fcol[i] = 0.0;
+                acol[i] = 0.0;
+            }
         }
     }
 }
@@ -1336,6 +1345,7 @@ fn real_tile<const Q: usize>(
 /// the same order.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
+#[inline]
 fn real_tile_avx2<const Q: usize>(
     blk: &[f64],
     pad: usize,
@@ -1589,6 +1599,7 @@ fn contract_impl(da: &[C], w: &[C], conj: bool, simd: bool) -> f64 {
 /// build of the lane array uses 128-bit ones): the same fused multiply-adds per lane.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
+#[inline]
 fn contract_lanes_avx2(a: &[f64], b: &[f64], p: &mut [f64; 16]) {
     use std::arch::x86_64::*;
     let n = a.len().min(b.len()) / 16 * 16;
