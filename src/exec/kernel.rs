@@ -197,7 +197,13 @@ fn dot_conj(u: &[C], x: &[C]) -> C {
             q[j] = a[j].mul_add(b[j ^ 1], q[j]);
         }
     }
-    let (a, b) = (uc.remainder(), xc.remainder());
+    dot_conj_tail(p, q, uc.remainder(), xc.remainder())
+}
+
+/// [`dot_conj`]'s last, partial chunk `a`, `b` and its final sums, from the lane sums `p`,
+/// `q` of the whole chunks: shared by its builds, so they agree bit for bit.
+#[inline(always)]
+fn dot_conj_tail(mut p: [f64; 8], mut q: [f64; 8], a: &[f64], b: &[f64]) -> C {
     for j in 0..a.len().min(b.len()) {
         p[j] = a[j].mul_add(b[j], p[j]);
         q[j] = a[j].mul_add(b[j ^ 1], q[j]);
@@ -579,16 +585,14 @@ fn dense_apply_banded_impl(g: &Geometry, s: usize, band: usize, m: &[C], inp: &[
     let c = g.c;
     let block = c * s;
     if s == 1 {
-        // The last axis: each output is one sum, kept in registers, of [`axpy`]'s products in
-        // the same order.
+        // The last axis: each output is one sum, kept in a register, of the same `axpy`s.
         for (ib, ob) in inp.chunks_exact(c).zip(out.chunks_exact_mut(c)) {
             for (r, o) in ob.iter_mut().enumerate() {
                 let mut acc = C::new(0.0, 0.0);
                 for n in r.saturating_sub(band)..(r + band + 1).min(c) {
-                    let (u, v) = (m[r * c + n], ib[n]);
+                    let u = m[r * c + n];
                     if u != C::new(0.0, 0.0) {
-                        acc.re = u.re.mul_add(v.re, (-u.im).mul_add(v.im, acc.re));
-                        acc.im = u.re.mul_add(v.im, u.im.mul_add(v.re, acc.im));
+                        axpy(u, &ib[n..n + 1], std::slice::from_mut(&mut acc));
                     }
                 }
                 *o = acc;
@@ -857,8 +861,7 @@ fn conj_mul_acc_avx2(a: &[C], b: &[C], out: &mut [C]) -> usize {
 }
 
 /// [`dot_conj`]'s eight lanes in two AVX2 registers each for `p` and `q` (LLVM's build of
-/// the lane arrays uses four 128-bit ones), the remainder and the final sums as there: the
-/// same bits.
+/// the lane arrays uses four 128-bit ones), then its [`dot_conj_tail`]: the same bits.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[inline]
@@ -898,14 +901,7 @@ fn dot_conj_avx2(u: &[C], x: &[C]) -> C {
         _mm256_storeu_pd(q.as_mut_ptr(), q0);
         _mm256_storeu_pd(q.as_mut_ptr().add(4), q1);
     }
-    let (a, b) = (&u[full..], &x[full..]);
-    for j in 0..a.len().min(b.len()) {
-        p[j] = a[j].mul_add(b[j], p[j]);
-        q[j] = a[j].mul_add(b[j ^ 1], q[j]);
-    }
-    let even = |v: &[f64; 8]| (v[0] + v[2]) + (v[4] + v[6]);
-    let odd = |v: &[f64; 8]| (v[1] + v[3]) + (v[5] + v[7]);
-    C::new(even(&p) + odd(&p), even(&q) - odd(&q))
+    dot_conj_tail(p, q, &u[full..], &x[full..])
 }
 
 /// `sum_j conj(x_j) y_j` of two rows: in lanes when long enough (`simd`: [`dot_conj_avx2`],
@@ -1083,11 +1079,11 @@ fn last_axis_group_avx2(c: usize, gr: Group, x: &[C], y: &[C], wg: &mut [C]) {
         for b in 0..blocks {
             let u = x[b * c + k];
             match gr {
-                Group::Col(n) => {
-                    let a = y[b * c + n];
-                    o.re = a.re.mul_add(u.re, a.im.mul_add(u.im, o.re));
-                    o.im = (-a.re).mul_add(u.im, a.im.mul_add(u.re, o.im));
-                }
+                Group::Col(n) => axpy_conj(
+                    y[b * c + n],
+                    std::slice::from_ref(&u),
+                    std::slice::from_mut(o),
+                ),
                 _ => conj_mul_add(o, u, y[((b * c + k) as isize + d) as usize]),
             }
         }
@@ -1569,16 +1565,20 @@ fn contract_impl(da: &[C], w: &[C], conj: bool, simd: bool) -> f64 {
     let (a, b) = (as_f64(&da[..n]), as_f64(&w[..n]));
     let mut p = [0.0f64; 16];
     let full = n / 8 * 16;
+    let mut done = 0;
     #[cfg(target_arch = "x86_64")]
     if simd {
         // SAFETY: the caller checked that the CPU has AVX2 and FMA.
         unsafe { contract_lanes_avx2(&a[..full], &b[..full], &mut p) };
+        done = full;
     }
-    if !simd {
-        for (x, y) in a[..full].chunks_exact(16).zip(b[..full].chunks_exact(16)) {
-            for j in 0..16 {
-                p[j] = x[j].mul_add(y[j], p[j]);
-            }
+    let _ = simd;
+    for (x, y) in a[done..full]
+        .chunks_exact(16)
+        .zip(b[done..full].chunks_exact(16))
+    {
+        for j in 0..16 {
+            p[j] = x[j].mul_add(y[j], p[j]);
         }
     }
     for (j, (x, y)) in a[full..].iter().zip(&b[full..]).enumerate() {
@@ -1821,6 +1821,35 @@ mod tests {
                 diag_scale(&g, s, &d, &mut a);
                 diag_scale_impl(&g, s, &d, &mut b, false);
                 assert_eq!(bits(&a), bits(&b), "diag_scale c={c} s={s}");
+            }
+        }
+    }
+
+    /// The banded map on the last axis (one sum per output in a register) gives the bits of
+    /// the row form it replaced: an `axpy` of each nonzero band entry into the output, in
+    /// order from 0, with the band's zeros skipped.
+    #[test]
+    fn banded_map_on_the_last_axis_keeps_the_row_form_bits() {
+        let mut r = ChaCha8Rng::seed_from_u64(13);
+        for c in [5, 16] {
+            let g = Geometry::new(c, 2);
+            let inp = rnd(&mut r, g.len);
+            let mut m = rnd(&mut r, c * c);
+            m[c + 1] = C::new(0.0, 0.0);
+            for band in [1, 2] {
+                let mut got = vec![C::new(0.0, 0.0); g.len];
+                dense_apply_banded(&g, 1, band, &m, &inp, &mut got);
+                let mut want = vec![C::new(0.0, 0.0); g.len];
+                for (ib, ob) in inp.chunks_exact(c).zip(want.chunks_exact_mut(c)) {
+                    for row in 0..c {
+                        for n in row.saturating_sub(band)..(row + band + 1).min(c) {
+                            if m[row * c + n] != C::new(0.0, 0.0) {
+                                axpy(m[row * c + n], &ib[n..n + 1], &mut ob[row..row + 1]);
+                            }
+                        }
+                    }
+                }
+                assert_eq!(bits(&got), bits(&want), "c={c} band={band}");
             }
         }
     }
