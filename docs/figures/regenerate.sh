@@ -2,7 +2,7 @@
 # Regenerates the figures and tables in docs/figures/ from fresh `cvc train` runs:
 #   bash docs/figures/regenerate.sh            # classical 2-8-2 baseline (about 1 min on 2 cores)
 #   QUANTUM=1 bash docs/figures/regenerate.sh  # also the two photonic setups (20 agents each:
-#                                              # ~36 minutes on 2 cores; QUANTUM_AGENTS=N for fewer)
+#                                              # ~25 minutes on 2 cores; QUANTUM_AGENTS=N for fewer)
 # Training is deterministic for a given --seed (independent of --jobs), so the figures come back
 # identical. Run directories go to $RUNS (default runs/reproduction, not committed).
 set -euo pipefail
