@@ -215,28 +215,37 @@ impl Circuit {
                 }
                 std::mem::swap(&mut self.g, &mut self.g2);
             }
-            if p > 0 {
+            // The prefix back to its first kernel that takes derivatives: no kernel before
+            // that one reads a cotangent (none at all: not even the mode cotangents).
+            let takes = |i: usize| {
+                let gate = &self.gates[self.kernels[i].gate];
+                gate.need_grad && (!gate.input_dep || self.input_derivs)
+            };
+            let first = (0..p).find(|&i| takes(i)).unwrap_or(p);
+            if first < p {
                 // psi = v_0 ⊗ ... ⊗ v_{M-1}: Re <g, dpsi> = sum_k Re <g_k, dv_k> with
                 // g_k[n] = sum over the other digits of g[..n..] prod_{j != k} conj(v_j[..]).
                 let c = self.cutoff;
                 let pre = &mut self.prefix;
                 mode_cotangents(&self.geom, &pre.v, &self.g, &mut pre.g);
-                for i in (0..p).rev() {
+                for i in (first..p).rev() {
                     let k = self.kernels[i];
                     let gate = &self.gates[k.gate];
                     let md = gate.modes[0];
                     let shape = one_axis(k.shape);
                     let gm = &mut pre.g[md * c..(md + 1) * c];
                     let psi_in = &pre.kept[i * c..(i + 1) * c];
-                    if gate.need_grad && (!gate.input_dep || self.input_derivs) {
+                    if takes(i) {
                         let w = &mut self.w[..gate.len];
                         kernel_weights(&pre.geom, &self.tables, shape, gm, psi_in, w, &mut self.ks);
                         add_arg_derivs(gate, &self.mats, w, k.conj, &mut self.adj);
                     }
-                    let m = &self.mats[gate.u..gate.u + gate.len];
-                    let (tmp, ks) = (&mut pre.tmp, &mut self.ks);
-                    kernel_adjoint(&pre.geom, &self.tables, shape, m, k.conj, gm, tmp, ks);
-                    gm.copy_from_slice(&pre.tmp);
+                    if i > first {
+                        let m = &self.mats[gate.u..gate.u + gate.len];
+                        let (tmp, ks) = (&mut pre.tmp, &mut self.ks);
+                        kernel_adjoint(&pre.geom, &self.tables, shape, m, k.conj, gm, tmp, ks);
+                        gm.copy_from_slice(&pre.tmp);
+                    }
                 }
             }
         }

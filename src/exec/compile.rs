@@ -254,6 +254,10 @@ pub(crate) struct Prefix {
     pub v: Vec<C>,
     /// Input vector of each prefix kernel (kept for the weights), `len * c`.
     pub kept: Vec<C>,
+    /// Leading prefix kernels that do not depend on the input: `bind_params` runs them once
+    /// (their kept vectors stay), leaving the mode vectors `v_fixed` the forward starts from.
+    pub fixed: usize,
+    pub v_fixed: Vec<C>,
     /// Mode cotangents `g_k` (reverse), `modes * c`, and a scratch vector of `c`.
     pub g: Vec<C>,
     pub tmp: Vec<C>,
@@ -678,6 +682,11 @@ impl Circuit {
         let prefix = Prefix {
             len: prefix_len,
             geom: Geometry::new(c, 1),
+            fixed: kernels[..prefix_len]
+                .iter()
+                .take_while(|k| !gates_v[k.gate].input_dep)
+                .count(),
+            v_fixed: prefix_init.clone(),
             v: vec![C::new(0.0, 0.0); prefix_init.len()],
             g: vec![C::new(0.0, 0.0); prefix_init.len()],
             init: prefix_init,
@@ -1494,6 +1503,13 @@ impl Circuit {
                 (_, KShape::Diag { .. }) => {}
             }
         }
+        // The prefix's input-independent head, once per binding.
+        let pre = &mut self.prefix;
+        pre.v.copy_from_slice(&pre.init);
+        let fixed = pre.fixed;
+        self.run_prefix(0, fixed);
+        let pre = &mut self.prefix;
+        pre.v_fixed.copy_from_slice(&pre.v);
         self.bound = true;
         Ok(())
     }
@@ -1548,34 +1564,44 @@ impl Circuit {
         }
     }
 
+    /// Prefix kernels `from..to` on the mode vectors `prefix.v`, keeping each one's input.
+    fn run_prefix(&mut self, from: usize, to: usize) {
+        let c = self.cutoff;
+        let pre = &mut self.prefix;
+        for (i, k) in self.kernels.iter().enumerate().take(to).skip(from) {
+            let g = &self.gates[k.gate];
+            let m = g.modes[0];
+            let v = &mut pre.v[m * c..(m + 1) * c];
+            let kept = &mut pre.kept[i * c..(i + 1) * c];
+            kept.copy_from_slice(v);
+            let mat = &self.mats[g.u..g.u + g.len];
+            let ks = &mut self.ks;
+            apply_kernel(
+                &pre.geom,
+                &self.tables,
+                one_axis(k.shape),
+                mat,
+                k.conj,
+                kept,
+                v,
+                ks,
+            );
+        }
+    }
+
     /// Runs the kernels from the initial state, keeping every intermediate state (after the
-    /// product-state prefix, which runs on mode vectors).
+    /// product-state prefix, which runs on mode vectors; its input-independent head ran in
+    /// `bind_params`).
     pub(crate) fn run_states(&mut self) {
         let len = self.geom.len;
         let p = self.prefix.len;
         if p > 0 {
             let c = self.cutoff;
             let pre = &mut self.prefix;
-            pre.v.copy_from_slice(&pre.init);
-            for (i, k) in self.kernels[..p].iter().enumerate() {
-                let g = &self.gates[k.gate];
-                let m = g.modes[0];
-                let v = &mut pre.v[m * c..(m + 1) * c];
-                let kept = &mut pre.kept[i * c..(i + 1) * c];
-                kept.copy_from_slice(v);
-                let mat = &self.mats[g.u..g.u + g.len];
-                let ks = &mut self.ks;
-                apply_kernel(
-                    &pre.geom,
-                    &self.tables,
-                    one_axis(k.shape),
-                    mat,
-                    k.conj,
-                    kept,
-                    v,
-                    ks,
-                );
-            }
+            pre.v.copy_from_slice(&pre.v_fixed);
+            let fixed = pre.fixed;
+            self.run_prefix(fixed, p);
+            let pre = &self.prefix;
             outer_product(&pre.v, c, &mut self.states[p * len..(p + 1) * len]);
         } else {
             self.states[..len].copy_from_slice(&self.init);
