@@ -137,7 +137,7 @@ impl Circuit {
                 let gate = &self.gates[k.gate];
                 let psi_in = &self.states[i * len..(i + 1) * len];
                 let psi_out = &self.states[(i + 1) * len..(i + 2) * len];
-                let derivs = gate.need_grad && (!gate.input_dep || self.input_derivs);
+                let derivs = takes_derivs(gate, self.input_derivs);
                 if derivs && gate.build_derivs {
                     let w = &mut self.w[..gate.len];
                     let ks = &mut self.ks;
@@ -217,10 +217,8 @@ impl Circuit {
             }
             // The prefix back to its first kernel that takes derivatives: no kernel before
             // that one reads a cotangent (none at all: not even the mode cotangents).
-            let takes = |i: usize| {
-                let gate = &self.gates[self.kernels[i].gate];
-                gate.need_grad && (!gate.input_dep || self.input_derivs)
-            };
+            let takes =
+                |i: usize| takes_derivs(&self.gates[self.kernels[i].gate], self.input_derivs);
             let first = (0..p).find(|&i| takes(i)).unwrap_or(p);
             if first < p {
                 // psi = v_0 ⊗ ... ⊗ v_{M-1}: Re <g, dpsi> = sum_k Re <g_k, dv_k> with
@@ -262,6 +260,12 @@ impl Circuit {
             &self.nonobs_sched,
         );
     }
+}
+
+/// Whether the reverse pass differentiates `gate`'s arguments: it has some that need a
+/// gradient, and they are not input-dependent unless input derivatives were asked for.
+fn takes_derivs(gate: &GateInst, input_derivs: bool) -> bool {
+    gate.need_grad && (!gate.input_dep || input_derivs)
 }
 
 /// `W` of kernel `shape` (see [`crate::exec::kernel`]): `Re <g_out, dA psi_in> = contract(dA, W)`.

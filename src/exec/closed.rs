@@ -34,7 +34,7 @@ use crate::exec::compile::{phase_product, GateInst};
 use crate::exec::gates::ClosedForm;
 pub(crate) use crate::exec::kernel::Group;
 use crate::ir::tape::NodeId;
-use crate::sim::gates::SectorTable;
+use crate::sim::gates::{SectorTable, SqrtTables};
 use num_complex::Complex64 as C;
 
 /// Which vectors a group's rows come from.
@@ -116,8 +116,6 @@ pub(crate) struct ClosedPlan {
     /// group's length.
     pub coef_at: usize,
     pub cutoff: usize,
-    /// `sqrt(n)` for `n <= c`, made once: the beamsplitter's generator entries.
-    sqrt: Vec<f64>,
 }
 
 impl ClosedPlan {
@@ -172,7 +170,6 @@ impl ClosedPlan {
             right,
             coef_at,
             cutoff: c,
-            sqrt: (0..=c).map(|n| (n as f64).sqrt()).collect(),
         }
     }
 
@@ -215,6 +212,8 @@ impl ClosedPlan {
         coefs: &mut [C],
     ) {
         let c = self.cutoff;
+        // The shared square-root table (static up to large cutoffs: no allocation).
+        let roots = SqrtTables::new(c + 1);
         let (l, rest) = tmp.split_at_mut(c);
         let (r, rest) = rest.split_at_mut(c);
         let (up, rest) = rest.split_at_mut(c);
@@ -247,7 +246,7 @@ impl ClosedPlan {
             }
             let data = Data {
                 c,
-                sqrt: &self.sqrt,
+                sqrt: roots.sqrt(),
                 l,
                 r,
                 up,
@@ -282,7 +281,7 @@ pub(crate) fn scratch_len(c: usize) -> usize {
 /// What the coefficients of one argument are made from.
 struct Data<'a> {
     c: usize,
-    /// `sqrt(n)`, `n <= c`.
+    /// `sqrt(n)` for `n <= c` (at least): the beamsplitter's generator entries.
     sqrt: &'a [f64],
     /// Products of the left and right diagonal factors.
     l: &'a [C],

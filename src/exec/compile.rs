@@ -1503,13 +1503,7 @@ impl Circuit {
                 (_, KShape::Diag { .. }) => {}
             }
         }
-        // The prefix's input-independent head, once per binding.
-        let pre = &mut self.prefix;
-        pre.v.copy_from_slice(&pre.init);
-        let fixed = pre.fixed;
-        self.run_prefix(0, fixed);
-        let pre = &mut self.prefix;
-        pre.v_fixed.copy_from_slice(&pre.v);
+        self.run_prefix_head();
         self.bound = true;
         Ok(())
     }
@@ -1564,6 +1558,16 @@ impl Circuit {
         }
     }
 
+    /// The prefix's input-independent head, once per binding: its kernels from the initial
+    /// kets, leaving the mode vectors `v_fixed` every forward pass starts from.
+    fn run_prefix_head(&mut self) {
+        let pre = &mut self.prefix;
+        pre.v.copy_from_slice(&pre.init);
+        self.run_prefix(0, self.prefix.fixed);
+        let pre = &mut self.prefix;
+        pre.v_fixed.copy_from_slice(&pre.v);
+    }
+
     /// Prefix kernels `from..to` on the mode vectors `prefix.v`, keeping each one's input.
     fn run_prefix(&mut self, from: usize, to: usize) {
         let c = self.cutoff;
@@ -1596,13 +1600,14 @@ impl Circuit {
         let len = self.geom.len;
         let p = self.prefix.len;
         if p > 0 {
-            let c = self.cutoff;
             let pre = &mut self.prefix;
             pre.v.copy_from_slice(&pre.v_fixed);
-            let fixed = pre.fixed;
-            self.run_prefix(fixed, p);
-            let pre = &self.prefix;
-            outer_product(&pre.v, c, &mut self.states[p * len..(p + 1) * len]);
+            self.run_prefix(self.prefix.fixed, p);
+            outer_product(
+                &self.prefix.v,
+                self.cutoff,
+                &mut self.states[p * len..(p + 1) * len],
+            );
         } else {
             self.states[..len].copy_from_slice(&self.init);
         }

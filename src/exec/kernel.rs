@@ -478,7 +478,8 @@ fn real_gemm(g: &Geometry, s: usize, e: &[f64], step: usize, inp: &[C], out: &mu
 
 /// `out = A inp` (`adjoint`: `A^T inp`) for a real core's matrix data `m` (complex, imaginary
 /// parts 0) on the axis of stride `s`, unprepared: the forward map off the last axis reads
-/// `m` in place, the others lay it out in `scratch` first. `conj` changes nothing.
+/// `m` in place, the others lay it out in `scratch` first. A real core is its own conjugate,
+/// so a bra axis takes the same map.
 pub fn dense_real_apply(
     g: &Geometry,
     s: usize,
@@ -643,16 +644,13 @@ unsafe fn cmul_run(src: *const f64, dst: *mut f64, n: usize, d: C, simd: bool) {
                     _mm256_loadu_pd(src.add(2 * j)),
                     _mm256_loadu_pd(src.add(2 * j + 4)),
                 );
-                let t0 = _mm256_mul_pd(_mm256_permute_pd(x0, 0b0101), di);
-                let t1 = _mm256_mul_pd(_mm256_permute_pd(x1, 0b0101), di);
-                _mm256_storeu_pd(dst.add(2 * j), _mm256_fmaddsub_pd(x0, dr, t0));
-                _mm256_storeu_pd(dst.add(2 * j + 4), _mm256_fmaddsub_pd(x1, dr, t1));
+                _mm256_storeu_pd(dst.add(2 * j), cmul2_avx2(x0, dr, di));
+                _mm256_storeu_pd(dst.add(2 * j + 4), cmul2_avx2(x1, dr, di));
                 j += 4;
             }
             while j + 2 <= n {
                 let x = _mm256_loadu_pd(src.add(2 * j));
-                let t = _mm256_mul_pd(_mm256_permute_pd(x, 0b0101), di);
-                _mm256_storeu_pd(dst.add(2 * j), _mm256_fmaddsub_pd(x, dr, t));
+                _mm256_storeu_pd(dst.add(2 * j), cmul2_avx2(x, dr, di));
                 j += 2;
             }
         }
@@ -660,12 +658,41 @@ unsafe fn cmul_run(src: *const f64, dst: *mut f64, n: usize, d: C, simd: bool) {
     let _ = simd;
     for q in j..n {
         // SAFETY: q < n.
-        unsafe {
-            let x = C::new(*src.add(2 * q), *src.add(2 * q + 1));
-            let y = cmul1(x, d);
-            *dst.add(2 * q) = y.re;
-            *dst.add(2 * q + 1) = y.im;
-        }
+        unsafe { cmul_at(src, dst, q, d) };
+    }
+}
+
+/// [`cmul1`] on two complex numbers in one AVX2 register (`fmaddsub`: the same bits), the
+/// factors' real and imaginary parts `dr`, `di` in both lanes of each.
+///
+/// # Safety
+/// The CPU has AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn cmul2_avx2(
+    x: std::arch::x86_64::__m256d,
+    dr: std::arch::x86_64::__m256d,
+    di: std::arch::x86_64::__m256d,
+) -> std::arch::x86_64::__m256d {
+    use std::arch::x86_64::*;
+    // SAFETY: the caller's guarantee.
+    unsafe {
+        let t = _mm256_mul_pd(_mm256_permute_pd(x, 0b0101), di);
+        _mm256_fmaddsub_pd(x, dr, t)
+    }
+}
+
+/// `dst[q] = src[q] d` by [`cmul1`], one element of [`cmul_run`] and [`cmul_lanes`].
+///
+/// # Safety
+/// `src` and `dst` are valid for `2 q + 2` f64 reads / writes.
+#[inline(always)]
+unsafe fn cmul_at(src: *const f64, dst: *mut f64, q: usize, d: C) {
+    // SAFETY: the caller's guarantee.
+    unsafe {
+        let y = cmul1(C::new(*src.add(2 * q), *src.add(2 * q + 1)), d);
+        *dst.add(2 * q) = y.re;
+        *dst.add(2 * q + 1) = y.im;
     }
 }
 
@@ -693,8 +720,7 @@ unsafe fn cmul_lanes(src: *const f64, dst: *mut f64, d: &[C], conj: bool, simd: 
                     _mm256_movedup_pd(dv),
                     _mm256_xor_pd(_mm256_permute_pd(dv, 0b1111), flip),
                 );
-                let t = _mm256_mul_pd(_mm256_permute_pd(x, 0b0101), di);
-                _mm256_storeu_pd(dst.add(2 * j), _mm256_fmaddsub_pd(x, dr, t));
+                _mm256_storeu_pd(dst.add(2 * j), cmul2_avx2(x, dr, di));
                 j += 2;
             }
         }
@@ -702,12 +728,7 @@ unsafe fn cmul_lanes(src: *const f64, dst: *mut f64, d: &[C], conj: bool, simd: 
     let _ = simd;
     for (q, &dq) in d.iter().enumerate().skip(j) {
         // SAFETY: q < n.
-        unsafe {
-            let x = C::new(*src.add(2 * q), *src.add(2 * q + 1));
-            let y = cmul1(x, cj(dq, conj));
-            *dst.add(2 * q) = y.re;
-            *dst.add(2 * q + 1) = y.im;
-        }
+        unsafe { cmul_at(src, dst, q, cj(dq, conj)) };
     }
 }
 
@@ -841,7 +862,6 @@ fn conj_mul_acc_avx2(a: &[C], b: &[C], out: &mut [C]) -> usize {
     use std::arch::x86_64::*;
     let n = (a.len().min(b.len()).min(out.len()) / 2) * 2;
     let (x, y, o) = (as_f64(a), as_f64(b), as_f64_mut(out));
-    let sign = _mm256_set_pd(-0.0, 0.0, -0.0, 0.0);
     for k in (0..2 * n).step_by(4) {
         // SAFETY: k + 3 < 2n <= the lengths of x, y and o.
         unsafe {
@@ -850,14 +870,33 @@ fn conj_mul_acc_avx2(a: &[C], b: &[C], out: &mut [C]) -> usize {
                 _mm256_loadu_pd(y.as_ptr().add(k)),
             );
             let ov = _mm256_loadu_pd(o.as_ptr().add(k));
-            let re = _mm256_movedup_pd(xv); // (ar, ar)
-            let im = _mm256_xor_pd(_mm256_permute_pd(xv, 0b1111), sign); // (ai, -ai)
-            let ysw = _mm256_permute_pd(yv, 0b0101); // (bi, br)
-            let inner = _mm256_fmadd_pd(im, ysw, ov);
-            _mm256_storeu_pd(o.as_mut_ptr().add(k), _mm256_fmadd_pd(re, yv, inner));
+            _mm256_storeu_pd(o.as_mut_ptr().add(k), conj_mul_add2_avx2(xv, yv, ov));
         }
     }
     n
+}
+
+/// [`conj_mul_add`] on two complex numbers in one AVX2 register each: `o + conj(x) y` with
+/// the same two fused multiply-adds per part.
+///
+/// # Safety
+/// The CPU has AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn conj_mul_add2_avx2(
+    xv: std::arch::x86_64::__m256d,
+    yv: std::arch::x86_64::__m256d,
+    o: std::arch::x86_64::__m256d,
+) -> std::arch::x86_64::__m256d {
+    use std::arch::x86_64::*;
+    // SAFETY: the caller's guarantee.
+    unsafe {
+        let sign = _mm256_set_pd(-0.0, 0.0, -0.0, 0.0);
+        let re = _mm256_movedup_pd(xv); // (ar, ar)
+        let im = _mm256_xor_pd(_mm256_permute_pd(xv, 0b1111), sign); // (ai, -ai)
+        let inner = _mm256_fmadd_pd(im, _mm256_permute_pd(yv, 0b0101), o); // (bi, br)
+        _mm256_fmadd_pd(re, yv, inner)
+    }
 }
 
 /// [`dot_conj`]'s eight lanes in two AVX2 registers each for `p` and `q` (LLVM's build of
@@ -1028,7 +1067,6 @@ fn last_axis_group_avx2(c: usize, gr: Group, x: &[C], y: &[C], wg: &mut [C]) {
     };
     let wg = &mut wg[..hi];
     let (xf, yf) = (as_f64(&x[..blocks * c]), as_f64(&y[..blocks * c]));
-    let sign = _mm256_set_pd(-0.0, 0.0, -0.0, 0.0);
     let vend = lo + (hi - lo) / 2 * 2;
     let mut k = lo;
     while k < vend {
@@ -1061,10 +1099,7 @@ fn last_axis_group_avx2(c: usize, gr: Group, x: &[C], y: &[C], wg: &mut [C]) {
                                 _mm256_loadu_pd(xp.add(4 * v)),
                                 _mm256_loadu_pd(yp.add(4 * v)),
                             );
-                            let re = _mm256_movedup_pd(xv);
-                            let im = _mm256_xor_pd(_mm256_permute_pd(xv, 0b1111), sign);
-                            let inner = _mm256_fmadd_pd(im, _mm256_permute_pd(yv, 0b0101), *s);
-                            *s = _mm256_fmadd_pd(re, yv, inner);
+                            *s = conj_mul_add2_avx2(xv, yv, *s);
                         }
                     }
                 }
