@@ -2,6 +2,7 @@
 //! runs the checks and lints; `cvc::check` / `cvc::compile` (re-exported from lib.rs).
 
 use crate::diag::Diagnostic;
+use crate::ir::lints::{memory_guard, program_lints};
 use crate::ir::lower::{lower, LowerInput};
 use crate::ir::Program;
 use crate::sema::lints;
@@ -273,11 +274,11 @@ fn check_source_at(
     let errors = syntax_errors || low.has_errors;
     if !errors {
         let tspan = header_span("target").unwrap_or(first_span);
-        if let Some(d) = lints::memory_guard(&low.program, opts.max_state_bytes, tspan) {
+        if let Some(d) = memory_guard(&low.program, opts.max_state_bytes, tspan) {
             diags.push(d);
         }
         let type_span = header_span("type").unwrap_or(first_span);
-        diags.extend(lints::program_lints(&low.program, &low.unused, type_span));
+        diags.extend(program_lints(&low.program, &low.unused, type_span));
         if low.program.name.is_empty() {
             diags.push(
                 Diagnostic::warning("W0010", "the program has no `name` line")

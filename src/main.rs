@@ -321,9 +321,9 @@ fn main() -> anyhow::Result<()> {
                     match format {
                         Format::Json => println!(
                             "{}",
-                            serde_json::to_string_pretty(&cvc::ir::lower::program_json(p))?
+                            serde_json::to_string_pretty(&cvc::ir::print::program_json(p))?
                         ),
-                        Format::Human => print!("{}", cvc::ir::lower::program_text(p)),
+                        Format::Human => print!("{}", cvc::ir::print::program_text(p)),
                     }
                     Ok(())
                 }

@@ -3,7 +3,7 @@
 //! semantics (loops, defs, lets, dialects, includes), the CLI, and a bounded fuzz.
 
 use cvc::diag::render;
-use cvc::ir::lower::eval_expr;
+use cvc::ir::expr::eval_expr;
 use cvc::ir::{Arg, Expr, Program, Value};
 use cvc::source::FileId;
 use cvc::syntax::ast::{BinOp, ExprKind};
@@ -407,12 +407,14 @@ fn docs_list_every_code_and_fixtures_cover_them() {
     // norm_lint.rs is the one lint outside the front end (it runs the circuit, `--simulate`)
     let mut sources = vec![
         "src/driver.rs".to_string(),
-        "src/ir/lower.rs".to_string(),
         "src/exec/norm_lint.rs".to_string(),
     ];
-    for dir in ["src/syntax", "src/sema"] {
+    for dir in ["src/syntax", "src/sema", "src/ir", "src/ir/lower"] {
         for e in std::fs::read_dir(dir).expect(dir) {
-            sources.push(e.expect("entry").path().display().to_string());
+            let path = e.expect("entry").path();
+            if path.is_file() {
+                sources.push(path.display().to_string());
+            }
         }
     }
     let mut seen = std::collections::BTreeSet::new();

@@ -634,69 +634,10 @@ pub fn all_names() -> impl Iterator<Item = &'static str> {
         .flat_map(|g| std::iter::once(g.name).chain(g.aliases.iter().copied()))
 }
 
-/// The nearest known name to a misspelt one (for "did you mean `Sgate`?"), if any is close.
-///
-/// Distance is the optimal-string-alignment edit distance (insert, delete, substitute,
-/// swap of two neighbours), on ASCII-lowercased names, so `sgate` and `Sagte` both find
-/// `Sgate`. A name is close when the distance is at most 1 for names of up to 4 characters,
-/// 2 up to 8 and 3 beyond; ties go to the earlier row of the table (gates first). An exact
-/// match (ignoring case) returns that spelling.
+/// The nearest known name to a misspelt one (for "did you mean `Sgate`?"), if any is close:
+/// [`suggest::nearest`](super::suggest::nearest) over every spelling in table order (so ties
+/// go to the earlier row, gates first). A name differing only in case (`sgate`) finds its
+/// table spelling.
 pub fn suggest(name: &str) -> Option<&'static str> {
-    let query: Vec<u8> = name.bytes().map(|b| b.to_ascii_lowercase()).collect();
-    let limit = match query.len() {
-        0 => return None,
-        1..=4 => 1,
-        5..=8 => 2,
-        _ => 3,
-    };
-    let mut best: Option<(usize, &'static str)> = None;
-    for candidate in all_names() {
-        let cand: Vec<u8> = candidate.bytes().map(|b| b.to_ascii_lowercase()).collect();
-        // Lengths differing by more than the limit cannot be within it.
-        if cand.len().abs_diff(query.len()) > limit {
-            continue;
-        }
-        let d = osa_distance(&query, &cand);
-        if d <= limit && best.is_none_or(|(bd, _)| d < bd) {
-            best = Some((d, candidate));
-        }
-    }
-    best.map(|(_, n)| n)
-}
-
-/// Optimal string alignment distance (Damerau-Levenshtein without repeated edits of a
-/// substring), by the usual dynamic programme over three rolling rows.
-fn osa_distance(a: &[u8], b: &[u8]) -> usize {
-    let n = b.len();
-    let mut prev2 = vec![0usize; n + 1];
-    let mut prev: Vec<usize> = (0..=n).collect();
-    let mut cur = vec![0usize; n + 1];
-    for i in 1..=a.len() {
-        cur[0] = i;
-        for j in 1..=n {
-            let cost = usize::from(a[i - 1] != b[j - 1]);
-            let mut v = (prev[j] + 1).min(cur[j - 1] + 1).min(prev[j - 1] + cost);
-            if i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1] {
-                v = v.min(prev2[j - 2] + 1);
-            }
-            cur[j] = v;
-        }
-        std::mem::swap(&mut prev2, &mut prev);
-        std::mem::swap(&mut prev, &mut cur);
-    }
-    prev[n]
-}
-
-#[cfg(test)]
-mod tests {
-    use super::osa_distance;
-
-    #[test]
-    fn osa_distance_basics() {
-        assert_eq!(osa_distance(b"", b"abc"), 3);
-        assert_eq!(osa_distance(b"sgate", b"sgate"), 0);
-        assert_eq!(osa_distance(b"sgat", b"sgate"), 1);
-        assert_eq!(osa_distance(b"sagte", b"sgate"), 1);
-        assert_eq!(osa_distance(b"kitten", b"sitting"), 3);
-    }
+    super::suggest::nearest(name, all_names())
 }

@@ -1,6 +1,10 @@
-//! Semantic analysis: the gate table (gates.rs) and the whole-program checks and lints
-//! (lints.rs). The value-dependent checks (names, types, shapes, indices, arity against the
-//! table) run during lowering in `ir/lower.rs`, where every unrolled iteration is seen.
+//! Semantic analysis: the gate table (gates.rs), the expression language's functions
+//! (functions.rs), "did you mean" (suggest.rs) and the lints on the syntax tree (lints.rs).
+//! The value-dependent checks (names, types, shapes, indices, arity against the table) run
+//! during lowering in `ir/lower/`, where every unrolled iteration is seen; the lints on the
+//! lowered program are in `ir/lints.rs`.
 
+pub mod functions;
 pub mod gates;
 pub mod lints;
+pub mod suggest;

@@ -1,0 +1,326 @@
+//! The printed forms of the IR: expressions in `.cv` syntax, and a lowered program as JSON
+//! or as a readable listing (`cvc lower`).
+
+use super::expr::func_name;
+use super::program::*;
+
+fn prec(e: &Expr) -> u8 {
+    match e {
+        Expr::Binary(BinaryOp::Add | BinaryOp::Sub, ..) => 1,
+        Expr::Binary(BinaryOp::Mul | BinaryOp::Div, ..) => 2,
+        Expr::Neg(_) => 3,
+        Expr::Binary(BinaryOp::Pow, ..) => 4,
+        Expr::Const(c) if *c < 0.0 => 3,
+        _ => 5,
+    }
+}
+
+/// Writes an expression in `.cv` syntax (Python precedence), naming inputs and params as the
+/// program declares them.
+pub fn expr_to_string(e: &Expr, prog: &Program) -> String {
+    fn idx(shape: &[usize], mut flat: usize) -> String {
+        if shape.is_empty() {
+            return String::new();
+        }
+        let mut parts = vec![0; shape.len()];
+        for (k, n) in shape.iter().enumerate().rev() {
+            let n = (*n).max(1);
+            parts[k] = flat % n;
+            flat /= n;
+        }
+        let s: Vec<String> = parts.iter().map(|p| p.to_string()).collect();
+        format!("[{}]", s.join(", "))
+    }
+    fn wrap(e: &Expr, min: u8, prog: &Program) -> String {
+        let s = expr_to_string(e, prog);
+        if prec(e) < min {
+            format!("({s})")
+        } else {
+            s
+        }
+    }
+    match e {
+        Expr::Const(c) => format_f64(*c),
+        Expr::Input { input, index } => match prog.inputs.get(*input) {
+            Some(d) => format!("{}{}", d.name, idx(&d.shape, *index)),
+            None => format!("input{input}[{index}]"),
+        },
+        Expr::Param { param, index } => match prog.params.get(*param) {
+            Some(d) => format!("{}{}", d.name, idx(&d.shape, *index)),
+            None => format!("param{param}[{index}]"),
+        },
+        Expr::Free(n) => format!("{{{n}}}"),
+        Expr::Measured(m) => format!("q{m}"),
+        Expr::Neg(a) => format!("-{}", wrap(a, 4, prog)),
+        Expr::Binary(op, a, b) => {
+            let (sym, p) = match op {
+                BinaryOp::Add => ("+", 1),
+                BinaryOp::Sub => ("-", 1),
+                BinaryOp::Mul => ("*", 2),
+                BinaryOp::Div => ("/", 2),
+                BinaryOp::Pow => ("**", 4),
+            };
+            let (lmin, rmin) = if *op == BinaryOp::Pow {
+                (5, 4)
+            } else {
+                (p, p + 1)
+            };
+            if *op == BinaryOp::Pow || *op == BinaryOp::Mul || *op == BinaryOp::Div {
+                format!("{}{sym}{}", wrap(a, lmin, prog), wrap(b, rmin, prog))
+            } else {
+                format!("{} {sym} {}", wrap(a, lmin, prog), wrap(b, rmin, prog))
+            }
+        }
+        Expr::Call(f, args) => {
+            let a: Vec<String> = args.iter().map(|x| expr_to_string(x, prog)).collect();
+            format!("{}({})", func_name(*f), a.join(", "))
+        }
+        Expr::Observable(o) => {
+            let stat = match o.stat {
+                Stat::Mean => "mean",
+                Stat::Var => "var",
+            };
+            match o.kind {
+                ObservableKind::X(m) => format!("{stat}(X({m}))"),
+                ObservableKind::P(m) => format!("{stat}(P({m}))"),
+                ObservableKind::N(m) => format!("{stat}(N({m}))"),
+                ObservableKind::Quad(m, phi) => format!("{stat}(Quad({m}, {}))", format_f64(phi)),
+                ObservableKind::Norm => "norm()".to_string(),
+            }
+        }
+    }
+}
+
+/// Shortest round-trip spelling of a float, always with a `.` or exponent.
+pub fn format_f64(x: f64) -> String {
+    let s = format!("{x:?}");
+    s
+}
+
+fn value_json(v: &Value) -> serde_json::Value {
+    use serde_json::json;
+    match v {
+        Value::Int(i) => json!(i),
+        Value::Float(f) => float_json(*f),
+        Value::Complex(c) => json!({"complex": [float_json(c.re), float_json(c.im)]}),
+        Value::Bool(b) => json!(b),
+        Value::Str(s) => json!(s),
+        Value::Array(a) => {
+            let data: Vec<serde_json::Value> = a
+                .data
+                .iter()
+                .map(|c| match a.dtype {
+                    ScalarType::Complex => json!({"complex": [float_json(c.re), float_json(c.im)]}),
+                    ScalarType::Int => json!(c.re as i64),
+                    ScalarType::Bool => json!(c.re != 0.0),
+                    _ => float_json(c.re),
+                })
+                .collect();
+            let dtype = match a.dtype {
+                ScalarType::Int => "int",
+                ScalarType::Float => "float",
+                ScalarType::Complex => "complex",
+                ScalarType::Bool => "bool",
+                ScalarType::Str => "str",
+            };
+            json!({"array": {"dtype": dtype, "shape": a.shape, "data": data}})
+        }
+    }
+}
+
+/// Non-finite floats as strings (JSON has no NaN), as the Blackbird manifest writes them.
+fn float_json(f: f64) -> serde_json::Value {
+    if f.is_finite() {
+        serde_json::json!(f)
+    } else {
+        serde_json::json!(format!("{f}"))
+    }
+}
+
+fn arg_json(a: &Arg, prog: &Program) -> serde_json::Value {
+    match a {
+        Arg::Value(v) => value_json(v),
+        Arg::Expr(e) => serde_json::json!({"expr": expr_to_string(e, prog)}),
+    }
+}
+
+fn init_json(i: &ParamInit) -> serde_json::Value {
+    use serde_json::json;
+    match i {
+        ParamInit::Zeros => json!({"zeros": []}),
+        ParamInit::Const(v) => json!({"const": [v]}),
+        ParamInit::Normal { mean, std } => json!({"normal": [mean, std]}),
+        ParamInit::Uniform { low, high } => json!({"uniform": [low, high]}),
+    }
+}
+
+/// `{"name","modes","cutoff","inputs","params","outputs","ops":[{"op","args","kwargs","modes"}]}`.
+pub fn program_json(prog: &Program) -> serde_json::Value {
+    use serde_json::json;
+    let ops: Vec<serde_json::Value> = prog
+        .ops
+        .iter()
+        .map(|op| {
+            let mut o = serde_json::Map::new();
+            o.insert("op".into(), json!(op.name));
+            if op.has_parens {
+                o.insert(
+                    "args".into(),
+                    op.args.iter().map(|a| arg_json(a, prog)).collect(),
+                );
+                let kw: serde_json::Map<String, serde_json::Value> = op
+                    .kwargs
+                    .iter()
+                    .map(|(k, a)| (k.clone(), arg_json(a, prog)))
+                    .collect();
+                o.insert("kwargs".into(), serde_json::Value::Object(kw));
+            }
+            o.insert("modes".into(), json!(op.modes));
+            if !op.groups.is_empty() {
+                o.insert(
+                    "groups".into(),
+                    op.groups
+                        .iter()
+                        .map(|g| json!({"id": g.id, "label": g.label}))
+                        .collect(),
+                );
+            }
+            serde_json::Value::Object(o)
+        })
+        .collect();
+    json!({
+        "name": prog.name,
+        "version": prog.version,
+        "target": prog.target.as_ref().map(|t| json!({"name": t.name, "options": t.options.iter().map(|(k, v)| (k.clone(), value_json(v))).collect::<serde_json::Map<_, _>>()})),
+        "type": prog.program_type.as_ref().map(|t| json!({"name": t.name, "options": t.options.iter().map(|(k, v)| (k.clone(), value_json(v))).collect::<serde_json::Map<_, _>>()})),
+        "modes": prog.modes,
+        "cutoff": prog.cutoff,
+        "inputs": prog.inputs.iter().map(|i| json!({"name": i.name, "shape": i.shape})).collect::<Vec<_>>(),
+        "params": prog.params.iter().map(|p| json!({"name": p.name, "shape": p.shape, "init": init_json(&p.init)})).collect::<Vec<_>>(),
+        "free_params": prog.free_params,
+        "outputs": prog.outputs.iter().map(|o| json!({"name": o.name, "shape": o.shape, "elements": o.elements.iter().map(|e| expr_to_string(e, prog)).collect::<Vec<_>>()})).collect::<Vec<_>>(),
+        "ops": ops,
+    })
+}
+
+fn value_text(v: &Value) -> String {
+    match v {
+        Value::Int(i) => i.to_string(),
+        Value::Float(f) => format_f64(*f),
+        Value::Complex(c) => format!(
+            "{}{}{}j",
+            format_f64(c.re),
+            if c.im < 0.0 || (c.im == 0.0 && c.im.is_sign_negative()) {
+                "-"
+            } else {
+                "+"
+            },
+            format_f64(c.im.abs())
+        ),
+        Value::Bool(b) => {
+            if *b {
+                "True".into()
+            } else {
+                "False".into()
+            }
+        }
+        Value::Str(s) => format!("\"{s}\""),
+        Value::Array(a) => format!(
+            "<{} array {:?}>",
+            match a.dtype {
+                ScalarType::Int => "int",
+                ScalarType::Float => "float",
+                ScalarType::Complex => "complex",
+                ScalarType::Bool => "bool",
+                ScalarType::Str => "str",
+            },
+            a.shape
+        ),
+    }
+}
+
+/// A readable listing: header, declarations, then one op per line (loop/def groups indented).
+pub fn program_text(prog: &Program) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let _ = writeln!(s, "name {}", prog.name);
+    let _ = writeln!(
+        s,
+        "modes {}  cutoff {}",
+        prog.modes,
+        prog.cutoff
+            .map(|c| c.to_string())
+            .unwrap_or_else(|| "none".into())
+    );
+    let shape = |sh: &[usize]| {
+        if sh.is_empty() {
+            String::new()
+        } else {
+            let d: Vec<String> = sh.iter().map(|x| x.to_string()).collect();
+            format!("[{}]", d.join(", "))
+        }
+    };
+    for i in &prog.inputs {
+        let _ = writeln!(s, "input {}{}", i.name, shape(&i.shape));
+    }
+    for p in &prog.params {
+        let init = match &p.init {
+            ParamInit::Zeros => "zeros".to_string(),
+            ParamInit::Const(v) => format!("const({v:?})"),
+            ParamInit::Normal { mean, std } => format!("normal({mean:?}, {std:?})"),
+            ParamInit::Uniform { low, high } => format!("uniform({low:?}, {high:?})"),
+        };
+        let _ = writeln!(s, "param {}{} ~ {init}", p.name, shape(&p.shape));
+    }
+    if !prog.free_params.is_empty() {
+        let _ = writeln!(s, "free {}", prog.free_params.join(", "));
+    }
+    let mut last: Vec<usize> = Vec::new();
+    for (k, op) in prog.ops.iter().enumerate() {
+        let ids: Vec<usize> = op.groups.iter().map(|g| g.id).collect();
+        for (d, g) in op.groups.iter().enumerate() {
+            if last.get(d) != Some(&g.id) {
+                let _ = writeln!(s, "{}# {}", "  ".repeat(d), g.label);
+            }
+        }
+        last = ids;
+        let args: Vec<String> = op
+            .args
+            .iter()
+            .map(|a| match a {
+                Arg::Value(v) => value_text(v),
+                Arg::Expr(e) => expr_to_string(e, prog),
+            })
+            .chain(op.kwargs.iter().map(|(kk, a)| {
+                format!(
+                    "{kk}={}",
+                    match a {
+                        Arg::Value(v) => value_text(v),
+                        Arg::Expr(e) => expr_to_string(e, prog),
+                    }
+                )
+            }))
+            .collect();
+        let modes: Vec<String> = op.modes.iter().map(|m| m.to_string()).collect();
+        let call = if op.has_parens {
+            format!("{}({})", op.name, args.join(", "))
+        } else {
+            op.name.clone()
+        };
+        let _ = writeln!(
+            s,
+            "{}{k:4}  {call} | [{}]",
+            "  ".repeat(op.groups.len()),
+            modes.join(", ")
+        );
+    }
+    for o in &prog.outputs {
+        let el: Vec<String> = o.elements.iter().map(|e| expr_to_string(e, prog)).collect();
+        if o.shape.is_empty() {
+            let _ = writeln!(s, "output {} = {}", o.name, el.join(", "));
+        } else {
+            let _ = writeln!(s, "output {} = [{}]", o.name, el.join(", "));
+        }
+    }
+    s
+}
