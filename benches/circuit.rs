@@ -7,8 +7,8 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use cvc::exec::build::paper_program;
-use cvc::exec::cli::init_params;
 use cvc::exec::{Circuit, CompileOptions};
+use cvc::ir::params::init_params;
 use cvc::ir::program::Program;
 use std::hint::black_box;
 use std::time::Duration;

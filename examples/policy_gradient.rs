@@ -4,8 +4,8 @@
 //!
 //! `cargo run --release --example policy_gradient [circuits/cartpole_single.cv] [iterations]`
 
-use cvc::exec::cli::init_params;
 use cvc::exec::{Circuit, CompileOptions};
+use cvc::ir::params::init_params;
 use std::time::Instant;
 
 fn main() -> anyhow::Result<()> {

@@ -326,7 +326,7 @@ fn loss_channel_keeps_trace_and_scales_photon_number() {
 /// Every program must run (nothing unsupported) and match.
 #[test]
 fn blackbird_corpus_matches_fock_reference() {
-    use cvc::exec::cli::{run_program, CliError, RunOptions};
+    use cvc::exec::run::{run_program, RunError, RunOptions};
     use cvc::exec::ExecError;
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/exec/blackbird");
     let manifest = std::fs::read_to_string(format!("{dir}/manifest.jsonl")).unwrap();
@@ -359,7 +359,7 @@ fn blackbird_corpus_matches_fock_reference() {
         };
         let rep = match run_program(&prog, &opts) {
             Ok(r) => r,
-            Err(CliError::Exec(ExecError::Unsupported { op, why })) => {
+            Err(RunError::Exec(ExecError::Unsupported { op, why })) => {
                 failures.push(format!("{file}: unsupported {op}: {why}"));
                 skipped.push(op);
                 continue;
@@ -664,7 +664,7 @@ fn evaluation_does_not_allocate() {
     ));
     let prog = cvc::compile(path, &cvc::Options::default()).expect("program");
     let mut c = Circuit::compile(&prog, &CompileOptions::default()).expect("compile");
-    let theta = cvc::exec::cli::init_params(&prog, 3);
+    let theta = cvc::ir::params::init_params(&prog, 3);
     c.bind_params(&theta).expect("bind");
     let n_out = c.output_len();
     let (mut out, cot) = (vec![0.0; n_out], vec![1.0; n_out]);
@@ -735,7 +735,7 @@ fn batch_is_bit_identical_to_single_evaluations() {
                 "the loss channels make a density-matrix circuit"
             );
         }
-        let theta = cvc::exec::cli::init_params(prog, 5);
+        let theta = cvc::ir::params::init_params(prog, 5);
         c.bind_params(&theta).expect("bind");
         let (ni, no, np) = (c.input_count(), c.output_len(), c.param_count());
         for b in [1usize, 3, 8] {
@@ -796,7 +796,7 @@ fn split_forward_and_vjp_equal_eval_vjp() {
     let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     for (name, prog) in &progs {
         let mut c = Circuit::compile(prog, &CompileOptions::default()).expect("compile");
-        c.bind_params(&cvc::exec::cli::init_params(prog, 7))
+        c.bind_params(&cvc::ir::params::init_params(prog, 7))
             .expect("bind");
         let (ni, no, np) = (c.input_count(), c.output_len(), c.param_count());
         let (mut out, mut grad) = (vec![0.0; no], vec![0.0; np]);
@@ -833,7 +833,7 @@ fn split_forward_and_vjp_equal_eval_vjp() {
                 r.expect("vjp after eval");
             }
         }
-        c.bind_params(&cvc::exec::cli::init_params(prog, 8))
+        c.bind_params(&cvc::ir::params::init_params(prog, 8))
             .expect("bind");
         assert!(
             matches!(c.vjp(&cot, &mut grad), Err(cvc::exec::ExecError::NoForward)),
@@ -929,7 +929,7 @@ fn gaussian_source(modes: usize, v: &[f64], r: &[f64], body: &str) -> String {
 /// cutoff where truncation is negligible the variances and means of V and r themselves.
 #[test]
 fn gaussian_preparation_matches_reference_and_covariance() {
-    use cvc::exec::cli::{run_program, RunOptions};
+    use cvc::exec::run::{run_program, RunOptions};
     use cvc::sim::dm::{run_dm, SimOp};
     use cvc::sim::observe::mode_stats_dm;
     use num_complex::Complex64 as C;

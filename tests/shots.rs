@@ -1,7 +1,7 @@
 //! `cvc run --shots`: finite-shot estimates agree with the exact expectations within their
 //! statistical error, are repeatable for one seed and differ between seeds.
 
-use cvc::exec::cli::{run_program, RunOptions, RunReport};
+use cvc::exec::run::{run_program, RunOptions, RunReport};
 
 /// A displaced mode 0 and a squeezed mode 1 (pure), or the same after a loss channel (mixed).
 fn program(lossy: bool) -> cvc::ir::program::Program {

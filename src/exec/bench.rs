@@ -1,14 +1,14 @@
-//! `cvc bench`: times a compiled circuit's forward pass (input-dependent gates rebuilt for a
-//! fresh input each call), forward + gradient (VJP of every output with a fixed cotangent) and
-//! a batch of forward + gradients, with params bound from their `~ init`, and summarises the
-//! samples (median, min, p10, p90, max; microseconds per call).
+//! The timings behind `cvc bench`: a compiled circuit's forward pass (input-dependent gates
+//! rebuilt for a fresh input each call), forward + gradient (VJP of every output with a fixed
+//! cotangent) and a batch of forward + gradients, with params bound from their `~ init`,
+//! summarised over samples (median, min, p10, p90, max; microseconds per call).
 
-use crate::exec::cli::{init_params, CliError};
+use crate::exec::run::RunError;
 use crate::exec::{Circuit, CompileOptions};
+use crate::ir::params::init_params;
 use crate::ir::program::Program;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde_json::{json, Map, Value as J};
 use std::time::Instant;
 
 /// What to measure.
@@ -91,8 +91,8 @@ pub struct BenchReport {
 fn time_samples(
     samples: usize,
     reps: usize,
-    mut f: impl FnMut(usize) -> Result<(), CliError>,
-) -> Result<Spread, CliError> {
+    mut f: impl FnMut(usize) -> Result<(), RunError>,
+) -> Result<Spread, RunError> {
     let mut v = Vec::with_capacity(samples);
     for i in 0..samples {
         let t = Instant::now();
@@ -108,8 +108,8 @@ fn time_samples(
 /// 10 000).
 fn calibrate(
     min_us: f64,
-    mut f: impl FnMut(usize) -> Result<(), CliError>,
-) -> Result<usize, CliError> {
+    mut f: impl FnMut(usize) -> Result<(), RunError>,
+) -> Result<usize, RunError> {
     f(0)?;
     let t = Instant::now();
     f(1)?;
@@ -120,12 +120,12 @@ fn calibrate(
 /// Compiles `program`, binds params from their `~ init` (seeded) and measures the three
 /// figures. Inputs are drawn uniformly from (-1, 1), a fresh one per call (a pool of
 /// `samples + 1` inputs cycled); the cotangent is 1 for every output.
-pub fn bench_program(program: &Program, opts: &BenchOptions) -> Result<BenchReport, CliError> {
+pub fn bench_program(program: &Program, opts: &BenchOptions) -> Result<BenchReport, RunError> {
     if opts.samples == 0 {
-        return Err(CliError::Usage("--samples must be at least 1".to_string()));
+        return Err(RunError::Usage("--samples must be at least 1".to_string()));
     }
     if opts.batch == 0 {
-        return Err(CliError::Usage("--batch must be at least 1".to_string()));
+        return Err(RunError::Usage("--batch must be at least 1".to_string()));
     }
     let copts = CompileOptions {
         cutoff: opts.cutoff,
@@ -134,7 +134,7 @@ pub fn bench_program(program: &Program, opts: &BenchOptions) -> Result<BenchRepo
     };
     let mut circ = Circuit::compile(program, &copts)?;
     if !circ.free_names().is_empty() {
-        return Err(CliError::Usage(format!(
+        return Err(RunError::Usage(format!(
             "free parameters ({}) have no values to bench with",
             circ.free_names().join(", ")
         )));
@@ -163,17 +163,17 @@ pub fn bench_program(program: &Program, opts: &BenchOptions) -> Result<BenchRepo
     let mut outs = vec![0.0; no * opts.batch];
     let mut grad = vec![0.0; np];
 
-    let mut fwd = |k: usize| -> Result<(), CliError> { Ok(circ.eval(input(k), &mut out)?) };
+    let mut fwd = |k: usize| -> Result<(), RunError> { Ok(circ.eval(input(k), &mut out)?) };
     let reps = calibrate(opts.min_sample_us, &mut fwd)?;
     let forward = time_samples(opts.samples, reps, &mut fwd)?;
 
-    let mut vjp = |k: usize| -> Result<(), CliError> {
+    let mut vjp = |k: usize| -> Result<(), RunError> {
         Ok(circ.eval_vjp(input(k), &cot, &mut out, &mut grad, None)?)
     };
     let reps = calibrate(opts.min_sample_us, &mut vjp)?;
     let grad_s = time_samples(opts.samples, reps, &mut vjp)?;
 
-    let mut bvjp = |k: usize| -> Result<(), CliError> {
+    let mut bvjp = |k: usize| -> Result<(), RunError> {
         Ok(circ.eval_vjp_batch(batch_in(k), &cots, &mut outs, &mut grad, None)?)
     };
     let reps = calibrate(opts.min_sample_us, &mut bvjp)?;
@@ -192,69 +192,6 @@ pub fn bench_program(program: &Program, opts: &BenchOptions) -> Result<BenchRepo
         grad: grad_s,
         batch_grad,
     })
-}
-
-impl BenchReport {
-    /// `{"forward_us", "grad_us", "batch_grad_us"` (medians), `"<figure>_{min,p10,p90,max}_us"`,
-    /// `"cutoff", "batch", "samples", "modes", "params", "inputs", "outputs", "mixed"}`.
-    pub fn to_json(&self) -> J {
-        let mut m = Map::new();
-        for (name, s) in [
-            ("forward", &self.forward),
-            ("grad", &self.grad),
-            ("batch_grad", &self.batch_grad),
-        ] {
-            m.insert(format!("{name}_us"), json!(s.median));
-            m.insert(format!("{name}_min_us"), json!(s.min));
-            m.insert(format!("{name}_p10_us"), json!(s.p10));
-            m.insert(format!("{name}_p90_us"), json!(s.p90));
-            m.insert(format!("{name}_max_us"), json!(s.max));
-        }
-        m.insert("cutoff".into(), json!(self.cutoff));
-        m.insert("batch".into(), json!(self.batch));
-        m.insert("samples".into(), json!(self.samples));
-        m.insert("modes".into(), json!(self.modes));
-        m.insert("params".into(), json!(self.params));
-        m.insert("inputs".into(), json!(self.inputs));
-        m.insert("outputs".into(), json!(self.outputs));
-        m.insert("mixed".into(), json!(self.mixed));
-        J::Object(m)
-    }
-
-    /// A table: one row per figure, microseconds.
-    pub fn to_text(&self) -> String {
-        use std::fmt::Write;
-        let mut s = String::new();
-        let _ = writeln!(
-            s,
-            "{} mode(s), cutoff {}, {} params, {} inputs, {} outputs{}; {} samples",
-            self.modes,
-            self.cutoff,
-            self.params,
-            self.inputs,
-            self.outputs,
-            if self.mixed { ", density matrix" } else { "" },
-            self.samples
-        );
-        let _ = writeln!(
-            s,
-            "{:<28} {:>10} {:>10} {:>10} {:>10} {:>10}",
-            "figure (us)", "median", "min", "p10", "p90", "max"
-        );
-        let batch_name = format!("forward+grad batch {}", self.batch);
-        for (name, sp) in [
-            ("forward", &self.forward),
-            ("forward+grad", &self.grad),
-            (batch_name.as_str(), &self.batch_grad),
-        ] {
-            let _ = writeln!(
-                s,
-                "{:<28} {:>10.1} {:>10.1} {:>10.1} {:>10.1} {:>10.1}",
-                name, sp.median, sp.min, sp.p10, sp.p90, sp.max
-            );
-        }
-        s
-    }
 }
 
 #[cfg(test)]

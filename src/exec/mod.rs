@@ -42,13 +42,13 @@ pub mod adjoint;
 pub mod batch;
 pub mod bench;
 pub mod build;
-pub mod cli;
 pub mod closed;
 pub mod compile;
 pub mod gates;
 pub mod kernel;
 pub mod norm_lint;
 pub mod observe;
+pub mod run;
 pub mod shots;
 
 pub use compile::{Circuit, CompileOptions, ModeStats, OutputInfo};

@@ -3,8 +3,8 @@
 //! run the circuit and the front end must not depend on the executor.
 
 use crate::diag::Diagnostic;
-use crate::exec::cli::init_params;
 use crate::exec::{Circuit, CompileOptions};
+use crate::ir::params::init_params;
 use crate::ir::program::Program;
 use crate::source::Span;
 use rand::{RngExt, SeedableRng};

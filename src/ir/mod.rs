@@ -2,6 +2,7 @@
 //! (lower.rs) and the scalar expression tape (tape.rs).
 
 pub mod lower;
+pub mod params;
 pub mod program;
 pub mod tape;
 

@@ -1,7 +1,6 @@
 //! Pictures: learning-curve reports from `cvc train` run directories (`run`, `plot`, `table`)
 //! and circuit diagrams from the IR (`draw`).
 
-pub mod cli;
 pub mod draw;
 pub mod plot;
 pub mod run;

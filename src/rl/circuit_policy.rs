@@ -32,7 +32,7 @@ pub fn compile_source(name: &str, text: &str) -> Result<Program, String> {
 
 /// Params drawn from their `~ init` with an agent's generator (the same draws as
 /// `cvc run --init-seed`).
-pub use crate::exec::cli::init_params_with;
+pub use crate::ir::params::init_params_with;
 
 /// A compiled circuit acting as the policy: `logits = out[logits_offset .. + num_actions]`.
 pub struct CircuitPolicy {
