@@ -4,7 +4,7 @@
 use cvc::rl::adam::Adam;
 use cvc::rl::checkpoint;
 use cvc::rl::config::{Config, Filter};
-use cvc::rl::env::{CartPole, Env, ObsMode};
+use cvc::rl::env::{Action, CartPole, Env, ObsMode, TimeLimit};
 use cvc::rl::log::{self, CSV_HEADER};
 use cvc::rl::mlp::{Mlp, MlpPolicy};
 use cvc::rl::policy::{kl_categorical, log_softmax, PolicyModel};
@@ -38,39 +38,41 @@ fn cartpole_matches_every_gymnasium_trajectory_bit_for_bit() {
         let id = d["id"].as_str().expect("id");
         let horizon = d["max_episode_steps"].as_u64().expect("horizon") as usize;
         let init: Vec<f64> = f64s(&d["init_state"]);
-        let mut env = CartPole::new(0, horizon, ObsMode::Full);
+        let limited = |seed| TimeLimit::new(CartPole::v1(seed), Some(horizon)).expect("limit");
+        let mut env = limited(0);
         let mut obs = vec![0.0; 4];
         if let Some(seed) = d["reset_seed"].as_u64() {
-            env = CartPole::new(seed, horizon, ObsMode::Full);
-            env.reset(&mut obs);
+            env = limited(seed);
+            env.reset(&mut obs).expect("reset");
             for k in 0..4 {
                 assert_eq!(
-                    env.state[k].to_bits(),
+                    env.inner().state[k].to_bits(),
                     init[k].to_bits(),
                     "{id}: seeded reset state[{k}]"
                 );
             }
         } else {
-            env.set_state([init[0], init[1], init[2], init[3]]);
+            env.inner_mut()
+                .set_state([init[0], init[1], init[2], init[3]]);
         }
         let init_obs = f64s(&d["init_obs"]);
         for k in 0..4 {
-            assert_eq!(env.full_obs_f32()[k], init_obs[k] as f32, "{id}: init obs");
+            assert_eq!(
+                env.inner().full_obs_f32()[k],
+                init_obs[k] as f32,
+                "{id}: init obs"
+            );
         }
         let actions = d["actions"].as_array().expect("actions");
         let steps = d["steps"].as_u64().expect("steps") as usize;
-        let mut restricted = CartPole::new(0, horizon, ObsMode::Restricted);
-        restricted.set_state(env.state);
-        let mut robs = vec![0.0; 2];
         for t in 0..steps {
             let a = actions[t].as_u64().expect("action") as usize;
-            let s = env.step(a, &mut obs);
-            let rs = restricted.step(a, &mut robs);
+            let s = env.step(Action::Discrete(a), &mut obs).expect("step");
             let want_state = f64s(&d["state"][t]);
             let want_obs = f64s(&d["obs"][t]);
             for k in 0..4 {
                 assert_eq!(
-                    env.state[k].to_bits(),
+                    env.inner().state[k].to_bits(),
                     want_state[k].to_bits(),
                     "{id} t={t} state[{k}]"
                 );
@@ -81,7 +83,6 @@ fn cartpole_matches_every_gymnasium_trajectory_bit_for_bit() {
                     "{id} t={t} obs[{k}] is an f32"
                 );
             }
-            assert_eq!(robs, vec![obs[2], obs[3]], "{id} t={t} restricted obs");
             assert_eq!(
                 s.reward,
                 d["rewards"][t].as_f64().expect("r"),
@@ -97,7 +98,6 @@ fn cartpole_matches_every_gymnasium_trajectory_bit_for_bit() {
                 d["truncated"][t].as_bool().expect("trunc"),
                 "{id} t={t} truncated"
             );
-            assert_eq!(s, rs, "{id} t={t} restricted flags");
             let last = t + 1 == steps;
             if !last {
                 assert!(
@@ -145,13 +145,13 @@ fn seedsequence_pcg64_and_resets_match_numpy() {
             let want: u64 = w.as_str().expect("s").parse().expect("u64");
             assert_eq!(g2.next_u64(), want, "seed {seed}: raw output {i}");
         }
-        let mut env = CartPole::new(seed, 200, ObsMode::Full);
+        let mut env = CartPole::v0(seed);
         let mut obs = vec![0.0; 4];
         for (key_s, key_o) in [
             ("reset_state", "reset_obs"),
             ("second_reset_state", "second_reset_obs"),
         ] {
-            env.reset(&mut obs);
+            env.reset(&mut obs).expect("reset");
             let ws = f64s(&s[key_s]);
             let wo = f64s(&s[key_o]);
             for k in 0..4 {

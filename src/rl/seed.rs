@@ -118,6 +118,29 @@ impl Pcg64 {
         (self.state, self.inc)
     }
 
+    /// The generator as four words `[state_hi, state_lo, inc_hi, inc_lo]` (checkpoint form).
+    pub fn to_words(&self) -> [u64; 4] {
+        let (s, i) = (self.state, self.inc);
+        [(s >> 64) as u64, s as u64, (i >> 64) as u64, i as u64]
+    }
+
+    /// Inverse of `to_words`; `Err` with a reason for a wrong length or an even increment
+    /// (a PCG increment is always odd).
+    pub fn from_words(words: &[u64]) -> Result<Self, String> {
+        let [s_hi, s_lo, i_hi, i_lo] = words else {
+            return Err(format!(
+                "a PCG64 generator state needs 4 words, got {}",
+                words.len()
+            ));
+        };
+        let state = (u128::from(*s_hi) << 64) | u128::from(*s_lo);
+        let inc = (u128::from(*i_hi) << 64) | u128::from(*i_lo);
+        if inc & 1 == 0 {
+            return Err("a PCG64 increment must be odd".into());
+        }
+        Ok(Pcg64 { state, inc })
+    }
+
     fn step(&mut self) {
         self.state = self.state.wrapping_mul(PCG_MULT).wrapping_add(self.inc);
     }

@@ -5,7 +5,7 @@ use super::adam::Adam;
 use super::checkpoint::{self, AgentState, ChaChaState, CheckpointError};
 use super::circuit_policy::{compile_source, CircuitPolicy, DEFAULT_CIRCUIT, DEFAULT_CIRCUIT_NAME};
 use super::config::{Config, Filter};
-use super::env::{CartPole, Env};
+use super::env::{self, Action, Env, EnvError, ObsMode, Space, Step};
 use super::log::{self, AgentSummary, CsvLog, EpisodeRow, Summary};
 use super::mlp::{Mlp, MlpPolicy};
 use super::policy::{argmax, log_softmax, sample_categorical, softmax, PolicyModel, Tempered};
@@ -37,6 +37,8 @@ pub enum TrainError {
     Resume(String),
     #[error("run interrupted after episode {0}")]
     Interrupted(usize),
+    #[error(transparent)]
+    Env(#[from] EnvError),
 }
 
 fn io(path: &Path) -> impl Fn(std::io::Error) -> TrainError + '_ {
@@ -121,11 +123,94 @@ pub struct RunOptions {
     pub interrupt_after: Option<usize>,
 }
 
-/// Build the environment named by `cfg.env`, its resets seeded by `seed`. New environments
-/// (including ones served by an external process) are added here, not in the trainer.
-pub fn build_env(cfg: &Config, seed: u64) -> Result<Box<dyn Env>, TrainError> {
+/// The environment as the actor sees it: a discrete-action environment and the observation
+/// components the config selects.
+pub struct AgentEnv {
+    env: Box<dyn Env>,
+    /// Indices into the environment's full observation, in the order the actor sees them.
+    components: Vec<usize>,
+    /// The full observation of the last reset or step.
+    full: Vec<f64>,
+    num_actions: usize,
+}
+
+impl AgentEnv {
+    /// Wrap `env` (its action space must be `Discrete`), selecting `components` of its
+    /// observation.
+    pub fn new(env: Box<dyn Env>, components: Vec<usize>) -> Result<Self, TrainError> {
+        let spec = env.spec();
+        let Space::Discrete(num_actions) = spec.action else {
+            return Err(TrainError::Config(format!(
+                "{}: the trainer needs a Discrete action space, the environment has {}",
+                spec.id,
+                spec.action.describe()
+            )));
+        };
+        let full_len = spec.observation.value_len();
+        if let Some(&c) = components.iter().find(|&&c| c >= full_len) {
+            return Err(TrainError::Config(format!(
+                "{}: observation component {c} does not exist (the observation has {full_len})",
+                spec.id
+            )));
+        }
+        Ok(AgentEnv {
+            env,
+            components,
+            full: vec![0.0; full_len],
+            num_actions,
+        })
+    }
+
+    pub fn obs_dim(&self) -> usize {
+        self.components.len()
+    }
+
+    pub fn num_actions(&self) -> usize {
+        self.num_actions
+    }
+
+    fn select(&self, obs: &mut [f64]) {
+        for (o, &c) in obs.iter_mut().zip(&self.components) {
+            *o = self.full[c];
+        }
+    }
+
+    pub fn reset(&mut self, obs: &mut [f64]) -> Result<(), EnvError> {
+        self.env.reset(&mut self.full)?;
+        self.select(obs);
+        Ok(())
+    }
+
+    pub fn step(&mut self, action: usize, obs: &mut [f64]) -> Result<Step, EnvError> {
+        let st = self.env.step(Action::Discrete(action), &mut self.full)?;
+        self.select(obs);
+        Ok(st)
+    }
+
+    pub fn rng_words(&self) -> Vec<u64> {
+        self.env.rng_words()
+    }
+
+    pub fn set_rng_words(&mut self, words: &[u64]) -> Result<(), String> {
+        self.env.set_rng_words(words)
+    }
+}
+
+/// Build the environment named by `cfg.env`, its resets seeded by `seed`. `cartpole` is
+/// CartPole-v0 at the configured horizon; the paper's restricted observation is its components
+/// 2 and 3 (pole angle, pole angular velocity).
+pub fn build_env(cfg: &Config, seed: u64) -> Result<AgentEnv, TrainError> {
     match cfg.env.as_str() {
-        "cartpole" => Ok(Box::new(CartPole::new(seed, cfg.horizon, cfg.obs))),
+        "cartpole" => {
+            let components = match cfg.obs {
+                ObsMode::Restricted => vec![2, 3],
+                ObsMode::Full => vec![0, 1, 2, 3],
+            };
+            AgentEnv::new(
+                env::make("CartPole-v0", seed, Some(cfg.horizon))?,
+                components,
+            )
+        }
         other => Err(TrainError::Config(format!(
             "unknown environment `{other}` (available: cartpole)"
         ))),
@@ -253,7 +338,7 @@ struct Agent {
     actor_opt: Adam,
     critic_opt: Adam,
     rng: ChaCha8Rng,
-    env: Box<dyn Env>,
+    env: AgentEnv,
     buffer: Buffer,
     returns: Vec<f64>,
     skipped: u64,
@@ -463,7 +548,7 @@ fn run_agent(
         if opts.interrupt_after == Some(a.episode) {
             return Err(TrainError::Interrupted(a.episode));
         }
-        a.env.reset(&mut obs);
+        a.env.reset(&mut obs)?;
         let (mut ret, mut len) = (0.0, 0usize);
         let mut stats: Option<(UpdateStats, usize)> = None;
         let mut skipped_ep = 0u64;
@@ -472,7 +557,7 @@ fn run_agent(
             log_softmax(&z, &mut logp);
             softmax(&z, &mut probs);
             let act = sample_categorical(&probs, u64_to_unit(a.rng.next_u64()));
-            let st = a.env.step(act, &mut next);
+            let st = a.env.step(act, &mut next)?;
             let done = st.terminated || st.truncated;
             a.buffer
                 .push(&obs, act, &logp, st.reward, &next, st.terminated, done);
@@ -701,7 +786,7 @@ pub fn eval(
     let mut probs = vec![0.0; na];
     let mut returns = Vec::with_capacity(episodes);
     for _ in 0..episodes {
-        env.reset(&mut obs);
+        env.reset(&mut obs)?;
         let mut ret = 0.0;
         loop {
             actor.logits(&obs, &mut z);
@@ -711,7 +796,7 @@ pub fn eval(
             } else {
                 sample_categorical(&probs, u64_to_unit(rng.next_u64()))
             };
-            let s = env.step(act, &mut obs);
+            let s = env.step(act, &mut obs)?;
             ret += s.reward;
             if s.terminated || s.truncated {
                 break;

@@ -1,7 +1,7 @@
-//! CartPole with gymnasium 1.x's exact dynamics (f64, same operation order), termination,
-//! time-limit truncation, seeded resets (SeedSequence + PCG64) and f32 observations.
+//! CartPole-v0/v1 with gymnasium 1.x's exact dynamics (f64, same operation order), termination,
+//! seeded resets (SeedSequence + PCG64) and f32 observations.
 
-use super::{Env, Step};
+use super::{discrete_action, write_obs_f32, Action, Env, EnvError, EnvSpec, Space, Step};
 use crate::rl::seed::Pcg64;
 use serde::{Deserialize, Serialize};
 
@@ -17,65 +17,84 @@ const TAU: f64 = 0.02;
 const THETA_THRESHOLD: f64 = 12.0 * 2.0 * std::f64::consts::PI / 360.0;
 const X_THRESHOLD: f64 = 2.4;
 
-/// Which state features the agent sees.
+/// Which CartPole observation components a training config feeds the agent (the paper's
+/// restricted task or gymnasium's full observation); the trainer does the selecting.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ObsMode {
-    /// (pole angle, pole angular velocity): the paper's restricted task.
+    /// (pole angle, pole angular velocity): components 2 and 3, the paper's restricted task.
     Restricted,
     /// (x, x_dot, theta, theta_dot): gymnasium's observation.
     Full,
 }
 
-/// The CartPole environment.
+/// The CartPole environment (gymnasium `CartPoleEnv`, without its time limit: `make` wraps it
+/// in `TimeLimit`).
 #[derive(Clone, Debug)]
 pub struct CartPole {
     /// Internal f64 state `[x, x_dot, theta, theta_dot]`.
     pub state: [f64; 4],
-    pub horizon: usize,
-    pub mode: ObsMode,
-    steps: usize,
+    spec: EnvSpec,
     rng: Pcg64,
 }
 
+/// gymnasium's observation bounds: `high = [2 x_threshold, inf, 2 theta_threshold, inf]` as
+/// float32, `low = -high`.
+fn observation_space() -> Space {
+    let high: Vec<f64> = [
+        2.0 * X_THRESHOLD,
+        f64::INFINITY,
+        2.0 * THETA_THRESHOLD,
+        f64::INFINITY,
+    ]
+    .iter()
+    .map(|&v| f64::from(v as f32))
+    .collect();
+    Space::Box {
+        low: high.iter().map(|v| -v).collect(),
+        high,
+    }
+}
+
+fn spec(id: &str, max_episode_steps: usize, reward_threshold: f64) -> EnvSpec {
+    EnvSpec {
+        id: id.into(),
+        observation: observation_space(),
+        action: Space::Discrete(2),
+        max_episode_steps: Some(max_episode_steps),
+        reward_threshold: Some(reward_threshold),
+    }
+}
+
 impl CartPole {
-    /// A CartPole whose resets reproduce gymnasium's `env.reset(seed=seed)` followed by
-    /// unseeded `env.reset()` calls.
-    pub fn new(seed: u64, horizon: usize, mode: ObsMode) -> Self {
+    /// `CartPole-v1` (registered limit 500 steps, solved at 475), its resets reproducing
+    /// gymnasium's `env.reset(seed=seed)` followed by unseeded `env.reset()` calls.
+    pub fn v1(seed: u64) -> Self {
+        Self::with_spec(seed, spec("CartPole-v1", 500, 475.0))
+    }
+
+    /// `CartPole-v0` (registered limit 200 steps, solved at 195): the same dynamics as v1.
+    pub fn v0(seed: u64) -> Self {
+        Self::with_spec(seed, spec("CartPole-v0", 200, 195.0))
+    }
+
+    fn with_spec(seed: u64, spec: EnvSpec) -> Self {
         CartPole {
             state: [0.0; 4],
-            horizon,
-            mode,
-            steps: 0,
+            spec,
             rng: Pcg64::from_seed(seed),
         }
     }
 
     /// Put the environment into a given internal state (as the reference generator does with
-    /// `env.unwrapped.state = ...`), restarting the step counter.
+    /// `env.unwrapped.state = ...`).
     pub fn set_state(&mut self, state: [f64; 4]) {
         self.state = state;
-        self.steps = 0;
     }
 
     /// The full observation as gymnasium returns it: each component rounded to f32.
     pub fn full_obs_f32(&self) -> [f32; 4] {
         self.state.map(|v| v as f32)
-    }
-
-    fn write_obs(&self, obs: &mut [f64]) {
-        let f = self.full_obs_f32();
-        match self.mode {
-            ObsMode::Full => {
-                for (o, v) in obs.iter_mut().zip(f) {
-                    *o = f64::from(v);
-                }
-            }
-            ObsMode::Restricted => {
-                obs[0] = f64::from(f[2]);
-                obs[1] = f64::from(f[3]);
-            }
-        }
     }
 
     /// One step of the dynamics on the internal state (gymnasium `CartPoleEnv.step`, Euler).
@@ -107,53 +126,36 @@ impl CartPole {
 }
 
 impl Env for CartPole {
-    fn obs_dim(&self) -> usize {
-        match self.mode {
-            ObsMode::Full => 4,
-            ObsMode::Restricted => 2,
-        }
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
     }
 
-    fn num_actions(&self) -> usize {
-        2
-    }
-
-    fn reset(&mut self, obs: &mut [f64]) {
+    fn reset(&mut self, obs: &mut [f64]) -> Result<(), EnvError> {
         // np_random.uniform(-0.05, 0.05, size=(4,)): four draws in order.
         for i in 0..4 {
             self.state[i] = self.rng.uniform(-0.05, 0.05);
         }
-        self.steps = 0;
-        self.write_obs(obs);
+        write_obs_f32(&self.spec, &self.full_obs_f32(), obs)
     }
 
-    fn step(&mut self, action: usize, obs: &mut [f64]) -> Step {
-        self.physics(action);
-        self.steps += 1;
-        self.write_obs(obs);
-        Step {
+    fn step(&mut self, action: Action<'_>, obs: &mut [f64]) -> Result<Step, EnvError> {
+        let a = discrete_action(&self.spec, action)?;
+        self.physics(a);
+        write_obs_f32(&self.spec, &self.full_obs_f32(), obs)?;
+        Ok(Step {
             // gymnasium gives reward 1 on every step, including the terminating one.
             reward: 1.0,
             terminated: self.is_terminal(),
-            truncated: self.steps >= self.horizon,
-        }
+            truncated: false,
+        })
     }
 
     fn rng_words(&self) -> Vec<u64> {
-        let (s, i) = self.rng.parts();
-        vec![(s >> 64) as u64, s as u64, (i >> 64) as u64, i as u64]
+        self.rng.to_words().to_vec()
     }
 
-    fn set_rng_words(&mut self, w: &[u64]) -> Result<(), String> {
-        if w.len() != 4 {
-            return Err(format!("CartPole RNG state needs 4 words, got {}", w.len()));
-        }
-        let s = (u128::from(w[0]) << 64) | u128::from(w[1]);
-        let i = (u128::from(w[2]) << 64) | u128::from(w[3]);
-        if i & 1 == 0 {
-            return Err("CartPole RNG increment must be odd".into());
-        }
-        self.rng = Pcg64::from_parts(s, i);
+    fn set_rng_words(&mut self, words: &[u64]) -> Result<(), String> {
+        self.rng = Pcg64::from_words(words)?;
         Ok(())
     }
 }
