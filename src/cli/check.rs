@@ -69,10 +69,15 @@ pub fn check_command(a: &CheckArgs) -> i32 {
 
 /// Every diagnostic of `c`: JSON lines on stdout, or ariadne reports on stderr.
 fn print_diags(c: &cvc::Checked, format: Format, color: bool) {
-    for d in &c.diagnostics {
-        match format {
-            Format::Json => println!("{}", render::render_json(d, &c.sources)),
-            Format::Human => eprint!("{}", render::render(d, &c.sources, color)),
+    match format {
+        Format::Json => {
+            for d in &c.diagnostics {
+                println!("{}", render::render_json(d, &c.sources));
+            }
         }
+        Format::Human => eprint!(
+            "{}",
+            render::render_all(&c.diagnostics, &c.sources, color, render::MAX_RENDERED)
+        ),
     }
 }

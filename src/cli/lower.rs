@@ -22,9 +22,10 @@ pub fn lower_command(a: &LowerArgs) -> anyhow::Result<()> {
     let c = cvc::check(&a.file, &options(a.dialect, a.max_state_bytes));
     let color = render::use_color(std::io::stderr().is_terminal());
     // lowering output goes to stdout; diagnostics to stderr
-    for d in &c.diagnostics {
-        eprint!("{}", render::render(d, &c.sources, color));
-    }
+    eprint!(
+        "{}",
+        render::render_all(&c.diagnostics, &c.sources, color, render::MAX_RENDERED)
+    );
     match &c.program {
         Some(p) => {
             match a.format {

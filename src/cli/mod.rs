@@ -93,9 +93,16 @@ pub fn options(dialect: Option<DialectArg>, max_state_bytes: u64) -> cvc::Option
 pub fn compile_or_exit(a: &CircuitArgs) -> cvc::ir::program::Program {
     let color = render::use_color(std::io::stderr().is_terminal());
     let c = cvc::check(&a.file, &options(a.dialect, a.max_bytes as u64));
-    for d in c.diagnostics.iter().filter(|d| d.is_error()) {
-        eprint!("{}", render::render(d, &c.sources, color));
-    }
+    let errors: Vec<_> = c
+        .diagnostics
+        .iter()
+        .filter(|d| d.is_error())
+        .cloned()
+        .collect();
+    eprint!(
+        "{}",
+        render::render_all(&errors, &c.sources, color, render::MAX_RENDERED)
+    );
     match c.program {
         Some(p) => p,
         None => std::process::exit(1),

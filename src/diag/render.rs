@@ -3,7 +3,7 @@
 
 use super::{Diagnostic, Severity};
 use crate::source::SourceMap;
-use ariadne::{Color, Config, IndexType, Label, Report, ReportKind};
+use ariadne::{Cache, Color, Config, IndexType, Label, Report, ReportKind};
 use std::fmt::Write as _;
 
 /// Whether to colour output: only on a terminal, and never when `NO_COLOR` is set to a
@@ -17,8 +17,60 @@ pub fn color_wanted(is_terminal: bool, no_color: Option<&std::ffi::OsStr>) -> bo
     is_terminal && no_color.is_none_or(|v| v.is_empty())
 }
 
+/// Most diagnostics [`render_all`] draws; the rest are counted in one closing line.
+pub const MAX_RENDERED: usize = 200;
+
+/// ariadne's cache of every source text, keyed by file name.
+fn source_cache(sources: &SourceMap) -> impl Cache<String> {
+    ariadne::sources(
+        sources
+            .files()
+            .map(|(_, f)| (f.name.clone(), f.text.clone()))
+            .collect::<Vec<_>>(),
+    )
+}
+
 /// Renders one diagnostic as ariadne draws it (labelled source lines, code, notes, help).
 pub fn render(d: &Diagnostic, sources: &SourceMap, color: bool) -> String {
+    render_with(d, sources, color, &mut source_cache(sources))
+}
+
+/// Renders the diagnostics of one compilation, at most `limit` of them, then one line
+/// counting the rest. The source cache is built once for all (built per diagnostic, the
+/// cost grew as the number of diagnostics times the length of the file).
+pub fn render_all(
+    diagnostics: &[Diagnostic],
+    sources: &SourceMap,
+    color: bool,
+    limit: usize,
+) -> String {
+    let mut cache = source_cache(sources);
+    let mut out = String::new();
+    for d in diagnostics.iter().take(limit) {
+        out.push_str(&render_with(d, sources, color, &mut cache));
+    }
+    if let Some(rest) = diagnostics.get(limit..).filter(|r| !r.is_empty()) {
+        let errors = rest.iter().filter(|d| d.is_error()).count();
+        let warnings = rest.len() - errors;
+        let _ = writeln!(
+            out,
+            "... and {} more diagnostic{} not shown ({errors} error{}, {warnings} warning{}); `--format json` lists them all",
+            rest.len(),
+            if rest.len() == 1 { "" } else { "s" },
+            if errors == 1 { "" } else { "s" },
+            if warnings == 1 { "" } else { "s" },
+        );
+    }
+    out
+}
+
+/// [`render`] with a source cache built by the caller.
+fn render_with(
+    d: &Diagnostic,
+    sources: &SourceMap,
+    color: bool,
+    cache: impl Cache<String>,
+) -> String {
     let kind = match d.severity {
         Severity::Error => ReportKind::Error,
         Severity::Warning => ReportKind::Warning,
@@ -76,12 +128,6 @@ pub fn render(d: &Diagnostic, sources: &SourceMap, color: bool) -> String {
     if let Some(h) = &d.help {
         rep = rep.with_help(h);
     }
-    let cache = ariadne::sources(
-        sources
-            .files()
-            .map(|(_, f)| (f.name.clone(), f.text.clone()))
-            .collect::<Vec<_>>(),
-    );
     let mut out = Vec::new();
     if rep.finish().write(cache, &mut out).is_err() {
         return format!("{}[{}]: {}\n", sev_word(d.severity), d.code, d.message);

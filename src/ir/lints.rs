@@ -68,11 +68,18 @@ pub fn program_lints(
                     }
                 }
             }
-            for (pi, p) in prog.params.iter().enumerate() {
-                if unused
+            // the unused declarations by start, to find those inside a param's line fast
+            let mut unused_spans: Vec<Span> = unused.iter().map(|(_, s, _)| *s).collect();
+            unused_spans.sort_by_key(|s| (s.start, s.end));
+            let declared_unused = |p: Span| {
+                let from = unused_spans.partition_point(|s| s.start < p.start);
+                unused_spans[from..]
                     .iter()
-                    .any(|(_, s, _)| *s == p.span || s.start >= p.span.start && s.end <= p.span.end)
-                {
+                    .take_while(|s| s.start <= p.end)
+                    .any(|s| s.end <= p.end)
+            };
+            for (pi, p) in prog.params.iter().enumerate() {
+                if declared_unused(p.span) {
                     continue;
                 }
                 let n: usize = p.shape.iter().product();

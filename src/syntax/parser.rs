@@ -19,6 +19,9 @@ pub enum Dialect {
 
 /// Most tokens one line may hold (bounds the parser's and checker's recursion depth).
 pub const MAX_LINE_TOKENS: usize = 4000;
+/// Deepest nesting of indented blocks (`for`, `def` bodies) the parser builds; lowering
+/// allows 16 levels of loops and defs, so this only bounds the recursion of adversarial files.
+pub const MAX_BLOCK_DEPTH: usize = 64;
 
 /// A token as chumsky sees it.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -96,6 +99,26 @@ pub fn parse_expr_text(file: FileId, text: &str, offset: usize, dialect: Dialect
         levels: Vec::new(),
     };
     Some(p.fix_expr(out, &toks))
+}
+
+/// A character for a message: quoted when it is visible, by code point and name when not
+/// (a byte-order mark, a NUL byte, other control or invisible characters).
+fn describe_char(text: &str) -> String {
+    let mut chars = text.chars();
+    let (Some(c), None) = (chars.next(), chars.next()) else {
+        return format!("`{text}`");
+    };
+    let what = match c {
+        '\u{feff}' => "a byte-order mark",
+        '\0' => "a NUL byte",
+        c if c.is_control() => "a control character",
+        '\u{200b}'..='\u{200f}' | '\u{2028}'..='\u{202e}' | '\u{2060}'..='\u{2064}' => {
+            "an invisible character"
+        }
+        c if c.is_whitespace() => "a non-ASCII blank",
+        _ => return format!("`{c}`"),
+    };
+    format!("U+{:04X} ({what})", c as u32)
 }
 
 struct P<'s> {
@@ -329,10 +352,16 @@ impl<'s> P<'s> {
                     continue;
                 }
                 Tok::Error => {
-                    self.diags.push(
-                        Diagnostic::error("E0102", format!("unexpected character `{}`", t.text))
-                            .with_primary(self.span(t.start, t.end), "not part of the language"),
-                    );
+                    let mut diagnostic = Diagnostic::error(
+                        "E0102",
+                        format!("unexpected character {}", describe_char(t.text)),
+                    )
+                    .with_primary(self.span(t.start, t.end), "not part of the language");
+                    if t.text == "\u{feff}" {
+                        diagnostic =
+                            diagnostic.with_help("save the file without a byte-order mark");
+                    }
+                    self.diags.push(diagnostic);
                     bad = true;
                     continue;
                 }
@@ -375,8 +404,31 @@ impl<'s> P<'s> {
         self.span(a, b)
     }
 
-    /// Statements of one block whose lines have exactly `indent`.
+    /// Statements of one block whose lines have exactly `indent`. A block nested more than
+    /// [`MAX_BLOCK_DEPTH`] deep is skipped whole with E0302, so no later walk of the tree
+    /// (lints, lowering, dropping it) recurses deeper than that.
     fn block(&mut self, lines: &[Line<'s>], idx: &mut usize, indent: &str) -> Vec<Stmt> {
+        if self.levels.len() > MAX_BLOCK_DEPTH {
+            let span = lines
+                .get(*idx)
+                .map(|l| self.line_span(l))
+                .unwrap_or_default();
+            self.diags.push(
+                Diagnostic::error(
+                    "E0302",
+                    format!("blocks are nested more than {MAX_BLOCK_DEPTH} deep"),
+                )
+                .with_primary(span, "too deeply nested")
+                .with_help("move the inner loops into a `def`, or unroll a level by hand"),
+            );
+            while lines
+                .get(*idx)
+                .is_some_and(|l| l.indent.starts_with(indent))
+            {
+                *idx += 1;
+            }
+            return Vec::new();
+        }
         self.levels.push(indent.to_string());
         let out = self.block_inner(lines, idx, indent);
         self.levels.pop();

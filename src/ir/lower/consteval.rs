@@ -1,12 +1,14 @@
 //! Compile-time evaluation of expressions: names, arithmetic (integer, real, complex and
 //! symbolic, folded as far as constants go), arrays and indexing, and the expression
-//! functions. [`ConstEvaluator`] borrows the walker; observables go to `observables.rs`.
+//! functions; and the conversion of the values to IR values and expressions.
+//! [`ConstEvaluator`] borrows the walker; observables go to `observables.rs`.
 
 use super::observables::ObservableReader;
 use super::values::{as_complex, Arr, Bind, Val};
 use super::Lowerer;
 use crate::diag::Diagnostic;
 use crate::ir::expr::{eval_expr, fold_binary, fold_call, fold_neg, func_name};
+use crate::ir::print::{expr_to_string, format_f64};
 use crate::ir::program::*;
 use crate::sema::{functions, gates, suggest};
 use crate::source::Span;
@@ -92,8 +94,20 @@ impl ConstEvaluator<'_, '_> {
     pub(super) fn eval(&mut self, e: &ast::Expr) -> Option<Val> {
         match &e.kind {
             ExprKind::Int(i) => Some(Val::Int(*i)),
-            ExprKind::Float(f) => Some(Val::Float(*f)),
-            ExprKind::Complex { re, im, .. } => Some(Val::Complex(Complex64::new(*re, *im))),
+            ExprKind::Float(f) if f.is_finite() => Some(Val::Float(*f)),
+            ExprKind::Complex { re, im, .. } if re.is_finite() && im.is_finite() => {
+                Some(Val::Complex(Complex64::new(*re, *im)))
+            }
+            ExprKind::Float(_) | ExprKind::Complex { .. } => {
+                let text = self.walker.source_text(e.span);
+                self.walker.err(
+                    "E0211",
+                    e.span,
+                    format!("`{text}` is too large for a float"),
+                    "beyond 1.8e308",
+                );
+                None
+            }
             ExprKind::Str(s) => Some(Val::Str(s.clone())),
             ExprKind::Bool(b) => Some(Val::Bool(*b)),
             ExprKind::Free(n) => Some(Val::Sym(Expr::Free(n.clone()))),
@@ -353,6 +367,9 @@ impl ConstEvaluator<'_, '_> {
                 BinaryOp::Div => a / b,
                 BinaryOp::Pow => a.powc(b),
             };
+            if !(r.re.is_finite() && r.im.is_finite()) {
+                return self.not_finite(span);
+            }
             return Some(Val::Complex(r));
         }
         let a = as_complex(&x).re;
@@ -376,7 +393,22 @@ impl ConstEvaluator<'_, '_> {
             );
             return None;
         }
+        if !r.is_finite() {
+            return self.not_finite(span);
+        }
         Some(Val::Float(r))
+    }
+
+    /// E0211 for a compile-time result that is infinite or NaN (a division by zero, an
+    /// overflow): a constant must be a finite number.
+    fn not_finite(&mut self, span: Span) -> Option<Val> {
+        self.walker.err(
+            "E0211",
+            span,
+            "this arithmetic has no finite value",
+            "infinite (e.g. 1/0) or beyond 1.8e308",
+        );
+        None
     }
 
     /// `b[i]` or `b[i, j]`: linear indices in `.xbb` and for 1-D arrays, `A[i]` a row of a
@@ -558,6 +590,9 @@ impl ConstEvaluator<'_, '_> {
             }
             if vals.len() == 1 {
                 if let Some(z) = apply_complex(func, as_complex(&vals[0])) {
+                    if !(z.re.is_finite() && z.im.is_finite()) {
+                        return self.not_finite(span);
+                    }
                     return Some(Val::Complex(z));
                 }
             }
@@ -587,6 +622,9 @@ impl ConstEvaluator<'_, '_> {
             );
             return None;
         }
+        if !r.is_finite() {
+            return self.not_finite(span);
+        }
         if func == Func::Sign
             || matches!(func, Func::Min | Func::Max | Func::Clip | Func::Abs)
                 && vals.iter().all(|v| matches!(v, Val::Int(_)))
@@ -594,5 +632,102 @@ impl ConstEvaluator<'_, '_> {
             return Some(Val::Int(r as i64));
         }
         Some(Val::Float(r))
+    }
+}
+
+impl Lowerer<'_> {
+    /// A value as the drawer's group labels write it (`for k = 2`).
+    pub(super) fn val_text(&self, v: &Val) -> String {
+        match v {
+            Val::Int(i) => i.to_string(),
+            Val::Float(f) => format_f64(*f),
+            Val::Complex(c) => format!("{}{:+}j", c.re, c.im),
+            Val::Bool(b) => {
+                if *b {
+                    "True".into()
+                } else {
+                    "False".into()
+                }
+            }
+            Val::Str(s) => format!("\"{s}\""),
+            Val::Sym(e) => expr_to_string(e, &self.program),
+            Val::Arr(a) => format!("array{:?}", a.shape),
+        }
+    }
+
+    /// A compile-time value as an IR `Value`; E0213 for a symbolic one.
+    pub(super) fn value_of(&mut self, v: Val, span: Span) -> Option<Value> {
+        Some(match v {
+            Val::Int(i) => Value::Int(i),
+            Val::Float(f) => Value::Float(f),
+            Val::Complex(c) => Value::Complex(c),
+            Val::Bool(b) => Value::Bool(b),
+            Val::Str(s) => Value::Str(s),
+            Val::Arr(a) => {
+                let mut data = Vec::new();
+                let mut inferred = ScalarType::Int;
+                for x in &a.data {
+                    let c = match x {
+                        Val::Int(i) => Complex64::new(*i as f64, 0.0),
+                        Val::Float(f) => {
+                            if inferred == ScalarType::Int {
+                                inferred = ScalarType::Float;
+                            }
+                            Complex64::new(*f, 0.0)
+                        }
+                        Val::Complex(c) => {
+                            inferred = ScalarType::Complex;
+                            *c
+                        }
+                        Val::Bool(b) => Complex64::new(if *b { 1.0 } else { 0.0 }, 0.0),
+                        _ => {
+                            self.err(
+                                "E0224",
+                                span,
+                                "an array argument must hold numbers known at compile time",
+                                "symbolic or nested array",
+                            );
+                            return None;
+                        }
+                    };
+                    data.push(c);
+                }
+                Value::Array(Array {
+                    dtype: a.dtype.unwrap_or(inferred),
+                    shape: a.shape,
+                    data,
+                })
+            }
+            Val::Sym(_) => {
+                self.err(
+                    "E0213",
+                    span,
+                    "this value must be known at compile time",
+                    "depends on inputs or params",
+                );
+                return None;
+            }
+        })
+    }
+
+    /// A real scalar as an IR expression; E0204 for anything else.
+    pub(super) fn expr_of(&mut self, v: &Val, span: Span) -> Option<Expr> {
+        match v {
+            Val::Int(i) => Some(Expr::Const(*i as f64)),
+            Val::Float(f) => Some(Expr::Const(*f)),
+            Val::Bool(b) => Some(Expr::Const(if *b { 1.0 } else { 0.0 })),
+            Val::Sym(e) => Some(e.clone()),
+            Val::Complex(c) if c.im == 0.0 => Some(Expr::Const(c.re)),
+            other => {
+                let t = other.type_name();
+                self.err(
+                    "E0204",
+                    span,
+                    format!("expected a real number, found `{t}`"),
+                    format!("`{t}` here"),
+                );
+                None
+            }
+        }
     }
 }

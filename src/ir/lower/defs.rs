@@ -6,6 +6,7 @@ use super::{Lowerer, MAX_NESTING};
 use crate::diag::Diagnostic;
 use crate::ir::program::Group;
 use crate::sema::gates;
+use crate::source::Span;
 use crate::syntax::ast::{self, OpArg, Stmt};
 use std::collections::HashMap;
 use std::rc::Rc;
@@ -31,6 +32,27 @@ impl Lowerer<'_> {
                 "an operation already has this name",
             );
             return;
+        }
+        if let Some(Bind::Def(first)) = self.scopes.last().and_then(|s| s.get(&name.name)) {
+            let first = first.span;
+            self.push(
+                Diagnostic::error("E0202", format!("`def {}` is defined twice", name.name))
+                    .with_primary(name.span, "defined again here")
+                    .with_secondary(first, "first defined here"),
+            );
+        }
+        let mut seen: HashMap<&str, Span> = HashMap::new();
+        for id in params.iter().chain(modes) {
+            if let Some(first) = seen.insert(&id.name, id.span) {
+                self.push(
+                    Diagnostic::error(
+                        "E0202",
+                        format!("`{}` names two parameters of `def {}`", id.name, name.name),
+                    )
+                    .with_primary(id.span, "named again here")
+                    .with_secondary(first, "first here"),
+                );
+            }
         }
         let info = DefInfo {
             name: name.name.clone(),

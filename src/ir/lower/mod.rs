@@ -10,9 +10,10 @@
 //! - `statements.rs`: the statement walk (headers, declarations, loops, outputs);
 //! - `op_call.rs`: operation calls checked against the gate table ([`op_call::OpCall`]);
 //! - `defs.rs`: `def` definitions and their expansion;
-//! - `consteval.rs`: compile-time evaluation of expressions ([`consteval::ConstEvaluator`]);
+//! - `consteval.rs`: compile-time evaluation of expressions ([`consteval::ConstEvaluator`])
+//!   and the conversion of values to the IR's values and expressions;
 //! - `observables.rs`: `mean(X(m))`, `var(...)`, `norm()` in outputs;
-//! - `values.rs`: the compile-time values and their conversion to IR values and expressions.
+//! - `values.rs`: the compile-time values and what names are bound to.
 
 mod consteval;
 mod defs;
@@ -37,6 +38,11 @@ pub const MAX_NESTING: usize = 16;
 /// Largest expression (in nodes) a `let` or declaration may hold after inlining: inlined lets
 /// can double in size per line, so this bounds the work (and memory) of adversarial files.
 pub const MAX_EXPR_NODES: usize = 10_000;
+/// Most expression terms all declarations of one program may hold together after inlining:
+/// each binding keeps its own copy of its expression, so a chain of lets each using the one
+/// before grows as the square of its length; this keeps the time and memory of lowering
+/// linear in the file (about 40 bytes a term).
+pub const MAX_PROGRAM_NODES: usize = 2_000_000;
 
 /// Everything lowering needs: parsed files and where each `include` resolved to.
 pub struct LowerInput<'a> {
@@ -75,10 +81,16 @@ struct Lowerer<'a> {
     unroll_budget: usize,
     /// Set by an error that stops the walk (budget spent, runaway recursion, huge value).
     aborted: bool,
+    /// Expression terms held by the declarations so far (at most [`MAX_PROGRAM_NODES`]).
+    held_nodes: usize,
     /// Declaration spans of the names read at least once.
     read_decls: HashSet<Span>,
     /// (name, declaration span, what it is) of every declaration, for the unused lint.
     declarations: Vec<(String, Span, &'static str)>,
+    /// The spans of `declarations` (a loop body declares the same span once per iteration).
+    declared_spans: HashSet<Span>,
+    /// Names of the outputs declared so far (for E0202).
+    output_names: HashSet<String>,
     /// True while lowering an `output`'s value: only there may observables appear.
     in_output: bool,
     /// Names of the defs being expanded (a repeat is recursion).
@@ -115,8 +127,11 @@ pub fn lower(input: &LowerInput) -> Lowered {
         next_group_id: 0,
         unroll_budget: MAX_UNROLLED,
         aborted: false,
+        held_nodes: 0,
         read_decls: HashSet::new(),
         declarations: Vec::new(),
+        declared_spans: HashSet::new(),
+        output_names: HashSet::new(),
         in_output: false,
         expanding_defs: Vec::new(),
         include_stack: vec![input.root],
@@ -204,7 +219,23 @@ impl<'a> Lowerer<'a> {
     /// Binds a declared name to its value: refuses a value too large, reports a second
     /// top-level declaration of the name and a `q` prefix, and records it for the unused lint.
     fn declare(&mut self, id: &ast::Ident, val: Val, what: &'static str) {
-        if val_nodes(&val) > MAX_EXPR_NODES {
+        let nodes = val_nodes(&val, MAX_EXPR_NODES);
+        self.held_nodes = self.held_nodes.saturating_add(nodes);
+        if self.held_nodes > MAX_PROGRAM_NODES {
+            self.aborted = true;
+            self.err(
+                "E0215",
+                id.span,
+                format!(
+                    "the declarations up to `{}` hold more than {MAX_PROGRAM_NODES} expression terms in all after inlining",
+                    id.name
+                ),
+                "too large in all",
+            );
+            self.bind(&id.name, Bind::Poison);
+            return;
+        }
+        if nodes > MAX_EXPR_NODES {
             self.aborted = true;
             self.err(
                 "E0215",
@@ -230,6 +261,23 @@ impl<'a> Lowerer<'a> {
                 }
             }
         }
+        if self.scopes.len() > 1 && what != "loop variable" {
+            // inside a loop or def body: the block's own scope already binds it (the loop
+            // variable, a def parameter or an earlier declaration of this iteration)
+            if let Some(Bind::Val { decl, .. }) = self.scopes.last().and_then(|s| s.get(&id.name)) {
+                if *decl != id.span {
+                    let first = *decl;
+                    self.push(
+                        Diagnostic::error(
+                            "E0202",
+                            format!("`{}` is already declared in this block", id.name),
+                        )
+                        .with_primary(id.span, "declared again here")
+                        .with_secondary(first, "first declared here"),
+                    );
+                }
+            }
+        }
         if id.name.starts_with('q') && what != "loop variable" {
             self.push(
                 Diagnostic::warning("W0007", format!("name `{}` starts with `q`", id.name))
@@ -240,7 +288,7 @@ impl<'a> Lowerer<'a> {
                     .with_help("rename it so it does not start with `q`"),
             );
         }
-        if !self.declarations.iter().any(|(_, s, _)| *s == id.span) && what != "loop variable" {
+        if what != "loop variable" && self.declared_spans.insert(id.span) {
             self.declarations.push((id.name.clone(), id.span, what));
         }
         self.bind(&id.name, Bind::Val { val, decl: id.span });

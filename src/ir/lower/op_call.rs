@@ -15,6 +15,7 @@ use crate::sema::{functions, suggest};
 use crate::source::Span;
 use crate::syntax::ast::{self, ExprKind, OpArg, Stmt};
 use crate::syntax::parse_expr_text;
+use std::collections::HashMap;
 
 /// The checks of one operation call against its gate-table row; borrows the walker.
 struct OpCall<'w, 'a, 's> {
@@ -197,9 +198,9 @@ impl Lowerer<'_> {
                 None => ok = false,
             }
         }
-        for (k, (m, span)) in out.iter().enumerate() {
-            if let Some((_, first)) = out[..k].iter().find(|(x, _)| x == m) {
-                let (span, first) = (*span, *first);
+        let mut first_use: HashMap<usize, Span> = HashMap::new();
+        for &(m, span) in &out {
+            if let Some(&first) = first_use.get(&m) {
                 self.push(
                     Diagnostic::error("E0228", format!("mode {m} appears twice in one operation"))
                         .with_primary(span, "repeated here")
@@ -208,6 +209,7 @@ impl Lowerer<'_> {
                 ok = false;
                 break;
             }
+            first_use.insert(m, span);
         }
         ok.then_some(out)
     }

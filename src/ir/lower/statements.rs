@@ -108,6 +108,15 @@ impl Lowerer<'_> {
         name: &ast::Ident,
         opts: &[(ast::Ident, ast::Expr)],
     ) {
+        for (k, (key, _)) in opts.iter().enumerate() {
+            if let Some((first, _)) = opts[..k].iter().find(|(o, _)| o.name == key.name) {
+                self.push(
+                    Diagnostic::error("E0223", format!("option `{}` is given twice", key.name))
+                        .with_primary(key.span, "given again here")
+                        .with_secondary(first.span, "first given here"),
+                );
+            }
+        }
         let mut options = Vec::new();
         for (k, v) in opts {
             if let Some(val) = self.eval(v) {
@@ -194,6 +203,15 @@ impl Lowerer<'_> {
             Val::Arr(a) => (a.shape, a.data),
             other => (Vec::new(), vec![other]),
         };
+        if vals.is_empty() {
+            self.err(
+                "E0206",
+                value.span,
+                format!("output `{}` has no elements", name.name),
+                "an empty array",
+            );
+            return;
+        }
         let mut elements = Vec::new();
         for x in vals {
             match self.expr_of(&x, value.span) {
@@ -204,7 +222,7 @@ impl Lowerer<'_> {
         for e in &elements {
             self.note_free(e);
         }
-        if self.program.outputs.iter().any(|o| o.name == name.name) {
+        if !self.output_names.insert(name.name.clone()) {
             self.err(
                 "E0202",
                 name.span,
@@ -539,6 +557,17 @@ impl Lowerer<'_> {
                     Some(Val::Int(f as i64))
                 } else if self.input.dialect == Dialect::Xbb && f.is_finite() && f.abs() < 9.0e15 {
                     Some(Val::Int(f.trunc() as i64))
+                } else if f.is_finite() && f.fract() == 0.0 {
+                    let text = self.source_text(span);
+                    self.push(
+                        Diagnostic::error(
+                            "E0205",
+                            format!("`{text}` is out of the range of `int`"),
+                        )
+                        .with_primary(span, "declared `int`")
+                        .with_note("an `int` holds whole numbers of magnitude below 9e15"),
+                    );
+                    None
                 } else {
                     self.push(
                         Diagnostic::error("E0205", format!("`{f:?}` is not an integer"))

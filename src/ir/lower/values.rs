@@ -1,8 +1,5 @@
-//! The values of compile-time evaluation (`Val`), what names are bound to (`Bind`), and their
-//! conversion to the IR's values and expressions.
+//! The values of compile-time evaluation (`Val`) and what names are bound to (`Bind`).
 
-use super::{Lowerer, MAX_EXPR_NODES};
-use crate::ir::print::{expr_to_string, format_f64};
 use crate::ir::program::*;
 use crate::source::Span;
 use crate::syntax::ast::{self, Stmt, TypeName};
@@ -75,129 +72,32 @@ pub(super) struct DefInfo {
     pub(super) span: Span,
 }
 
-impl Lowerer<'_> {
-    /// A value as the drawer's group labels write it (`for k = 2`).
-    pub(super) fn val_text(&self, v: &Val) -> String {
-        match v {
-            Val::Int(i) => i.to_string(),
-            Val::Float(f) => format_f64(*f),
-            Val::Complex(c) => format!("{}{:+}j", c.re, c.im),
-            Val::Bool(b) => {
-                if *b {
-                    "True".into()
-                } else {
-                    "False".into()
-                }
-            }
-            Val::Str(s) => format!("\"{s}\""),
-            Val::Sym(e) => expr_to_string(e, &self.program),
-            Val::Arr(a) => format!("array{:?}", a.shape),
-        }
-    }
-
-    /// A compile-time value as an IR `Value`; E0213 for a symbolic one.
-    pub(super) fn value_of(&mut self, v: Val, span: Span) -> Option<Value> {
-        Some(match v {
-            Val::Int(i) => Value::Int(i),
-            Val::Float(f) => Value::Float(f),
-            Val::Complex(c) => Value::Complex(c),
-            Val::Bool(b) => Value::Bool(b),
-            Val::Str(s) => Value::Str(s),
-            Val::Arr(a) => {
-                let mut data = Vec::new();
-                let mut inferred = ScalarType::Int;
-                for x in &a.data {
-                    let c = match x {
-                        Val::Int(i) => Complex64::new(*i as f64, 0.0),
-                        Val::Float(f) => {
-                            if inferred == ScalarType::Int {
-                                inferred = ScalarType::Float;
-                            }
-                            Complex64::new(*f, 0.0)
-                        }
-                        Val::Complex(c) => {
-                            inferred = ScalarType::Complex;
-                            *c
-                        }
-                        Val::Bool(b) => Complex64::new(if *b { 1.0 } else { 0.0 }, 0.0),
-                        _ => {
-                            self.err(
-                                "E0224",
-                                span,
-                                "an array argument must hold numbers known at compile time",
-                                "symbolic or nested array",
-                            );
-                            return None;
-                        }
-                    };
-                    data.push(c);
-                }
-                Value::Array(Array {
-                    dtype: a.dtype.unwrap_or(inferred),
-                    shape: a.shape,
-                    data,
-                })
-            }
-            Val::Sym(_) => {
-                self.err(
-                    "E0213",
-                    span,
-                    "this value must be known at compile time",
-                    "depends on inputs or params",
-                );
-                return None;
-            }
-        })
-    }
-
-    /// A real scalar as an IR expression; E0204 for anything else.
-    pub(super) fn expr_of(&mut self, v: &Val, span: Span) -> Option<Expr> {
-        match v {
-            Val::Int(i) => Some(Expr::Const(*i as f64)),
-            Val::Float(f) => Some(Expr::Const(*f)),
-            Val::Bool(b) => Some(Expr::Const(if *b { 1.0 } else { 0.0 })),
-            Val::Sym(e) => Some(e.clone()),
-            Val::Complex(c) if c.im == 0.0 => Some(Expr::Const(c.re)),
-            other => {
-                let t = other.type_name();
-                self.err(
-                    "E0204",
-                    span,
-                    format!("expected a real number, found `{t}`"),
-                    format!("`{t}` here"),
-                );
-                None
-            }
-        }
-    }
-}
-
-/// Node count of a value's expressions, stopping early past the limit.
-pub(super) fn val_nodes(v: &Val) -> usize {
-    fn count(e: &Expr, n: &mut usize) {
-        if *n > MAX_EXPR_NODES {
+/// Node count of a value's expressions, stopping early once past `limit`.
+pub(super) fn val_nodes(v: &Val, limit: usize) -> usize {
+    fn count(e: &Expr, n: &mut usize, limit: usize) {
+        if *n > limit {
             return;
         }
         *n += 1;
         match e {
-            Expr::Neg(a) => count(a, n),
+            Expr::Neg(a) => count(a, n, limit),
             Expr::Binary(_, a, b) => {
-                count(a, n);
-                count(b, n);
+                count(a, n, limit);
+                count(b, n, limit);
             }
-            Expr::Call(_, args) => args.iter().for_each(|a| count(a, n)),
+            Expr::Call(_, args) => args.iter().for_each(|a| count(a, n, limit)),
             _ => {}
         }
     }
     let mut n = 0;
     match v {
-        Val::Sym(e) => count(e, &mut n),
+        Val::Sym(e) => count(e, &mut n, limit),
         Val::Arr(a) => {
             for x in &a.data {
                 if let Val::Sym(e) = x {
-                    count(e, &mut n);
+                    count(e, &mut n, limit);
                 }
-                if n > MAX_EXPR_NODES {
+                if n > limit {
                     break;
                 }
             }

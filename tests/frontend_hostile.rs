@@ -1,0 +1,224 @@
+//! Hostile front-end inputs: nesting deep enough to exhaust a recursive walker, constants
+//! that overflow to infinity, invisible characters and integers out of range. Each must get
+//! a coded diagnostic with a place, never a crash or a silent NaN.
+
+use cvc::{check_source, Options};
+
+/// (exit code, stderr) of the `cvc` binary; a crash (signal) reads as -1.
+fn cvc(args: &[&str]) -> (i32, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_cvc"))
+        .args(args)
+        .env("NO_COLOR", "1")
+        .output()
+        .expect("run cvc");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// Writes `text` to a fresh file of the test's own temporary directory.
+fn temp_file(name: &str, text: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("cvc-hostile-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join(name);
+    std::fs::write(&path, text).expect("write");
+    path
+}
+
+/// The messages of a source's diagnostics with the given code.
+fn messages(src: &str, code: &str) -> Vec<String> {
+    check_source("hostile.cv", src, &Options::default())
+        .diagnostics
+        .iter()
+        .filter(|d| d.code == code)
+        .map(|d| d.message.clone())
+        .collect()
+}
+
+fn nested_loops(depth: usize) -> String {
+    let mut s = String::from("name deep\nversion 1.0\ntarget fock (cutoff_dim=3)\n");
+    for i in 0..depth {
+        s.push_str(&"    ".repeat(i));
+        s.push_str(&format!("for int i{i} in 0:1\n"));
+    }
+    s.push_str(&"    ".repeat(depth));
+    s.push_str("Dgate(0.1) | 0\n");
+    s
+}
+
+#[test]
+fn five_thousand_nested_loops_get_e0302_in_check_lower_and_run() {
+    let path = temp_file("deep_for.cv", &nested_loops(5000));
+    let path = path.to_str().expect("utf-8 path");
+    for command in ["check", "lower", "run"] {
+        let (rc, stderr) = cvc(&[command, path]);
+        assert_eq!(rc, 1, "`cvc {command}` on 5000 nested loops: {stderr:.300}");
+        assert!(
+            stderr.contains("[E0302]") && stderr.contains("nested more than 64 deep"),
+            "`cvc {command}`: {stderr:.300}"
+        );
+    }
+}
+
+#[test]
+fn nesting_just_past_the_lowering_limit_keeps_its_lowering_message() {
+    // 17..=64 levels parse; lowering refuses them with its own bound of 16
+    let found = messages(&nested_loops(40), "E0302");
+    assert_eq!(
+        found,
+        vec!["loops and defs are nested more than 16 deep".to_string()]
+    );
+}
+
+#[test]
+fn deepest_expressions_a_line_can_hold_check_without_a_crash() {
+    // the 4000-token line limit bounds expression depth; these are the deepest it allows
+    let cases = [
+        (
+            "parens.cv",
+            format!("{}1{}", "(".repeat(1995), ")".repeat(1995)),
+        ),
+        ("minus.cv", format!("{}1", "-".repeat(3990))),
+        ("power.cv", vec!["1"; 1995].join("**")),
+        (
+            "calls.cv",
+            format!("{}0{}", "sin(".repeat(1300), ")".repeat(1300)),
+        ),
+    ];
+    for (name, value) in cases {
+        let text = format!("name deep\nversion 1.0\nfloat a = {value}\nRgate(a) | 0\n");
+        let path = temp_file(name, &text);
+        let (rc, stderr) = cvc(&["check", path.to_str().expect("utf-8 path")]);
+        assert_eq!(rc, 0, "{name}: {stderr:.300}");
+    }
+}
+
+#[test]
+fn non_finite_constants_are_e0211() {
+    for (src, what) in [
+        ("float a = 1/0\n", "division by zero"),
+        ("float a = 0**-1\n", "zero to a negative power"),
+        ("float a = 1e308*10\n", "overflow"),
+        ("float a = exp(1000)\n", "function overflow"),
+        ("float a = log(0)\n", "log of zero"),
+        ("complex z = (1+1j)/0\n", "complex division by zero"),
+        ("Rgate(1e400) | 0\n", "literal beyond the float range"),
+        (
+            "param p ~ const(1e400)\noutput o = mean(X(0))\n",
+            "initialiser",
+        ),
+    ] {
+        let src = format!("name bad\nversion 1.0\n{src}");
+        assert!(
+            !messages(&src, "E0211").is_empty(),
+            "{what}: no E0211 for {src:?}"
+        );
+    }
+    // finite values just inside the range stay accepted
+    assert!(messages("name ok\nversion 1.0\nfloat a = 1e308*1.5\n", "E0211").is_empty());
+}
+
+#[test]
+fn invisible_characters_are_named() {
+    let bom = messages("\u{feff}name bad\nversion 1.0\n", "E0102");
+    assert_eq!(bom, vec!["unexpected character U+FEFF (a byte-order mark)"]);
+    let nul = messages("name bad\nversion 1.0\nRgate(0.1)\0 | 0\n", "E0102");
+    assert_eq!(nul, vec!["unexpected character U+0000 (a NUL byte)"]);
+    let visible = messages("name bad\nversion 1.0\nRgate(0.1) $ | 0\n", "E0102");
+    assert_eq!(visible, vec!["unexpected character `$`"]);
+}
+
+#[test]
+fn an_integer_beyond_the_int_range_says_so() {
+    let found = messages(
+        "name bad\nversion 1.0\nint n = 99999999999999999999\n",
+        "E0205",
+    );
+    assert_eq!(
+        found,
+        vec!["`99999999999999999999` is out of the range of `int`"]
+    );
+    let fractional = messages("name bad\nversion 1.0\nint n = 2.5\n", "E0205");
+    assert_eq!(fractional, vec!["`2.5` is not an integer"]);
+}
+
+#[test]
+fn silent_redefinitions_are_reported() {
+    let header = "name bad\nversion 1.0\ntarget fock (cutoff_dim=3)\n";
+    let cases = [
+        (
+            "def f(a) | m\n    Rgate(a) | m\ndef f(a) | m\n    Dgate(a) | m\nf(0.1) | 0\n",
+            "E0202",
+            "`def f` is defined twice",
+        ),
+        (
+            "def f(a, a) | m\n    Rgate(a) | m\nf(0.1, 0.2) | 0\n",
+            "E0202",
+            "`a` names two parameters of `def f`",
+        ),
+        (
+            "for int i in 0:2\n    float i = 0.5\n    Rgate(i) | 0\n",
+            "E0202",
+            "`i` is already declared in this block",
+        ),
+        ("output o = []\n", "E0206", "output `o` has no elements"),
+    ];
+    for (body, code, message) in cases {
+        let src = format!("{header}{body}");
+        assert_eq!(messages(&src, code), vec![message.to_string()], "{body}");
+    }
+    let repeated =
+        "name bad\nversion 1.0\ntarget fock (cutoff_dim=3, cutoff_dim=5)\nRgate(0.1) | 0\n";
+    assert_eq!(
+        messages(repeated, "E0223"),
+        vec!["option `cutoff_dim` is given twice".to_string()]
+    );
+    // a loop body's declaration seen again in the next iteration is not a redefinition
+    let fresh = format!("{header}for int i in 0:3\n    float x = i * 0.1\n    Rgate(x) | 0\n");
+    assert!(messages(&fresh, "E0202").is_empty());
+}
+
+#[test]
+fn a_long_let_chain_is_refused_by_the_program_wide_term_limit() {
+    // l_i = l_{i-1} + x holds 2i terms: the squares of a 100,000-line chain would not fit
+    let mut src = String::from("name chain\nversion 1.0\ninput x\nlet l0 = x\n");
+    for i in 1..100_000 {
+        src.push_str(&format!("let l{i} = l{} + x\n", i - 1));
+    }
+    let found = messages(&src, "E0215");
+    assert_eq!(found.len(), 1, "{found:?}");
+    assert!(found[0].contains("more than 2000000 expression terms in all"));
+}
+
+#[test]
+fn rendering_many_diagnostics_shows_the_first_and_counts_the_rest() {
+    let mut src = String::from("name errors\nversion 1.0\n");
+    // 99,000 operations: within the unroll limit of 100,000
+    for i in 0..99_000 {
+        src.push_str(&format!("Rgate(b{i}) | 0\n"));
+    }
+    let checked = check_source("errors.cv", &src, &Options::default());
+    let unknown = checked
+        .diagnostics
+        .iter()
+        .filter(|d| d.code == "E0201")
+        .count();
+    assert_eq!(unknown, 99_000);
+    let shown = cvc::diag::render::render_all(
+        &checked.diagnostics,
+        &checked.sources,
+        false,
+        cvc::diag::render::MAX_RENDERED,
+    );
+    assert_eq!(
+        shown.matches("[E0201]").count(),
+        cvc::diag::render::MAX_RENDERED
+    );
+    let rest = checked.diagnostics.len() - cvc::diag::render::MAX_RENDERED;
+    assert!(
+        shown.contains(&format!("... and {rest} more diagnostics not shown")),
+        "{}",
+        &shown[shown.len().saturating_sub(300)..]
+    );
+}
