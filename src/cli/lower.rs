@@ -30,9 +30,9 @@ pub fn lower_command(a: &LowerArgs) -> anyhow::Result<()> {
             match a.format {
                 Format::Json => println!(
                     "{}",
-                    serde_json::to_string_pretty(&cvc::ir::lower::program_json(p))?
+                    serde_json::to_string_pretty(&cvc::ir::print::program_json(p))?
                 ),
-                Format::Human => print!("{}", cvc::ir::lower::program_text(p)),
+                Format::Human => print!("{}", cvc::ir::print::program_text(p)),
             }
             Ok(())
         }
