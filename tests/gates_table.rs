@@ -253,46 +253,122 @@ fn names_are_unique_and_shorthands_point_at_rows() {
     }
 }
 
+/// Fock cutoff of the one-op programs: the defaults' largest action on vacuum (CXgate and
+/// CZgate with s = 1) keeps all but about 0.1% of the norm below it.
+const CUTOFF: usize = 8;
+
+/// A one-op `.xbb` program applying `g` to its first modes, without a `target` line (so that
+/// the front end does not hold it to a Strawberry Fields backend's list; the cutoff is given
+/// at run time): every parameter
+/// without a default gets a value that makes the op act (0.1 for numbers, small identities
+/// and vacuum states for arrays), declared as a Blackbird array where the kind is `Array`.
+fn one_op_program(g: &gates::GateSpec) -> String {
+    let modes = match g.modes {
+        ModeCount::Exactly(n) | ModeCount::AtLeast(n) => n,
+    };
+    let array =
+        |name: &str, kind: &str, rows: usize, cols: usize, at: &dyn Fn(usize, usize) -> f64| {
+            let body: Vec<String> = (0..rows)
+                .map(|r| {
+                    let row: Vec<String> = (0..cols).map(|c| format!("{:?}", at(r, c))).collect();
+                    format!("    {}", row.join(", "))
+                })
+                .collect();
+            format!(
+                "{kind} array {name}[{rows}, {cols}] =\n{}\n",
+                body.join("\n")
+            )
+        };
+    let identity = |r: usize, c: usize| if r == c { 1.0 } else { 0.0 };
+    let vacuum = |r: usize, c: usize| if r == 0 && c == 0 { 1.0 } else { 0.0 };
+    let (mut decls, mut args) = (String::new(), Vec::new());
+    for p in g.params.iter().filter(|p| p.default.is_none()) {
+        match p.kind {
+            ParamKind::Real | ParamKind::Complex => args.push("0.1".to_string()),
+            ParamKind::Int => args.push("1".to_string()),
+            ParamKind::Bool => args.push("False".to_string()),
+            ParamKind::Str => panic!("{}: no sample value for string `{}`", g.name, p.name),
+            ParamKind::Array => {
+                let decl = match (g.name, p.name) {
+                    // A unitary, a transmissivity matrix or a graph's adjacency: modes x modes.
+                    (_, "U" | "T" | "A") => array(p.name, "float", modes, modes, &identity),
+                    // A symplectic matrix or a covariance (hbar = 2: vacuum is the identity).
+                    (_, "S" | "V") => array(p.name, "float", 2 * modes, 2 * modes, &identity),
+                    (_, "d") => array(p.name, "float", 1, 2 * modes, &|_, _| 0.1),
+                    ("Ket", "state") => array(p.name, "complex", 1, CUTOFF, &vacuum),
+                    ("DensityMatrix", "state") => array(p.name, "complex", CUTOFF, CUTOFF, &vacuum),
+                    _ => panic!("{}: no sample value for array `{}`", g.name, p.name),
+                };
+                decls.push_str(&decl);
+                args.push(p.name.to_string());
+            }
+        }
+    }
+    let wires: Vec<String> = (0..modes).map(|m| m.to_string()).collect();
+    format!(
+        "name one_op\nversion 1.0\n\n{decls}\n{}({}) | [{}]\n",
+        g.name,
+        args.join(", "),
+        wires.join(", ")
+    )
+}
+
+/// Ops the table marks simulated that the executor does not run as written: known gaps of the
+/// executor, listed here so the flag test below still pins every other row. The test fails
+/// when a listed gap is closed, so the list cannot go stale: delete the entry then.
+const KNOWN_EXECUTOR_GAPS: &[(&str, &str)] = &[
+    // The reference density-matrix runner has it; the executor's catalogue does not.
+    ("ThermalLossChannel", "not in the executor's gate catalogue"),
+    // `Fock()` / `Fock | 0` is SF's `Fock(n=0)`; the executor wants the argument written.
+    ("Fock", "needs a non-negative integer photon number"),
+];
+
+/// The `simulated` flag says what the executor does: every op marked simulated runs (through
+/// the `cvc run` path) and keeps the state's norm up to truncation, and every other op the
+/// front end accepts is refused by the executor as unsupported.
 #[test]
-fn simulated_set_is_issue_3s_list() {
-    let expected = [
-        "Dgate",
-        "Sgate",
-        "Rgate",
-        "Kgate",
-        "BSgate",
-        "S2gate",
-        "MZgate",
-        "Vgate",
-        "Xgate",
-        "Zgate",
-        "Pgate",
-        "CXgate",
-        "CZgate",
-        "CKgate",
-        "Fouriergate",
-        "Interferometer",
-        "GaussianTransform",
-        "Gaussian",
-        "Vacuum",
-        "Coherent",
-        "Squeezed",
-        "DisplacedSqueezed",
-        "Fock",
-        "Thermal",
-        "Catstate",
-        "Ket",
-        "DensityMatrix",
-        "LossChannel",
-        "ThermalLossChannel",
-    ];
-    let got: HashSet<&str> = gates::all()
-        .iter()
-        .filter(|g| g.simulated)
-        .map(|g| g.name)
-        .collect();
-    let want: HashSet<&str> = expected.into_iter().collect();
-    assert_eq!(got, want);
+fn simulated_flag_matches_what_the_executor_runs() {
+    use cvc::exec::run::{run_program, RunError, RunOptions};
+    use cvc::exec::ExecError;
+    let opts = RunOptions {
+        cutoff: Some(CUTOFF),
+        ..RunOptions::default()
+    };
+    let (mut ran, mut refused, mut gaps, mut wrong) = (0, 0, 0, Vec::new());
+    for g in gates::all().iter().filter(|g| g.shorthand_for.is_none()) {
+        let src = one_op_program(g);
+        let checked = cvc::check_source("one_op.xbb", &src, &cvc::Options::default());
+        let Some(program) = checked.program else {
+            if g.simulated {
+                wrong.push(format!(
+                    "{}: marked simulated, does not compile:\n{src}",
+                    g.name
+                ));
+            }
+            continue;
+        };
+        let gap = KNOWN_EXECUTOR_GAPS.iter().find(|(name, _)| *name == g.name);
+        match (run_program(&program, &opts), g.simulated, gap) {
+            (Err(e), true, Some((_, why))) if e.to_string().contains(why) => gaps += 1,
+            (_, _, Some((name, why))) => wrong.push(format!(
+                "{name}: listed as a known gap ({why}), no longer one"
+            )),
+            // Below the cutoff, arguments of 0.1 and the defaults lose under 1% of the norm.
+            (Ok(r), true, None) if r.norm > 0.99 && r.norm < 1.0 + 1e-9 => ran += 1,
+            (Ok(r), true, None) => wrong.push(format!("{}: norm {} after one op", g.name, r.norm)),
+            (Ok(_), false, None) => wrong.push(format!("{}: runs, not marked simulated", g.name)),
+            (Err(RunError::Exec(ExecError::Unsupported { .. })), false, None) => refused += 1,
+            (Err(e), _, None) => wrong.push(format!(
+                "{} (simulated: {}): {e}\n{src}",
+                g.name, g.simulated
+            )),
+        }
+    }
+    assert!(wrong.is_empty(), "{}", wrong.join("\n"));
+    let simulated = gates::all().iter().filter(|g| g.simulated).count();
+    assert_eq!(ran + gaps, simulated, "every op marked simulated ran");
+    assert_eq!(gaps, KNOWN_EXECUTOR_GAPS.len(), "every listed gap was seen");
+    assert!(refused > 0, "no unsimulated op reached the executor");
 }
 
 #[test]

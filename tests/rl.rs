@@ -1019,9 +1019,26 @@ fn killed_process_resumes_to_the_same_results() {
     while !first.exists() && child.try_wait().expect("wait").is_none() {
         std::thread::sleep(std::time::Duration::from_millis(2));
     }
-    let _ = child.kill();
-    let _ = child.wait();
+    // The kill must land mid-run, or the resume below would have nothing to continue.
+    assert!(
+        child.try_wait().expect("wait").is_none(),
+        "cvc train exited before its first checkpoint, so it could not be killed mid-run"
+    );
+    child.kill().expect("kill cvc train");
+    let status = child.wait().expect("wait");
+    assert!(
+        !status.success(),
+        "the killed run exited normally: {status}"
+    );
+    assert!(
+        !killed.join("summary.json").exists(),
+        "the killed run wrote summary.json, so it had finished"
+    );
     let rows_at_kill = csv_rows(&killed, 0).len();
+    assert!(
+        rows_at_kill < 300 || csv_rows(&killed, 1).len() < 300,
+        "both agents had written all 300 episodes when killed"
+    );
     let st = Command::new(exe)
         .args(["train", "--resume", &out, "--no-progress"])
         .stdout(Stdio::null())
