@@ -4,11 +4,12 @@
 use cvc::rl::adam::Adam;
 use cvc::rl::checkpoint;
 use cvc::rl::config::{Config, Filter};
+use cvc::rl::dist::Categorical;
 use cvc::rl::env::{CartPole, Env, ObsMode};
 use cvc::rl::log::{self, CSV_HEADER};
 use cvc::rl::mlp::{Mlp, MlpPolicy};
 use cvc::rl::policy::{kl_categorical, log_softmax, PolicyModel};
-use cvc::rl::ppo::{self, Buffer, PpoParams, Scratch};
+use cvc::rl::ppo::{self, Buffer, Models, PpoParams, Scratch};
 use cvc::rl::seed::{Pcg64, SeedSequence};
 use cvc::rl::train::{self, NoProgress, RunOptions, TrainError};
 use rand_chacha::rand_core::SeedableRng;
@@ -259,6 +260,24 @@ fn params() -> PpoParams {
     }
 }
 
+/// PPO's per-sample objective with the categorical distribution over logits `z`; `lp` gets
+/// `log softmax(z)`, `dj` the gradient with respect to `z`.
+#[allow(clippy::too_many_arguments)]
+fn cat_objective(
+    z: &[f64],
+    action: usize,
+    old: &[f64],
+    adv: f64,
+    p: &PpoParams,
+    lp: &mut [f64],
+    dj: &mut [f64],
+) -> ppo::SampleTerms {
+    let mut dist = Categorical::new(z.len());
+    let t = ppo::sample_objective(&mut dist, z, &[action as f64], old, adv, p, dj, &mut []);
+    lp.copy_from_slice(dist.log_probs());
+    t
+}
+
 #[test]
 fn ppo_sample_objective_matches_hand_values() {
     // z = (0.3, -0.2), old logits (0.1, 0), a = 0, A = 1.5: values from an independent
@@ -267,7 +286,7 @@ fn ppo_sample_objective_matches_hand_values() {
     let mut old = [0.0; 2];
     log_softmax(&[0.1, 0.0], &mut old);
     let (mut lp, mut dj) = ([0.0; 2], [0.0; 2]);
-    let t = ppo::sample_objective(&[0.3, -0.2], 0, &old, 1.5, &p, &mut lp, &mut dj);
+    let t = cat_objective(&[0.3, -0.2], 0, &old, 1.5, &p, &mut lp, &mut dj);
     assert!((t.ratio - 1.1856838252789308).abs() < 1e-14);
     assert!(
         (t.surrogate - 1.7785257379183963).abs() < 1e-14,
@@ -294,12 +313,12 @@ fn ppo_clipped_branch_has_no_surrogate_gradient() {
     // choose z so that log p_0 - log q_0 = 0.5 exactly is not needed: just large ratio
     z[0] = 1.5;
     let (mut lp, mut dj) = ([0.0; 2], [0.0; 2]);
-    let t = ppo::sample_objective(&z, 0, &old, 2.0, &p, &mut lp, &mut dj);
+    let t = cat_objective(&z, 0, &old, 2.0, &p, &mut lp, &mut dj);
     assert!(t.ratio > 1.2 && t.clipped);
     assert!((t.surrogate - 1.2 * 2.0).abs() < 1e-15);
     assert_eq!(dj, [0.0, 0.0]);
     // Negative advantage with large ratio: the unclipped term is the minimum -> gradient flows.
-    let t = ppo::sample_objective(&z, 0, &old, -2.0, &p, &mut lp, &mut dj);
+    let t = cat_objective(&z, 0, &old, -2.0, &p, &mut lp, &mut dj);
     assert!((t.surrogate - t.ratio * -2.0).abs() < 1e-15);
     assert!(dj[0] < 0.0);
 }
@@ -316,14 +335,14 @@ fn ppo_objective_gradient_matches_finite_differences() {
         let mut old = [0.0; 3];
         log_softmax(&oldz, &mut old);
         let (mut lp, mut dj) = ([0.0; 3], [0.0; 3]);
-        let t0 = ppo::sample_objective(&z, a, &old, adv, &p, &mut lp, &mut dj);
+        let t0 = cat_objective(&z, a, &old, adv, &p, &mut lp, &mut dj);
         assert!(
             (t0.ratio - 1.0).abs() < 0.19,
             "keep away from the clip kink"
         );
         let j = |zz: &[f64; 3]| {
             let (mut l, mut d) = ([0.0; 3], [0.0; 3]);
-            let t = ppo::sample_objective(zz, a, &old, adv, &p, &mut l, &mut d);
+            let t = cat_objective(zz, a, &old, adv, &p, &mut l, &mut d);
             t.surrogate - p.beta * t.kl + p.c2 * t.entropy
         };
         for k in 0..3 {
@@ -351,10 +370,12 @@ fn gae_bootstraps_on_truncation_not_termination() {
         &vn,
         &[false, false, true],
         &ends,
+        &[],
         0.99,
         0.95,
         &mut adv,
         &mut ret,
+        &mut Vec::new(),
     );
     let want = [2.3588066749999994, 1.5553499999999998, 0.7];
     for k in 0..3 {
@@ -367,10 +388,12 @@ fn gae_bootstraps_on_truncation_not_termination() {
         &vn,
         &[false; 3],
         &ends,
+        &[],
         0.99,
         0.95,
         &mut adv,
         &mut ret,
+        &mut Vec::new(),
     );
     let want = [2.5339456444999997, 1.7415689999999997, 0.8979999999999999];
     for k in 0..3 {
@@ -384,10 +407,12 @@ fn gae_bootstraps_on_truncation_not_termination() {
         &vn,
         &[true, false, false],
         &[true, false, true],
+        &[],
         0.99,
         0.95,
         &mut adv2,
         &mut ret,
+        &mut Vec::new(),
     );
     assert!((adv2[0] - (1.0 - 0.5)).abs() < 1e-15);
     assert!((adv2[2] - want[2]).abs() < 1e-14);
@@ -453,13 +478,14 @@ fn non_finite_gradient_skips_update() {
     let c0 = critic.params().to_vec();
     let mut ao = Adam::new(1, 0.01, 0.9, 0.999, 1e-8);
     let mut co = Adam::new(c0.len(), 0.01, 0.9, 0.999, 1e-8);
-    let mut buf = Buffer::new(2, 2, 16);
+    let mut buf = Buffer::new(2, 1, 2, 16);
     let mut lp = [0.0; 2];
     log_softmax(&[0.0, 0.0], &mut lp);
     for t in 0..10 {
         buf.push(
+            0,
             &[0.1 * t as f64, 0.0],
-            t % 2,
+            &[(t % 2) as f64],
             &lp,
             1.0,
             &[0.0, 0.0],
@@ -468,10 +494,13 @@ fn non_finite_gradient_skips_update() {
         );
     }
     let s = ppo::update(
-        &mut actor,
-        &mut critic,
-        &mut ao,
-        &mut co,
+        Models {
+            actor: &mut actor,
+            dist: &mut Categorical::new(2),
+            critic: &mut critic,
+            actor_opt: &mut ao,
+            critic_opt: &mut co,
+        },
         &buf,
         &params(),
         &mut rng,
@@ -500,14 +529,17 @@ fn update_with_mlp_improves_chosen_action_probability() {
     actor.logits(&obs, &mut z);
     let mut lp = [0.0; 2];
     log_softmax(&z, &mut lp);
-    let mut buf = Buffer::new(2, 2, 4);
-    buf.push(&obs, 1, &lp, 10.0, &obs, true, true);
-    buf.push(&obs, 0, &lp, 0.0, &obs, true, true);
+    let mut buf = Buffer::new(2, 1, 2, 4);
+    buf.push(0, &obs, &[1.0], &lp, 10.0, &obs, true, true);
+    buf.push(0, &obs, &[0.0], &lp, 0.0, &obs, true, true);
     let s = ppo::update(
-        &mut actor,
-        &mut critic,
-        &mut ao,
-        &mut co,
+        Models {
+            actor: &mut actor,
+            dist: &mut Categorical::new(2),
+            critic: &mut critic,
+            actor_opt: &mut ao,
+            critic_opt: &mut co,
+        },
         &buf,
         &params(),
         &mut rng,

@@ -118,7 +118,8 @@ pub fn save(path: &Path, state: &AgentState) -> Result<(), CheckpointError> {
             "buffered transitions",
             finite(&state.buffer.obs)
                 && finite(&state.buffer.next_obs)
-                && finite(&state.buffer.old_logp),
+                && finite(&state.buffer.actions)
+                && finite(&state.buffer.records),
         ),
         ("returns", finite(&state.returns)),
     ] {
@@ -153,6 +154,15 @@ pub fn save(path: &Path, state: &AgentState) -> Result<(), CheckpointError> {
     Ok(())
 }
 
+/// The compact JSON of `state` inside a file written by `save`: `state` is the last field,
+/// so it runs from after its key to the closing brace of the file object.
+fn state_text(text: &str) -> Option<&str> {
+    let key = "\"state\":";
+    let start = text.find(key)? + key.len();
+    let end = text.trim_end().strip_suffix('}')?.len();
+    text.get(start..end)
+}
+
 /// Read and verify a checkpoint.
 pub fn load(path: &Path) -> Result<AgentState, CheckpointError> {
     let text = std::fs::read_to_string(path).map_err(io_err(path))?;
@@ -168,9 +178,14 @@ pub fn load(path: &Path) -> Result<AgentState, CheckpointError> {
         });
     }
     let file: FileRepr = serde_json::from_value(v).map_err(|e| corrupt(path, e))?;
+    // The checksum covers the state's bytes as `save` wrote them (the text after `"state":`).
+    // Files from before a field was added re-serialise differently, so the bytes are what
+    // is checked; re-serialising the parsed state is the fallback for hand-reformatted files.
+    let raw = state_text(&text);
+    let sum_raw = raw.map(|r| format!("{:016x}", fnv1a64(r.as_bytes())));
     let body = serde_json::to_string(&file.state).map_err(|e| corrupt(path, e))?;
     let sum = format!("{:016x}", fnv1a64(body.as_bytes()));
-    if sum != file.checksum {
+    if sum_raw.as_deref() != Some(file.checksum.as_str()) && sum != file.checksum {
         return Err(corrupt(
             path,
             format!(

@@ -5,6 +5,7 @@ pub mod adam;
 pub mod checkpoint;
 pub mod circuit_policy;
 pub mod config;
+pub mod dist;
 pub mod env;
 pub mod log;
 pub mod mlp;

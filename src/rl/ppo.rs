@@ -1,12 +1,15 @@
 //! PPO pieces and the update: GAE with bootstrapping on truncation only, advantage
 //! normalisation, the paper's per-sample objective (clipped surrogate - beta * exact KL +
-//! c2 * entropy) with its exact logit gradient, L2 on masked parameters, and the minibatch loop.
+//! c2 * entropy) over any `ActionDist` with its exact gradient, L2 on masked parameters, the
+//! minibatch loop, and the `Algorithm` seam the run loop calls.
 
 use super::adam::Adam;
+use super::dist::ActionDist;
 use super::mlp::Mlp;
-use super::policy::{log_softmax, PolicyModel};
+use super::policy::PolicyModel;
 use super::seed::u64_to_unit;
 use rand_chacha::rand_core::Rng;
+use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 /// PPO hyperparameters used by the update (a subset of the run config).
@@ -25,10 +28,13 @@ pub struct PpoParams {
 
 /// Generalised advantage estimation (Schulman et al. 2016):
 /// `delta_t = r_t + gamma * (1 - terminated_t) * V(s'_t) - V(s_t)`,
-/// `A_t = delta_t + gamma * lam * (1 - end_t) * A_{t+1}`,
-/// where `end_t` marks the last transition of an episode (terminated or truncated) or of the
-/// buffer. Truncated and buffer-final transitions therefore bootstrap with `V(s'_t)`; terminal
-/// ones do not. Returns (lambda-returns) are `A_t + V(s_t)`.
+/// `A_t = delta_t + gamma * lam * (1 - end_t) * A_{next}`,
+/// where `A_{next}` is the advantage of the next transition of the same stream (environment
+/// copy; `streams` empty: one stream) and `end_t` marks the last transition of an episode
+/// (terminated or truncated) or of its stream in the buffer. Truncated and buffer-final
+/// transitions therefore bootstrap with `V(s'_t)`; terminal ones do not. Returns
+/// (lambda-returns) are `A_t + V(s_t)`. `later` is scratch: per stream, the advantage of its
+/// most recent later transition.
 #[allow(clippy::too_many_arguments)]
 pub fn gae(
     rewards: &[f64],
@@ -36,20 +42,29 @@ pub fn gae(
     next_values: &[f64],
     terminated: &[bool],
     ends: &[bool],
+    streams: &[u32],
     gamma: f64,
     lam: f64,
     adv: &mut [f64],
     returns: &mut [f64],
+    later: &mut Vec<Option<f64>>,
 ) {
     let n = rewards.len();
-    let mut next_adv = 0.0;
+    later.clear();
     for t in (0..n).rev() {
+        let stream = streams.get(t).map_or(0, |&s| s as usize);
+        if later.len() <= stream {
+            later.resize(stream + 1, None);
+        }
         let boot = if terminated[t] { 0.0 } else { next_values[t] };
         let delta = rewards[t] + gamma * boot - values[t];
-        let carry = if ends[t] || t + 1 == n { 0.0 } else { next_adv };
+        let carry = match later[stream] {
+            Some(a) if !ends[t] => a,
+            _ => 0.0,
+        };
         adv[t] = delta + gamma * lam * carry;
         returns[t] = adv[t] + values[t];
-        next_adv = adv[t];
+        later[stream] = Some(adv[t]);
     }
 }
 
@@ -82,52 +97,44 @@ pub struct SampleTerms {
     pub clipped: bool,
 }
 
-/// The per-sample objective `J = surrogate - beta KL + c2 S` at logits `z` and its gradient
-/// `dj[k] = dJ/dz_k`, with `p = softmax(z)`, `q` the old policy, `a` the taken action:
-/// - surrogate (when the unclipped term is the minimum): `A r (e_a - p)`, else 0;
-/// - KL: `dKL/dz_k = p_k (d_k - KL)`, `d_k = log p_k - log q_k`;
-/// - entropy: `dS/dz_k = -p_k (log p_k + S)`.
+/// The per-sample objective `J = surrogate - beta KL(pi || pi_old) + c2 S[pi]` of the
+/// distribution `dist` set at the policy outputs `z`, for the stored `action` and `record` of
+/// the behaviour policy, and its gradient: `gz = dJ/dz` (written), `gp += dJ/d(dist params)`.
+/// - surrogate (when the unclipped term is the minimum): `A r d log pi(a)`, else 0;
+/// - the KL and entropy gradients are the distribution's exact ones.
 ///
-/// `logp` is scratch of the logits' length.
+/// Terms are added in that order for every component, so the categorical gradient is the
+/// same floating-point sum it has always been.
 #[allow(clippy::too_many_arguments)]
 pub fn sample_objective(
+    dist: &mut dyn ActionDist,
     z: &[f64],
-    action: usize,
-    old_logp: &[f64],
+    action: &[f64],
+    record: &[f64],
     adv: f64,
     p: &PpoParams,
-    logp: &mut [f64],
-    dj: &mut [f64],
+    gz: &mut [f64],
+    gp: &mut [f64],
 ) -> SampleTerms {
-    log_softmax(z, logp);
-    let ratio = (logp[action] - old_logp[action]).exp();
+    dist.set_input(z);
+    let ratio = (dist.log_prob(action) - dist.record_log_prob(record, action)).exp();
     let clipped_r = ratio.clamp(1.0 - p.clip_eps, 1.0 + p.clip_eps);
     let unclipped_obj = ratio * adv;
     let clipped_obj = clipped_r * adv;
     let use_unclipped = unclipped_obj <= clipped_obj;
     let surrogate = unclipped_obj.min(clipped_obj);
-    let mut kl = 0.0;
-    let mut ent = 0.0;
-    for k in 0..z.len() {
-        let pk = logp[k].exp();
-        kl += pk * (logp[k] - old_logp[k]);
-        ent -= pk * logp[k];
+    let kl = dist.kl_to(record);
+    let entropy = dist.entropy();
+    gz.iter_mut().for_each(|g| *g = 0.0);
+    if use_unclipped {
+        dist.add_log_prob_grad(action, adv * ratio, gz, gp);
     }
-    for k in 0..z.len() {
-        let pk = logp[k].exp();
-        let mut g = 0.0;
-        if use_unclipped {
-            let onehot = if k == action { 1.0 } else { 0.0 };
-            g += adv * ratio * (onehot - pk);
-        }
-        g -= p.beta * pk * ((logp[k] - old_logp[k]) - kl);
-        g -= p.c2 * pk * (logp[k] + ent);
-        dj[k] = g;
-    }
+    dist.add_kl_to_grad(record, -p.beta, gz, gp);
+    dist.add_entropy_grad(p.c2, gz, gp);
     SampleTerms {
         surrogate,
         kl,
-        entropy: ent,
+        entropy,
         ratio,
         clipped: (ratio - 1.0).abs() > p.clip_eps,
     }
@@ -145,52 +152,72 @@ pub fn l2_penalty(params: &[f64], mask: &[bool], alpha: f64, grad: &mut [f64]) -
     alpha * s
 }
 
+fn one() -> usize {
+    1
+}
+
 /// Transitions collected since the last update, in flat arrays (no per-step allocation once
 /// the capacity is reserved).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Buffer {
     pub obs_dim: usize,
-    pub num_actions: usize,
+    /// Numbers per action (`ActionDist::action_len`).
+    #[serde(default = "one")]
+    pub action_len: usize,
+    /// Numbers per distribution record (`ActionDist::record_len`; for the categorical, the
+    /// number of actions).
+    #[serde(alias = "num_actions")]
+    pub record_len: usize,
     pub obs: Vec<f64>,
     pub next_obs: Vec<f64>,
-    pub actions: Vec<usize>,
-    /// log pi_old(.|s) for every action (exact KL needs the whole distribution).
-    pub old_logp: Vec<f64>,
+    /// The actions taken (a categorical index as a number; a Gaussian's unclipped sample).
+    pub actions: Vec<f64>,
+    /// The behaviour distribution's record per transition (categorical: log pi_old(.|s) for
+    /// every action; the exact KL needs the whole distribution).
+    #[serde(alias = "old_logp")]
+    pub records: Vec<f64>,
     pub rewards: Vec<f64>,
     pub terminated: Vec<bool>,
     /// Last transition of its episode (terminated or truncated).
     pub ends: Vec<bool>,
+    /// Which environment copy (of `--num-envs`) each transition came from.
+    #[serde(default)]
+    pub streams: Vec<u32>,
 }
 
 impl Buffer {
-    pub fn new(obs_dim: usize, num_actions: usize, capacity: usize) -> Self {
+    pub fn new(obs_dim: usize, action_len: usize, record_len: usize, capacity: usize) -> Self {
         Buffer {
             obs_dim,
-            num_actions,
+            action_len,
+            record_len,
             obs: Vec::with_capacity(capacity * obs_dim),
             next_obs: Vec::with_capacity(capacity * obs_dim),
-            actions: Vec::with_capacity(capacity),
-            old_logp: Vec::with_capacity(capacity * num_actions),
+            actions: Vec::with_capacity(capacity * action_len),
+            records: Vec::with_capacity(capacity * record_len),
             rewards: Vec::with_capacity(capacity),
             terminated: Vec::with_capacity(capacity),
             ends: Vec::with_capacity(capacity),
+            streams: Vec::with_capacity(capacity),
         }
     }
 
     pub fn len(&self) -> usize {
-        self.actions.len()
+        self.rewards.len()
     }
 
     pub fn is_empty(&self) -> bool {
-        self.actions.is_empty()
+        self.rewards.is_empty()
     }
 
+    /// Append one transition of environment copy `stream`.
     #[allow(clippy::too_many_arguments)]
     pub fn push(
         &mut self,
+        stream: u32,
         obs: &[f64],
-        action: usize,
-        logp: &[f64],
+        action: &[f64],
+        record: &[f64],
         reward: f64,
         next_obs: &[f64],
         terminated: bool,
@@ -198,25 +225,47 @@ impl Buffer {
     ) {
         self.obs.extend_from_slice(obs);
         self.next_obs.extend_from_slice(next_obs);
-        self.actions.push(action);
-        self.old_logp.extend_from_slice(logp);
+        self.actions.extend_from_slice(action);
+        self.records.extend_from_slice(record);
         self.rewards.push(reward);
         self.terminated.push(terminated);
         self.ends.push(end);
+        self.streams.push(stream);
     }
 
     pub fn clear(&mut self) {
         self.obs.clear();
         self.next_obs.clear();
         self.actions.clear();
-        self.old_logp.clear();
+        self.records.clear();
         self.rewards.clear();
         self.terminated.clear();
         self.ends.clear();
+        self.streams.clear();
     }
 
-    fn obs_at(&self, i: usize) -> &[f64] {
+    /// Every array holds `len()` entries of its width.
+    pub fn is_consistent(&self) -> bool {
+        let n = self.len();
+        self.obs.len() == n * self.obs_dim
+            && self.next_obs.len() == n * self.obs_dim
+            && self.actions.len() == n * self.action_len
+            && self.records.len() == n * self.record_len
+            && self.terminated.len() == n
+            && self.ends.len() == n
+            && (self.streams.is_empty() || self.streams.len() == n)
+    }
+
+    pub fn obs_at(&self, i: usize) -> &[f64] {
         &self.obs[i * self.obs_dim..(i + 1) * self.obs_dim]
+    }
+
+    pub fn action_at(&self, i: usize) -> &[f64] {
+        &self.actions[i * self.action_len..(i + 1) * self.action_len]
+    }
+
+    pub fn record_at(&self, i: usize) -> &[f64] {
+        &self.records[i * self.record_len..(i + 1) * self.record_len]
     }
 }
 
@@ -243,12 +292,13 @@ pub struct Scratch {
     next_values: Vec<f64>,
     adv: Vec<f64>,
     returns: Vec<f64>,
+    later: Vec<Option<f64>>,
     idx: Vec<usize>,
     agrad: Vec<f64>,
     cgrad: Vec<f64>,
-    dlogits: Vec<f64>,
+    dz: Vec<f64>,
+    dp: Vec<f64>,
     z: Vec<f64>,
-    logp: Vec<f64>,
     mask: Vec<bool>,
     pbuf: Vec<f64>,
 }
@@ -261,22 +311,34 @@ pub fn shuffle<R: Rng>(idx: &mut [usize], rng: &mut R) {
     }
 }
 
+/// What an update trains: the actor (policy model + its action distribution, optimised
+/// together by `actor_opt` over `[model params, distribution params]`) and the critic.
+pub struct Models<'a> {
+    pub actor: &'a mut dyn PolicyModel,
+    pub dist: &'a mut dyn ActionDist,
+    pub critic: &'a mut Mlp,
+    pub actor_opt: &'a mut Adam,
+    pub critic_opt: &'a mut Adam,
+}
+
 /// One PPO update on `buf`: `epochs` passes over shuffled minibatches; per minibatch one Adam
 /// step for the actor on `-mean(J) + alpha * L2` and one for the critic on `mean((V-R)^2)`.
 /// A minibatch whose loss or gradient is not finite changes nothing and is counted.
-#[allow(clippy::too_many_arguments)]
 pub fn update<R: Rng>(
-    actor: &mut dyn PolicyModel,
-    critic: &mut Mlp,
-    actor_opt: &mut Adam,
-    critic_opt: &mut Adam,
+    m: Models<'_>,
     buf: &Buffer,
     p: &PpoParams,
     rng: &mut R,
     s: &mut Scratch,
 ) -> UpdateStats {
+    let Models {
+        actor,
+        dist,
+        critic,
+        actor_opt,
+        critic_opt,
+    } = m;
     let n = buf.len();
-    let na = buf.num_actions;
     let mut stats = UpdateStats::default();
     if n == 0 {
         return stats;
@@ -301,22 +363,26 @@ pub fn update<R: Rng>(
         &s.next_values,
         &buf.terminated,
         &buf.ends,
+        &buf.streams,
         p.gamma,
         p.lam,
         &mut s.adv,
         &mut s.returns,
+        &mut s.later,
     );
     if p.normalize_adv {
         normalize(&mut s.adv);
     }
     s.idx.clear();
     s.idx.extend(0..n);
-    s.agrad.resize(actor.num_params(), 0.0);
+    let n_model = actor.num_params();
+    let n_dist = dist.params().len();
+    s.agrad.resize(n_model + n_dist, 0.0);
     s.cgrad.resize(critic.params().len(), 0.0);
-    s.dlogits.resize(na, 0.0);
-    s.z.resize(na, 0.0);
-    s.logp.resize(na, 0.0);
-    if s.mask.len() != actor.num_params() {
+    s.dz.resize(dist.input_len(), 0.0);
+    s.dp.resize(n_dist, 0.0);
+    s.z.resize(dist.input_len(), 0.0);
+    if s.mask.len() != n_model {
         s.mask = actor.l2_mask();
     }
     let mb = p.minibatch.max(1);
@@ -328,25 +394,29 @@ pub fn update<R: Rng>(
             s.agrad.iter_mut().for_each(|g| *g = 0.0);
             s.cgrad.iter_mut().for_each(|g| *g = 0.0);
             let (mut surr, mut ent, mut akl, mut clipn, mut j_sum) = (0.0, 0.0, 0.0, 0.0, 0.0);
-            // Per sample: logits, the objective's cotangent, then the reverse pass over the
-            // same forward evaluation (gradients summed in sample order).
+            // Per sample: the policy outputs, the objective's cotangent, then the reverse pass
+            // over the same forward evaluation (gradients summed in sample order).
             for &t in chunk {
                 actor.logits_for_vjp(buf.obs_at(t), &mut s.z);
-                let dj = &mut s.dlogits[..na];
+                s.dp.iter_mut().for_each(|g| *g = 0.0);
                 let terms = sample_objective(
+                    dist,
                     &s.z,
-                    buf.actions[t],
-                    &buf.old_logp[t * na..(t + 1) * na],
+                    buf.action_at(t),
+                    buf.record_at(t),
                     s.adv[t],
                     p,
-                    &mut s.logp,
-                    dj,
+                    &mut s.dz,
+                    &mut s.dp,
                 );
                 // Loss = -mean(J): d loss / dz = -dJ/dz / B.
-                for d in dj.iter_mut() {
+                for d in s.dz.iter_mut() {
                     *d = -*d / b;
                 }
-                actor.vjp_last(buf.obs_at(t), dj, &mut s.agrad);
+                actor.vjp_last(buf.obs_at(t), &s.dz, &mut s.agrad[..n_model]);
+                for (g, d) in s.agrad[n_model..].iter_mut().zip(&s.dp) {
+                    *g += -*d / b;
+                }
                 surr += terms.surrogate;
                 ent += terms.entropy;
                 akl += (terms.ratio - 1.0) - terms.ratio.ln();
@@ -374,8 +444,10 @@ pub fn update<R: Rng>(
             }
             s.pbuf.clear();
             s.pbuf.extend_from_slice(actor.params());
+            s.pbuf.extend_from_slice(dist.params());
             actor_opt.step(&mut s.pbuf, &s.agrad);
-            actor.set_params(&s.pbuf);
+            actor.set_params(&s.pbuf[..n_model]);
+            dist.set_params(&s.pbuf[n_model..]);
             critic_opt.step(critic.params_mut(), &s.cgrad);
             stats.steps += 1;
             nmb += 1;
@@ -395,4 +467,38 @@ pub fn update<R: Rng>(
         stats.clip_fraction /= m;
     }
     stats
+}
+
+/// The learning algorithm the run loop calls: given the transitions collected since its last
+/// call, update the models. A second algorithm is a new implementation, not an edit of the
+/// run loop.
+pub trait Algorithm: Send {
+    /// Short name for logs (`ppo`).
+    fn name(&self) -> &str;
+    /// Train `models` on `buf` (which the caller then clears), drawing randomness from `rng`.
+    fn update(&mut self, models: Models<'_>, buf: &Buffer, rng: &mut ChaCha8Rng) -> UpdateStats;
+}
+
+/// PPO with the paper's objective, as an [`Algorithm`].
+pub struct Ppo {
+    pub params: PpoParams,
+    scratch: Scratch,
+}
+
+impl Ppo {
+    pub fn new(params: PpoParams) -> Self {
+        Ppo {
+            params,
+            scratch: Scratch::default(),
+        }
+    }
+}
+
+impl Algorithm for Ppo {
+    fn name(&self) -> &str {
+        "ppo"
+    }
+    fn update(&mut self, models: Models<'_>, buf: &Buffer, rng: &mut ChaCha8Rng) -> UpdateStats {
+        update(models, buf, &self.params, rng, &mut self.scratch)
+    }
 }

@@ -5,14 +5,15 @@ use super::adam::Adam;
 use super::checkpoint::{self, AgentState, ChaChaState, CheckpointError};
 use super::circuit_policy::{compile_source, CircuitPolicy, DEFAULT_CIRCUIT, DEFAULT_CIRCUIT_NAME};
 use super::config::{Config, Filter};
+use super::dist::{ActionDist, Categorical};
 use super::env::{CartPole, Env};
 use super::log::{self, AgentSummary, CsvLog, EpisodeRow, Summary};
 use super::mlp::{Mlp, MlpPolicy};
-use super::policy::{argmax, log_softmax, sample_categorical, softmax, PolicyModel, Tempered};
-use super::ppo::{self, Buffer, Scratch, UpdateStats};
-use super::seed::{agent_seed, u64_to_unit};
+use super::policy::{PolicyModel, Tempered};
+use super::ppo::{Algorithm, Buffer, Models, Ppo, UpdateStats};
+use super::seed::agent_seed;
 use crate::ir::program::Program;
-use rand_chacha::rand_core::{Rng, SeedableRng};
+use rand_chacha::rand_core::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
@@ -249,6 +250,8 @@ struct Agent {
     seed: u64,
     episode: usize,
     actor: Box<dyn PolicyModel>,
+    dist: Box<dyn ActionDist>,
+    algo: Box<dyn Algorithm>,
     critic: Mlp,
     actor_opt: Adam,
     critic_opt: Adam,
@@ -269,6 +272,8 @@ impl Agent {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let actor = build_policy(cfg, od, na, &mut rng)?;
         let critic = Mlp::glorot(od, cfg.critic_hidden, 1, &mut rng);
+        let dist: Box<dyn ActionDist> = Box::new(Categorical::new(na));
+        let algo: Box<dyn Algorithm> = Box::new(Ppo::new(cfg.ppo()));
         let actor_opt = Adam::new(
             actor.num_params(),
             cfg.actor_lr,
@@ -293,12 +298,14 @@ impl Agent {
             seed,
             episode: 0,
             actor,
+            dist,
+            algo,
             critic,
             actor_opt,
             critic_opt,
             rng,
             env,
-            buffer: Buffer::new(od, na, cap),
+            buffer: Buffer::new(od, 1, na, cap),
             returns: Vec::with_capacity(cfg.episodes),
             skipped: 0,
             cpu0: 0.0,
@@ -327,16 +334,12 @@ impl Agent {
             ));
         }
         let b = &st.buffer;
-        let (od, na) = (a.env.obs_dim(), a.env.num_actions());
-        let n = b.actions.len();
-        let buffer_ok = (n == 0 || (b.obs_dim == od && b.num_actions == na))
-            && b.obs.len() == n * b.obs_dim
-            && b.next_obs.len() == n * b.obs_dim
-            && b.old_logp.len() == n * b.num_actions
-            && b.rewards.len() == n
-            && b.terminated.len() == n
-            && b.ends.len() == n
-            && b.actions.iter().all(|&x| x < na);
+        let od = a.env.obs_dim();
+        let (al, rl) = (a.dist.action_len(), a.dist.record_len());
+        let n = b.len();
+        let buffer_ok = (n == 0 || (b.obs_dim == od && b.action_len == al && b.record_len == rl))
+            && b.is_consistent()
+            && (0..n).all(|t| a.dist.valid_action(b.action_at(t)));
         if !buffer_ok {
             return Err(bad(
                 "buffered transitions are inconsistent with the environment".into(),
@@ -355,7 +358,8 @@ impl Agent {
         a.env.set_rng_words(&st.env_rng).map_err(bad)?;
         a.buffer = st.buffer;
         a.buffer.obs_dim = od;
-        a.buffer.num_actions = na;
+        a.buffer.action_len = al;
+        a.buffer.record_len = rl;
         a.episode = st.episode;
         a.returns = st.returns;
         a.skipped = st.skipped_updates;
@@ -441,14 +445,12 @@ fn run_agent(
             CsvLog::create(&csv_path).map_err(io(&csv_path))?,
         )
     };
-    let p = cfg.ppo();
-    let mut scratch = Scratch::default();
-    let (od, na) = (a.env.obs_dim(), a.env.num_actions());
+    let (od, na) = (a.env.obs_dim(), a.dist.input_len());
     let mut obs = vec![0.0; od];
     let mut next = vec![0.0; od];
     let mut z = vec![0.0; na];
-    let mut logp = vec![0.0; na];
-    let mut probs = vec![0.0; na];
+    let mut action = vec![0.0; a.dist.action_len()];
+    let mut record = vec![0.0; a.dist.record_len()];
     let cpu_start = thread_cpu_s();
     let wall_start = Instant::now();
     let start_ep = a.episode;
@@ -469,27 +471,36 @@ fn run_agent(
         let mut skipped_ep = 0u64;
         loop {
             a.actor.logits(&obs, &mut z);
-            log_softmax(&z, &mut logp);
-            softmax(&z, &mut probs);
-            let act = sample_categorical(&probs, u64_to_unit(a.rng.next_u64()));
-            let st = a.env.step(act, &mut next);
+            a.dist.set_input(&z);
+            a.dist.record(&mut record);
+            a.dist.sample(&mut a.rng, &mut action);
+            let st = a.env.step(action[0] as usize, &mut next);
             let done = st.terminated || st.truncated;
-            a.buffer
-                .push(&obs, act, &logp, st.reward, &next, st.terminated, done);
+            a.buffer.push(
+                0,
+                &obs,
+                &action,
+                &record,
+                st.reward,
+                &next,
+                st.terminated,
+                done,
+            );
             ret += st.reward;
             len += 1;
             let full = cfg.update_every > 0 && a.buffer.len() >= cfg.update_every;
             let episode_end = cfg.update_every == 0 && done;
             if full || episode_end {
-                let s = ppo::update(
-                    a.actor.as_mut(),
-                    &mut a.critic,
-                    &mut a.actor_opt,
-                    &mut a.critic_opt,
+                let s = a.algo.update(
+                    Models {
+                        actor: a.actor.as_mut(),
+                        dist: a.dist.as_mut(),
+                        critic: &mut a.critic,
+                        actor_opt: &mut a.actor_opt,
+                        critic_opt: &mut a.critic_opt,
+                    },
                     &a.buffer,
-                    &p,
                     &mut a.rng,
-                    &mut scratch,
                 );
                 a.buffer.clear();
                 skipped_ep += s.skipped as u64;
@@ -696,22 +707,23 @@ pub fn eval(
         )));
     }
     actor.set_params(&st.actor_params);
+    let mut dist: Box<dyn ActionDist> = Box::new(Categorical::new(na));
     let mut obs = vec![0.0; od];
     let mut z = vec![0.0; na];
-    let mut probs = vec![0.0; na];
+    let mut action = vec![0.0; dist.action_len()];
     let mut returns = Vec::with_capacity(episodes);
     for _ in 0..episodes {
         env.reset(&mut obs);
         let mut ret = 0.0;
         loop {
             actor.logits(&obs, &mut z);
-            softmax(&z, &mut probs);
-            let act = if greedy {
-                argmax(&probs)
+            dist.set_input(&z);
+            if greedy {
+                dist.mode(&mut action);
             } else {
-                sample_categorical(&probs, u64_to_unit(rng.next_u64()))
-            };
-            let s = env.step(act, &mut obs);
+                dist.sample(&mut rng, &mut action);
+            }
+            let s = env.step(action[0] as usize, &mut obs);
             ret += s.reward;
             if s.terminated || s.truncated {
                 break;
