@@ -45,17 +45,28 @@ pub struct ChaChaState {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AgentState {
     pub config: Config,
+    /// The environment it trained on (empty in checkpoints written before it was recorded:
+    /// then `config.env` says).
+    #[serde(default)]
+    pub env_id: String,
     pub agent: usize,
     pub seed: u64,
     /// Episodes completed.
     pub episode: usize,
     pub actor_params: Vec<f64>,
+    /// The action distribution's own parameters (a Gaussian's log standard deviations; empty
+    /// for the categorical). `actor_opt` covers `[actor_params, dist_params]`.
+    #[serde(default)]
+    pub dist_params: Vec<f64>,
     pub critic_params: Vec<f64>,
     pub actor_opt: Adam,
     pub critic_opt: Adam,
     pub rng: ChaChaState,
-    /// Environment generator words (`Env::rng_words`).
+    /// Environment generator words (`Env::rng_words`) of copy 0.
     pub env_rng: Vec<u64>,
+    /// Those of copies 1.. with `num_envs > 1`.
+    #[serde(default)]
+    pub other_env_rngs: Vec<Vec<u64>>,
     /// Transitions not yet used by an update (only with `update_every > 0`).
     pub buffer: Buffer,
     /// Returns of all completed episodes (for moving averages across a resume).
@@ -105,6 +116,7 @@ pub fn save(path: &Path, state: &AgentState) -> Result<(), CheckpointError> {
     let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
     for (what, ok) in [
         ("actor parameters", finite(&state.actor_params)),
+        ("distribution parameters", finite(&state.dist_params)),
         ("critic parameters", finite(&state.critic_params)),
         (
             "actor optimiser state",

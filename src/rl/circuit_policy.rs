@@ -1,5 +1,6 @@
 //! The photonic actor: a compiled `.cv` circuit as a `PolicyModel` (observation -> the file's
-//! `input`, a named output -> logits, gradients by the executor's adjoint pass).
+//! `input`, a named output -> the policy outputs (logits or a Gaussian's mean), gradients by
+//! the executor's adjoint pass).
 
 use super::policy::PolicyModel;
 use crate::diag::render;
@@ -54,11 +55,13 @@ pub struct CircuitPolicy {
 
 impl CircuitPolicy {
     /// Compiles `program` (at `cutoff`, or the file's own when `None`), checks that its inputs
-    /// take `obs_dim` values and that output `logits` has `num_actions` elements, and binds
-    /// parameters drawn from each param's `~ init` with `rng`.
+    /// take `obs_dim` values and that output `logits` has `num_actions` elements (`flag` is
+    /// the command-line flag that picks that output, for the message), and binds parameters
+    /// drawn from each param's `~ init` with `rng`.
     pub fn new(
         program: &Program,
         logits: &str,
+        flag: &str,
         cutoff: Option<usize>,
         obs_dim: usize,
         num_actions: usize,
@@ -71,24 +74,26 @@ impl CircuitPolicy {
         let circuit = Circuit::compile(program, &opts).map_err(|e| e.to_string())?;
         if circuit.input_count() != obs_dim {
             return Err(format!(
-                "the circuit's inputs take {} values, but the environment's observation has {obs_dim}",
+                "the circuit's inputs take {} values, but the observation has {obs_dim}",
                 circuit.input_count()
             ));
         }
-        let info = circuit
-            .outputs()
-            .iter()
-            .find(|o| o.name == logits)
-            .ok_or_else(|| {
-                let names: Vec<&str> = circuit.outputs().iter().map(|o| o.name.as_str()).collect();
-                format!(
-                    "the circuit has no output `{logits}` (outputs: {}); pick one with --logits NAME",
+        let info =
+            circuit
+                .outputs()
+                .iter()
+                .find(|o| o.name == logits)
+                .ok_or_else(|| {
+                    let names: Vec<&str> =
+                        circuit.outputs().iter().map(|o| o.name.as_str()).collect();
+                    format!(
+                    "the circuit has no output `{logits}` (outputs: {}); pick one with {flag} NAME",
                     if names.is_empty() { "none".to_string() } else { names.join(", ") }
                 )
-            })?;
+                })?;
         if info.len != num_actions {
             return Err(format!(
-                "output `{logits}` has {} elements, but the environment has {num_actions} actions",
+                "output `{logits}` has {} elements, but the action space needs {num_actions}",
                 info.len
             ));
         }

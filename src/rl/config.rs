@@ -1,7 +1,7 @@
-//! Every training hyperparameter in one serde struct (defaults from design/paper.md), its TOML
-//! file form (`--config FILE.toml`), and the clap flags that override it (defaults < TOML < flags).
+//! Every training hyperparameter in one serde struct (defaults: the paper's, see
+//! docs/reproduction.md), its TOML file form (`--config FILE.toml`), the mapping of older runs'
+//! settings to the current ones, and the clap flags that override it (defaults < TOML < flags).
 
-use super::env::ObsMode;
 use super::ppo::PpoParams;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -13,9 +13,14 @@ pub enum Filter {
     /// Keep every agent.
     None,
     /// Drop agents whose return at episode 500 is below 100, and agents whose first-episode
-    /// return is above 100.
+    /// return is above 100 (the paper's protocol, defined for its task, CartPole-v0 only).
     Paper,
 }
+
+/// The environment of the paper's task, the default.
+pub const PAPER_ENV: &str = "CartPole-v0";
+/// The observation components the paper's agent sees: (pole angle, pole angular velocity).
+pub const PAPER_OBS: &str = "2,3";
 
 /// The fully resolved configuration of a training run (written to `RUN/config.toml`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -27,19 +32,28 @@ pub struct Config {
     pub policy: String,
     /// Circuit file for `policy = "circuit"` (empty: the embedded default circuit).
     pub circuit: String,
-    /// Output name read from the circuit (`--logits NAME`).
+    /// Output read from the circuit as the logits of a Discrete action space (`--logits NAME`).
     pub logits: String,
-    /// Environment: `cartpole`.
+    /// Output read from the circuit as the mean of a Box action space (`--mean NAME`).
+    pub mean: String,
+    /// gymnasium id of a native environment (`CartPole-v0`, `Pendulum-v1`, ...) or `gym:ID`
+    /// for any gymnasium environment through the bridge.
     pub env: String,
     /// Fock cutoff override for the circuit (0: the file's `cutoff_dim`).
     pub cutoff: usize,
     pub agents: usize,
     pub episodes: usize,
     pub seed: u64,
-    /// Episode time limit: 200 (CartPole-v0, the paper) or 500 (v1).
+    /// Episode time limit in steps (0: the environment's own, e.g. 200 for CartPole-v0).
     pub horizon: usize,
-    /// `restricted` (pole angle, angular velocity: the paper) or `full`.
-    pub obs: ObsMode,
+    /// Observation components the actor sees, as indices into the environment's observation
+    /// (`2,3`), `all`, or empty: the paper's `2,3` on CartPole-v0 and `all` elsewhere.
+    pub obs: String,
+    /// Copies of the environment per agent, stepped in lockstep (the policy is evaluated on
+    /// the batch of their observations in one call).
+    pub num_envs: usize,
+    /// Initial log standard deviation of the Gaussian policy (Box action spaces).
+    pub log_std_init: f64,
     /// Logit temperature: `Pr(a) = softmax(logits / tau)`.
     pub tau: f64,
     pub actor_lr: f64,
@@ -78,13 +92,16 @@ impl Default for Config {
             policy: "circuit".into(),
             circuit: String::new(),
             logits: "logits".into(),
-            env: "cartpole".into(),
+            mean: "mean".into(),
+            env: PAPER_ENV.into(),
             cutoff: 0,
             agents: 20,
             episodes: 1000,
             seed: 0,
-            horizon: 200,
-            obs: ObsMode::Restricted,
+            horizon: 0,
+            obs: String::new(),
+            num_envs: 1,
+            log_std_init: 0.0,
             tau: 1.0,
             actor_lr: 0.01,
             critic_lr: 0.005,
@@ -110,9 +127,70 @@ impl Default for Config {
 }
 
 impl Config {
-    /// Parse a TOML file (unknown keys are an error; missing keys take the defaults).
+    /// Parse a TOML file (unknown keys are an error; missing keys take the defaults; the
+    /// settings of older runs are mapped to the current ones, see [`Config::normalize`]).
     pub fn from_toml_str(s: &str) -> Result<Self, String> {
-        toml::from_str(s).map_err(|e| e.to_string())
+        let mut cfg: Config = toml::from_str(s).map_err(|e| e.to_string())?;
+        cfg.normalize();
+        Ok(cfg)
+    }
+
+    /// Map the settings older runs wrote to their current form, so their `config.toml` and
+    /// checkpoints keep working: `env = "cartpole"` was CartPole with the configured horizon
+    /// (CartPole-v1 at 500 steps, CartPole-v0 otherwise; the horizon stays explicit, so the
+    /// dynamics and time limit are unchanged), `obs = "restricted"` the components `2,3` and
+    /// `obs = "full"` all four.
+    pub fn normalize(&mut self) {
+        if self.env == "cartpole" {
+            self.env = if self.horizon == 500 {
+                "CartPole-v1".into()
+            } else {
+                PAPER_ENV.into()
+            };
+        }
+        match self.obs.as_str() {
+            "restricted" => self.obs = PAPER_OBS.into(),
+            "full" => self.obs = "all".into(),
+            _ => {}
+        }
+    }
+
+    /// The observation components the actor sees, as indices into an observation of
+    /// `obs_len` values (`None`: all of them, in order). `discrete` says the observation
+    /// space is Discrete (fed one-hot; no components to select).
+    pub fn obs_components(
+        &self,
+        obs_len: usize,
+        discrete: bool,
+    ) -> Result<Option<Vec<usize>>, String> {
+        let text = match self.obs.trim() {
+            "" if self.env == PAPER_ENV => PAPER_OBS,
+            "" | "all" => return Ok(None),
+            t => t,
+        };
+        if discrete {
+            return Err(format!(
+                "obs = `{text}`: {} has a Discrete observation (fed one-hot), there are no \
+                 components to select; use `all`",
+                self.env
+            ));
+        }
+        let mut picked = Vec::new();
+        for part in text.split(',') {
+            let i: usize = part.trim().parse().map_err(|_| {
+                format!("obs = `{text}`: expected component indices like `2,3`, or `all`")
+            })?;
+            if i >= obs_len {
+                return Err(format!(
+                    "obs = `{text}`: component {i} does not exist ({} observations have {obs_len} \
+                     components, 0..{})",
+                    self.env,
+                    obs_len.saturating_sub(1)
+                ));
+            }
+            picked.push(i);
+        }
+        Ok(Some(picked))
     }
 
     pub fn from_toml_file(path: &Path) -> Result<Self, String> {
@@ -145,8 +223,17 @@ impl Config {
         if self.agents == 0 {
             bad.push("agents must be >= 1");
         }
-        if self.horizon == 0 {
-            bad.push("horizon must be >= 1");
+        if self.num_envs == 0 {
+            bad.push("num_envs must be >= 1");
+        }
+        if self.num_envs > MAX_NUM_ENVS {
+            bad.push("num_envs must be <= 1024");
+        }
+        if self.filter == Filter::Paper && self.env != PAPER_ENV {
+            bad.push(
+                "filter = \"paper\" is the paper's protocol for its task (return 100 at \
+                 episode 500 on CartPole-v0); use filter = \"none\" for other environments",
+            );
         }
         if self.minibatch == 0 {
             bad.push("minibatch must be >= 1");
@@ -162,6 +249,9 @@ impl Config {
         }
         if self.update_every == 0 && self.horizon > self.memory_size {
             bad.push("horizon must not exceed memory_size when updating per episode");
+        }
+        if !self.log_std_init.is_finite() {
+            bad.push("log_std_init must be finite");
         }
         if !(self.tau.is_finite() && self.tau > 0.0) {
             bad.push("tau must be > 0");
@@ -197,15 +287,18 @@ impl Config {
     }
 }
 
+/// The most environment copies per agent (`num_envs`), so buffers sized by it stay bounded.
+pub const MAX_NUM_ENVS: usize = 1024;
+
 /// Flags of `cvc train`: each hyperparameter overrides the TOML file and the defaults.
 #[derive(Clone, Debug, Default, clap::Args)]
 pub struct TrainArgs {
-    /// Circuit file (`.cv`) for the photonic policy.
+    /// Circuit file (`.cv`) for the photonic policy (default: the paper's re-uploading circuit).
     pub circuit: Option<PathBuf>,
-    /// TOML file with any of the config keys.
+    /// TOML file with any of the config keys (flags override it).
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Continue an interrupted run in DIR (only --episodes may change).
+    /// Continue an interrupted run in DIR (only --episodes and --filter may change).
     #[arg(long, value_name = "DIR")]
     pub resume: Option<PathBuf>,
     /// Run directory (default: the first of runs/<label>, runs/<label>-2, ... not yet used).
@@ -217,80 +310,109 @@ pub struct TrainArgs {
     /// Hide the progress bars.
     #[arg(long)]
     pub no_progress: bool,
+    /// Name of the run (the default run directory and the report's title).
     #[arg(long)]
     pub label: Option<String>,
-    /// `circuit` or `mlp:H` (classical obs-H-2 actor; `mlp:8` is the paper's baseline).
+    /// `circuit` (photonic actor) or `mlp:H` (classical obs-H-actions tanh actor; `mlp:8` is
+    /// the paper's baseline).
     #[arg(long)]
     pub policy: Option<String>,
-    /// Circuit output used as the logits.
-    #[arg(long)]
+    /// Circuit output used as the logits (Discrete action spaces).
+    #[arg(long, value_name = "NAME")]
     pub logits: Option<String>,
-    /// Environment (`cartpole`).
-    #[arg(long)]
+    /// Circuit output used as the Gaussian's mean (Box action spaces).
+    #[arg(long, value_name = "NAME")]
+    pub mean: Option<String>,
+    /// Environment: a gymnasium id (CartPole-v0, CartPole-v1, Acrobot-v1, MountainCar-v0,
+    /// MountainCarContinuous-v0, Pendulum-v1) or gym:ID for any gymnasium environment.
+    #[arg(long, value_name = "ID")]
     pub env: Option<String>,
     /// Fock cutoff for the circuit (overrides its `cutoff_dim`; 0 keeps the file's).
     #[arg(long)]
     pub cutoff: Option<usize>,
+    /// Independent agents, each with its own seed (derived from --seed).
     #[arg(long)]
     pub agents: Option<usize>,
+    /// Episodes per agent (over all its environment copies).
     #[arg(long)]
     pub episodes: Option<usize>,
+    /// Run seed: with it every agent's run is bit-for-bit repeatable.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Episode time limit in steps (0: the environment's own).
     #[arg(long)]
     pub horizon: Option<usize>,
-    #[arg(long, value_parser = parse_obs)]
-    pub obs: Option<ObsMode>,
+    /// Observation components the actor sees (`2,3`), or `all` (default: 2,3 on CartPole-v0,
+    /// the paper's task; all elsewhere).
+    #[arg(long, value_name = "LIST")]
+    pub obs: Option<String>,
+    /// Environment copies per agent, stepped in lockstep (results depend on it).
+    #[arg(long)]
+    pub num_envs: Option<usize>,
+    /// Initial log standard deviation of the Gaussian policy (Box action spaces).
+    #[arg(long, allow_negative_numbers = true)]
+    pub log_std_init: Option<f64>,
+    /// Logit temperature: Pr(a) = softmax(logits / tau).
     #[arg(long)]
     pub tau: Option<f64>,
+    /// Adam learning rate of the actor.
     #[arg(long)]
     pub actor_lr: Option<f64>,
+    /// Adam learning rate of the critic.
     #[arg(long)]
     pub critic_lr: Option<f64>,
+    /// Hidden width of the tanh critic (obs-H-1).
     #[arg(long)]
     pub critic_hidden: Option<usize>,
+    /// Adam's first-moment decay.
     #[arg(long)]
     pub adam_beta1: Option<f64>,
+    /// Adam's second-moment decay.
     #[arg(long)]
     pub adam_beta2: Option<f64>,
+    /// Adam's epsilon.
     #[arg(long)]
     pub adam_eps: Option<f64>,
+    /// PPO clip range of the probability ratio.
     #[arg(long)]
     pub clip_eps: Option<f64>,
+    /// Coefficient of the KL(pi || pi_old) penalty.
     #[arg(long)]
     pub beta: Option<f64>,
+    /// Coefficient of the entropy bonus.
     #[arg(long)]
     pub c2: Option<f64>,
+    /// Coefficient of the L2 penalty on the active gates' parameters.
     #[arg(long)]
     pub alpha: Option<f64>,
+    /// Discount factor.
     #[arg(long)]
     pub gamma: Option<f64>,
+    /// GAE lambda.
     #[arg(long)]
     pub lam: Option<f64>,
+    /// Passes over the collected transitions per update.
     #[arg(long)]
     pub epochs: Option<usize>,
+    /// Minibatch size of the updates.
     #[arg(long)]
     pub minibatch: Option<usize>,
+    /// Normalise the advantages over each update's batch (true / false).
     #[arg(long)]
     pub normalize_adv: Option<bool>,
+    /// Transition buffer capacity (an update is forced when it is full).
     #[arg(long)]
     pub memory_size: Option<usize>,
+    /// 0: update when an episode ends (with --num-envs N: when all N copies have ended
+    /// theirs); N > 0: update every N transitions.
     #[arg(long)]
     pub update_every: Option<usize>,
+    /// Checkpoint every K episodes (and always at the end).
     #[arg(long)]
     pub checkpoint_every: Option<usize>,
+    /// Agent filter of summary.json's `kept` flag (`paper`: CartPole only).
     #[arg(long, value_enum)]
     pub filter: Option<Filter>,
-}
-
-fn parse_obs(s: &str) -> Result<ObsMode, String> {
-    match s {
-        "restricted" => Ok(ObsMode::Restricted),
-        "full" => Ok(ObsMode::Full),
-        _ => Err(format!(
-            "unknown observation mode `{s}` (restricted | full)"
-        )),
-    }
 }
 
 impl TrainArgs {
@@ -303,6 +425,7 @@ impl TrainArgs {
             label,
             policy,
             logits,
+            mean,
             env,
             cutoff,
             agents,
@@ -310,6 +433,8 @@ impl TrainArgs {
             seed,
             horizon,
             obs,
+            num_envs,
+            log_std_init,
             tau,
             actor_lr,
             critic_lr,
@@ -334,6 +459,7 @@ impl TrainArgs {
         if let Some(c) = &self.circuit {
             cfg.circuit = c.display().to_string();
         }
+        cfg.normalize();
     }
 
     /// Defaults, then the TOML file, then the flags.

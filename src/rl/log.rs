@@ -1,5 +1,6 @@
 //! Run logs: the per-agent `episodes.csv` (one row per episode) and `summary.json`
-//! (moving averages, convergence episode, timings, the paper's agent filter).
+//! (moving averages, the first episode at the environment's reward threshold, timings, the
+//! paper's agent filter).
 
 use super::config::Filter;
 use serde::{Deserialize, Serialize};
@@ -106,8 +107,10 @@ pub struct AgentSummary {
     pub seed: u64,
     /// Mean return of the last 20 episodes (fewer if the run is shorter).
     pub final_ma20: f64,
-    /// First episode (1-based) at which the mean of the last 20 returns is >= 195.
-    pub first_ma_195: Option<usize>,
+    /// First episode (1-based) at which the mean of the last 20 returns reaches the
+    /// environment's reward threshold (`None`: never, or the environment has none).
+    #[serde(alias = "first_ma_195")]
+    pub first_ma_threshold: Option<usize>,
     pub cpu_s: f64,
     pub wall_s: f64,
     pub skipped_updates: u64,
@@ -120,6 +123,12 @@ pub struct AgentSummary {
 pub struct Summary {
     pub label: String,
     pub policy: String,
+    /// The environment's gymnasium id.
+    #[serde(default)]
+    pub env: String,
+    /// Its reward threshold ("solved" level), where it has one.
+    #[serde(default)]
+    pub reward_threshold: Option<f64>,
     pub agents: usize,
     pub episodes: usize,
     pub seed: u64,
@@ -151,13 +160,13 @@ pub fn tail_mean(v: &[f64], w: usize) -> f64 {
     }
 }
 
-/// First 1-based episode whose full 20-episode window averages at least 195.
-pub fn first_ma_195(returns: &[f64]) -> Option<usize> {
+/// First 1-based episode whose full 20-episode window averages at least `threshold`.
+pub fn first_ma_at_least(returns: &[f64], threshold: f64) -> Option<usize> {
     if returns.len() < 20 {
         return None;
     }
     (19..returns.len())
-        .find(|&i| returns[i + 1 - 20..=i].iter().sum::<f64>() / 20.0 >= 195.0)
+        .find(|&i| returns[i + 1 - 20..=i].iter().sum::<f64>() / 20.0 >= threshold)
         .map(|i| i + 1)
 }
 

@@ -1,6 +1,7 @@
 //! Reinforcement learning: environments, policies (classical MLPs; photonic circuits plug in
 //! through `PolicyModel`), PPO, and the training runs behind `cvc train` / `cvc eval`.
 
+pub mod actor;
 pub mod adam;
 pub mod checkpoint;
 pub mod circuit_policy;
@@ -13,3 +14,4 @@ pub mod policy;
 pub mod ppo;
 pub mod seed;
 pub mod train;
+pub mod vec_env;

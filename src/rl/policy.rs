@@ -1,7 +1,8 @@
 //! The `PolicyModel` trait (classical MLPs and photonic circuits plug in through it) and the
 //! softmax / categorical helpers the trainer uses on its logits.
 
-/// A differentiable map from an observation to action logits (`Pr(a) = softmax(logits)`).
+/// A differentiable map from an observation to the policy's outputs: action logits
+/// (`Pr(a) = softmax(logits)`) or a Gaussian's mean; `num_actions` is their count.
 ///
 /// Object safe: the trainer holds a `Box<dyn PolicyModel>`. Methods take `&mut self` so that
 /// implementations keep scratch buffers (hot loops allocate nothing) and circuits can cache.
@@ -17,6 +18,23 @@ pub trait PolicyModel: Send {
     fn num_actions(&self) -> usize;
     /// Write the logits for `obs` into `logits` (length `num_actions`).
     fn logits(&mut self, obs: &[f64], logits: &mut [f64]);
+    /// [`PolicyModel::logits`] for a batch: observations row after row in `obs` (a multiple
+    /// of the observation length), outputs row after row in `logits`. The default evaluates
+    /// row by row; the numbers are those of single calls either way.
+    fn logits_batch(&mut self, obs: &[f64], logits: &mut [f64]) {
+        let n = self.num_actions();
+        if n == 0 {
+            return;
+        }
+        let rows = logits.len() / n;
+        if rows == 0 {
+            return;
+        }
+        let od = obs.len() / rows;
+        for (x, z) in obs.chunks_exact(od.max(1)).zip(logits.chunks_exact_mut(n)) {
+            self.logits(x, z);
+        }
+    }
     /// Vector-Jacobian product: `grad += d(sum_a d_logits[a] * logits[a]) / d params`.
     fn logits_vjp(&mut self, obs: &[f64], d_logits: &[f64], grad: &mut [f64]);
     /// [`PolicyModel::logits`] for a sample whose gradient follows at once

@@ -1,18 +1,19 @@
 //! Run orchestration: per-agent training loops (rayon, one task per agent, so results never
-//! depend on --jobs), the run directory, checkpoints and resume, progress reporting, `eval`.
+//! depend on --jobs; each agent steps its environment copies in lockstep rounds), the run
+//! directory, checkpoints and resume, progress reporting, `eval`.
 
+use super::actor::{build_actor, circuit_source, ActorError};
 use super::adam::Adam;
 use super::checkpoint::{self, AgentState, ChaChaState, CheckpointError};
-use super::circuit_policy::{compile_source, CircuitPolicy, DEFAULT_CIRCUIT, DEFAULT_CIRCUIT_NAME};
 use super::config::{Config, Filter};
-use super::dist::{ActionDist, Categorical};
-use super::env::{CartPole, Env};
+use super::dist::ActionDist;
+use super::env::EnvError;
 use super::log::{self, AgentSummary, CsvLog, EpisodeRow, Summary};
-use super::mlp::{Mlp, MlpPolicy};
-use super::policy::{PolicyModel, Tempered};
+use super::mlp::Mlp;
+use super::policy::PolicyModel;
 use super::ppo::{Algorithm, Buffer, Models, Ppo, UpdateStats};
 use super::seed::agent_seed;
-use crate::ir::program::Program;
+use super::vec_env::VecEnv;
 use rand_chacha::rand_core::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -38,6 +39,27 @@ pub enum TrainError {
     Resume(String),
     #[error("run interrupted after episode {0}")]
     Interrupted(usize),
+    /// The environment could not be made.
+    #[error(transparent)]
+    Env(#[from] EnvError),
+    /// The environment failed during a run (e.g. a bridged process died): the checkpoint
+    /// written before it is intact, so `--resume` continues from there.
+    #[error("agent {agent}, episode {episode}: {source}")]
+    EnvStep {
+        agent: usize,
+        episode: usize,
+        #[source]
+        source: EnvError,
+    },
+}
+
+impl From<ActorError> for TrainError {
+    fn from(e: ActorError) -> Self {
+        match e {
+            ActorError::Policy(m) => TrainError::Policy(m),
+            ActorError::Io { path, source } => TrainError::Io { path, source },
+        }
+    }
 }
 
 fn io(path: &Path) -> impl Fn(std::io::Error) -> TrainError + '_ {
@@ -117,90 +139,10 @@ impl Progress for BarProgress {
 pub struct RunOptions {
     /// Worker threads; 0 = rayon's default (all cores).
     pub jobs: usize,
-    /// Test hook simulating a kill: stop every agent after this many episodes, without the
-    /// final checkpoint or summary (returns `TrainError::Interrupted`).
+    /// Test hook simulating a kill: stop every agent when it has completed this many episodes
+    /// (at the start of a round), without the final checkpoint or summary (returns
+    /// `TrainError::Interrupted`).
     pub interrupt_after: Option<usize>,
-}
-
-/// Build the environment named by `cfg.env`, its resets seeded by `seed`. New environments
-/// (including ones served by an external process) are added here, not in the trainer.
-pub fn build_env(cfg: &Config, seed: u64) -> Result<Box<dyn Env>, TrainError> {
-    match cfg.env.as_str() {
-        "cartpole" => Ok(Box::new(CartPole::new(seed, cfg.horizon, cfg.obs))),
-        other => Err(TrainError::Config(format!(
-            "unknown environment `{other}` (available: cartpole)"
-        ))),
-    }
-}
-
-/// Build the actor for `cfg.policy`.
-///
-/// `mlp:H`: a Glorot-initialised obs-H-actions tanh MLP. `circuit`: compiles `cfg.circuit` (or
-/// the embedded `circuits/cartpole_reupload.cv`) at `cfg.cutoff` (0: the file's), feeds the
-/// observation to its `input`, reads output `cfg.logits`, draws params from their `~ init`
-/// with `rng`; its `l2_mask` marks the active-gate magnitudes. `tau != 1` wraps either.
-pub fn build_policy(
-    cfg: &Config,
-    obs_dim: usize,
-    num_actions: usize,
-    rng: &mut ChaCha8Rng,
-) -> Result<Box<dyn PolicyModel>, TrainError> {
-    if let Some(h) = cfg.policy.strip_prefix("mlp:") {
-        let hidden: usize = h.parse().ok().filter(|&n| n > 0).ok_or_else(|| {
-            TrainError::Policy(format!(
-                "policy `{}`: expected mlp:H with H >= 1",
-                cfg.policy
-            ))
-        })?;
-        let net = Mlp::glorot(obs_dim, hidden, num_actions, rng);
-        let p: Box<dyn PolicyModel> = Box::new(MlpPolicy { net });
-        return Ok(if cfg.tau == 1.0 {
-            p
-        } else {
-            Box::new(Tempered::new(p, cfg.tau))
-        });
-    }
-    if cfg.policy == "circuit" {
-        let program = circuit_program(cfg)?;
-        let cutoff = (cfg.cutoff > 0).then_some(cfg.cutoff);
-        let p: Box<dyn PolicyModel> = Box::new(
-            CircuitPolicy::new(&program, &cfg.logits, cutoff, obs_dim, num_actions, rng)
-                .map_err(|e| TrainError::Policy(format!("{}: {e}", circuit_name(cfg))))?,
-        );
-        return Ok(if cfg.tau == 1.0 {
-            p
-        } else {
-            Box::new(Tempered::new(p, cfg.tau))
-        });
-    }
-    Err(TrainError::Policy(format!(
-        "unknown policy `{}` (expected `circuit` or `mlp:H`)",
-        cfg.policy
-    )))
-}
-
-/// The circuit file a config names, or the embedded default's name.
-fn circuit_name(cfg: &Config) -> String {
-    if cfg.circuit.is_empty() {
-        DEFAULT_CIRCUIT_NAME.to_string()
-    } else {
-        cfg.circuit.clone()
-    }
-}
-
-/// Source text of the configured circuit (`cfg.circuit`, or the embedded re-uploading one).
-pub fn circuit_source(cfg: &Config) -> Result<String, TrainError> {
-    if cfg.circuit.is_empty() {
-        return Ok(DEFAULT_CIRCUIT.to_string());
-    }
-    let p = Path::new(&cfg.circuit);
-    std::fs::read_to_string(p).map_err(io(p))
-}
-
-/// Compiles the configured circuit to the IR (diagnostics rendered into the error).
-fn circuit_program(cfg: &Config) -> Result<Program, TrainError> {
-    let text = circuit_source(cfg)?;
-    compile_source(&circuit_name(cfg), &text).map_err(TrainError::Policy)
 }
 
 /// CPU seconds consumed by the calling thread (each agent runs on one rayon thread).
@@ -253,10 +195,11 @@ struct Agent {
     dist: Box<dyn ActionDist>,
     algo: Box<dyn Algorithm>,
     critic: Mlp,
+    /// Optimises `[actor params, dist params]` together.
     actor_opt: Adam,
     critic_opt: Adam,
     rng: ChaCha8Rng,
-    env: Box<dyn Env>,
+    envs: VecEnv,
     buffer: Buffer,
     returns: Vec<f64>,
     skipped: u64,
@@ -264,18 +207,21 @@ struct Agent {
     wall0: f64,
 }
 
+/// The learning algorithm `cfg` names (PPO, the only one so far).
+fn build_algorithm(cfg: &Config) -> Box<dyn Algorithm> {
+    Box::new(Ppo::new(cfg.ppo()))
+}
+
 impl Agent {
     fn fresh(cfg: &Config, agent: usize) -> Result<Self, TrainError> {
         let seed = agent_seed(cfg.seed, agent);
-        let env = build_env(cfg, seed)?;
-        let (od, na) = (env.obs_dim(), env.num_actions());
+        let envs = VecEnv::new(cfg, seed, cfg.num_envs)?;
+        let od = envs.obs_dim();
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let actor = build_policy(cfg, od, na, &mut rng)?;
+        let (actor, dist) = build_actor(cfg, envs.spec(), envs.view(), &mut rng)?;
         let critic = Mlp::glorot(od, cfg.critic_hidden, 1, &mut rng);
-        let dist: Box<dyn ActionDist> = Box::new(Categorical::new(na));
-        let algo: Box<dyn Algorithm> = Box::new(Ppo::new(cfg.ppo()));
         let actor_opt = Adam::new(
-            actor.num_params(),
+            actor.num_params() + dist.params().len(),
             cfg.actor_lr,
             cfg.adam_beta1,
             cfg.adam_beta2,
@@ -288,24 +234,28 @@ impl Agent {
             cfg.adam_beta2,
             cfg.adam_eps,
         );
+        // Transitions held before an update: `update_every`, or one round of episodes; both
+        // bounded by memory_size (an update is forced when the buffer reaches it).
+        let horizon = envs.spec().max_episode_steps.unwrap_or(cfg.memory_size);
         let cap = if cfg.update_every > 0 {
             cfg.update_every
         } else {
-            cfg.horizon
+            horizon.saturating_mul(cfg.num_envs).min(cfg.memory_size)
         };
+        let buffer = Buffer::new(od, dist.action_len(), dist.record_len(), cap);
         Ok(Agent {
             state_agent: agent,
             seed,
             episode: 0,
             actor,
             dist,
-            algo,
+            algo: build_algorithm(cfg),
             critic,
             actor_opt,
             critic_opt,
             rng,
-            env,
-            buffer: Buffer::new(od, 1, na, cap),
+            envs,
+            buffer,
             returns: Vec::with_capacity(cfg.episodes),
             skipped: 0,
             cpu0: 0.0,
@@ -322,10 +272,12 @@ impl Agent {
                 st.seed, a.seed
             )));
         }
+        let n_actor = st.actor_params.len() + st.dist_params.len();
         if st.actor_params.len() != a.actor.num_params()
+            || st.dist_params.len() != a.dist.params().len()
             || st.critic_params.len() != a.critic.params().len()
-            || st.actor_opt.m.len() != st.actor_params.len()
-            || st.actor_opt.v.len() != st.actor_params.len()
+            || st.actor_opt.m.len() != n_actor
+            || st.actor_opt.v.len() != n_actor
             || st.critic_opt.m.len() != st.critic_params.len()
             || st.critic_opt.v.len() != st.critic_params.len()
         {
@@ -333,13 +285,21 @@ impl Agent {
                 "parameter counts do not match the configured policy".into()
             ));
         }
+        if !st.env_id.is_empty() && st.env_id != a.envs.spec().id {
+            return Err(bad(format!(
+                "trained on {}, the run is configured for {}",
+                st.env_id,
+                a.envs.spec().id
+            )));
+        }
         let b = &st.buffer;
-        let od = a.env.obs_dim();
+        let od = a.envs.obs_dim();
         let (al, rl) = (a.dist.action_len(), a.dist.record_len());
         let n = b.len();
         let buffer_ok = (n == 0 || (b.obs_dim == od && b.action_len == al && b.record_len == rl))
             && b.is_consistent()
-            && (0..n).all(|t| a.dist.valid_action(b.action_at(t)));
+            && (0..n).all(|t| a.dist.valid_action(b.action_at(t)))
+            && b.streams.iter().all(|&s| (s as usize) < a.envs.len());
         if !buffer_ok {
             return Err(bad(
                 "buffered transitions are inconsistent with the environment".into(),
@@ -350,12 +310,23 @@ impl Agent {
                 "returns history does not match the episode counter".into()
             ));
         }
+        if st.other_env_rngs.len() + 1 != a.envs.len() {
+            return Err(bad(format!(
+                "holds {} environment copies, the run has {}",
+                st.other_env_rngs.len() + 1,
+                a.envs.len()
+            )));
+        }
         a.actor.set_params(&st.actor_params);
+        a.dist.set_params(&st.dist_params);
         a.critic.set_params(&st.critic_params);
         a.actor_opt = st.actor_opt;
         a.critic_opt = st.critic_opt;
         a.rng = chacha_restore(&st.rng).map_err(bad)?;
-        a.env.set_rng_words(&st.env_rng).map_err(bad)?;
+        a.envs.set_rng_words(0, &st.env_rng).map_err(bad)?;
+        for (j, w) in st.other_env_rngs.iter().enumerate() {
+            a.envs.set_rng_words(j + 1, w).map_err(bad)?;
+        }
         a.buffer = st.buffer;
         a.buffer.obs_dim = od;
         a.buffer.action_len = al;
@@ -369,23 +340,45 @@ impl Agent {
     }
 
     fn snapshot(&self, cfg: &Config, cpu_s: f64, wall_s: f64) -> AgentState {
+        let mut env_rngs = self.envs.rng_words();
+        let rest = env_rngs.split_off(1.min(env_rngs.len()));
         AgentState {
             config: cfg.clone(),
+            env_id: self.envs.spec().id.clone(),
             agent: self.state_agent,
             seed: self.seed,
             episode: self.episode,
             actor_params: self.actor.params().to_vec(),
+            dist_params: self.dist.params().to_vec(),
             critic_params: self.critic.params().to_vec(),
             actor_opt: self.actor_opt.clone(),
             critic_opt: self.critic_opt.clone(),
             rng: chacha_state(&self.rng),
-            env_rng: self.env.rng_words(),
+            env_rng: env_rngs.pop().unwrap_or_default(),
+            other_env_rngs: rest,
             buffer: self.buffer.clone(),
             returns: self.returns.clone(),
             skipped_updates: self.skipped,
             cpu_s,
             wall_s,
         }
+    }
+
+    /// One update of the algorithm on the buffer, which is then cleared.
+    fn update(&mut self) -> UpdateStats {
+        let s = self.algo.update(
+            Models {
+                actor: self.actor.as_mut(),
+                dist: self.dist.as_mut(),
+                critic: &mut self.critic,
+                actor_opt: &mut self.actor_opt,
+                critic_opt: &mut self.critic_opt,
+            },
+            &self.buffer,
+            &mut self.rng,
+        );
+        self.buffer.clear();
+        s
     }
 }
 
@@ -405,6 +398,130 @@ fn merge_stats(acc: &mut Option<(UpdateStats, usize)>, s: &UpdateStats) {
     e.0.approx_kl += s.approx_kl;
     e.0.clip_fraction += s.clip_fraction;
     e.1 += 1;
+}
+
+/// Buffers of one agent's rounds, sized once (the rollout allocates nothing per step).
+struct RoundScratch {
+    /// Per copy: the actor's view of its current and next observation.
+    obs: Vec<f64>,
+    next: Vec<f64>,
+    /// The live copies' observations, packed for one batched policy call, and its outputs.
+    batch_obs: Vec<f64>,
+    batch_out: Vec<f64>,
+    live: Vec<usize>,
+    action: Vec<f64>,
+    record: Vec<f64>,
+    rets: Vec<f64>,
+    lens: Vec<usize>,
+    running: Vec<bool>,
+}
+
+impl RoundScratch {
+    fn new(a: &Agent) -> Self {
+        let (n, od, zl) = (a.envs.len(), a.envs.obs_dim(), a.dist.input_len());
+        RoundScratch {
+            obs: vec![0.0; n * od],
+            next: vec![0.0; n * od],
+            batch_obs: vec![0.0; n * od],
+            batch_out: vec![0.0; n * zl],
+            live: Vec::with_capacity(n),
+            action: vec![0.0; a.dist.action_len()],
+            record: vec![0.0; a.dist.record_len()],
+            rets: vec![0.0; n],
+            lens: vec![0; n],
+            running: vec![false; n],
+        }
+    }
+}
+
+/// What one round of episodes produced.
+struct Round {
+    /// Episodes in the round (copies 0..m).
+    m: usize,
+    stats: Option<(UpdateStats, usize)>,
+    skipped: u64,
+}
+
+/// One round: copies `0..m` each play one episode, stepped in lockstep, the policy evaluated
+/// on the batch of the copies still running; updates happen when the buffer holds
+/// `update_every` transitions, or (`update_every = 0`) when the round ends, and always when it
+/// reaches `memory_size`. With one copy a round is one episode.
+fn play_round(
+    a: &mut Agent,
+    cfg: &Config,
+    m: usize,
+    i: usize,
+    sc: &mut RoundScratch,
+) -> Result<Round, TrainError> {
+    let (od, zl) = (a.envs.obs_dim(), a.dist.input_len());
+    let limit = if cfg.update_every > 0 {
+        cfg.update_every
+    } else {
+        cfg.memory_size
+    };
+    let episode = a.episode;
+    let env_err = |source| TrainError::EnvStep {
+        agent: i,
+        episode: episode + 1,
+        source,
+    };
+    for j in 0..m {
+        a.envs
+            .reset(j, &mut sc.obs[j * od..(j + 1) * od])
+            .map_err(env_err)?;
+        sc.rets[j] = 0.0;
+        sc.lens[j] = 0;
+        sc.running[j] = true;
+    }
+    let mut round = Round {
+        m,
+        stats: None,
+        skipped: 0,
+    };
+    let mut running = m;
+    while running > 0 {
+        sc.live.clear();
+        sc.live.extend((0..m).filter(|&j| sc.running[j]));
+        for (r, &j) in sc.live.iter().enumerate() {
+            sc.batch_obs[r * od..(r + 1) * od].copy_from_slice(&sc.obs[j * od..(j + 1) * od]);
+        }
+        let b = sc.live.len();
+        a.actor
+            .logits_batch(&sc.batch_obs[..b * od], &mut sc.batch_out[..b * zl]);
+        for r in 0..b {
+            let j = sc.live[r];
+            a.dist.set_input(&sc.batch_out[r * zl..(r + 1) * zl]);
+            a.dist.record(&mut sc.record);
+            a.dist.sample(&mut a.rng, &mut sc.action);
+            let next = &mut sc.next[j * od..(j + 1) * od];
+            let st = a.envs.step(j, &sc.action, next).map_err(env_err)?;
+            let done = st.terminated || st.truncated;
+            a.buffer.push(
+                j as u32,
+                &sc.obs[j * od..(j + 1) * od],
+                &sc.action,
+                &sc.record,
+                st.reward,
+                next,
+                st.terminated,
+                done,
+            );
+            sc.rets[j] += st.reward;
+            sc.lens[j] += 1;
+            if done {
+                sc.running[j] = false;
+                running -= 1;
+            }
+            let round_end = cfg.update_every == 0 && running == 0;
+            if a.buffer.len() >= limit || round_end {
+                let s = a.update();
+                round.skipped += s.skipped as u64;
+                merge_stats(&mut round.stats, &s);
+            }
+            sc.obs[j * od..(j + 1) * od].copy_from_slice(&sc.next[j * od..(j + 1) * od]);
+        }
+    }
+    Ok(round)
 }
 
 /// Train one agent to `cfg.episodes`, starting fresh or from its checkpoint.
@@ -445,12 +562,7 @@ fn run_agent(
             CsvLog::create(&csv_path).map_err(io(&csv_path))?,
         )
     };
-    let (od, na) = (a.env.obs_dim(), a.dist.input_len());
-    let mut obs = vec![0.0; od];
-    let mut next = vec![0.0; od];
-    let mut z = vec![0.0; na];
-    let mut action = vec![0.0; a.dist.action_len()];
-    let mut record = vec![0.0; a.dist.record_len()];
+    let mut sc = RoundScratch::new(&a);
     let cpu_start = thread_cpu_s();
     let wall_start = Instant::now();
     let start_ep = a.episode;
@@ -465,86 +577,50 @@ fn run_agent(
         if opts.interrupt_after == Some(a.episode) {
             return Err(TrainError::Interrupted(a.episode));
         }
-        a.env.reset(&mut obs);
-        let (mut ret, mut len) = (0.0, 0usize);
-        let mut stats: Option<(UpdateStats, usize)> = None;
-        let mut skipped_ep = 0u64;
-        loop {
-            a.actor.logits(&obs, &mut z);
-            a.dist.set_input(&z);
-            a.dist.record(&mut record);
-            a.dist.sample(&mut a.rng, &mut action);
-            let st = a.env.step(action[0] as usize, &mut next);
-            let done = st.terminated || st.truncated;
-            a.buffer.push(
-                0,
-                &obs,
-                &action,
-                &record,
-                st.reward,
-                &next,
-                st.terminated,
-                done,
-            );
-            ret += st.reward;
-            len += 1;
-            let full = cfg.update_every > 0 && a.buffer.len() >= cfg.update_every;
-            let episode_end = cfg.update_every == 0 && done;
-            if full || episode_end {
-                let s = a.algo.update(
-                    Models {
-                        actor: a.actor.as_mut(),
-                        dist: a.dist.as_mut(),
-                        critic: &mut a.critic,
-                        actor_opt: &mut a.actor_opt,
-                        critic_opt: &mut a.critic_opt,
-                    },
-                    &a.buffer,
-                    &mut a.rng,
-                );
-                a.buffer.clear();
-                skipped_ep += s.skipped as u64;
-                merge_stats(&mut stats, &s);
-            }
-            std::mem::swap(&mut obs, &mut next);
-            if done {
-                break;
-            }
-        }
-        a.episode += 1;
-        a.skipped += skipped_ep;
-        a.returns.push(ret);
+        let m = a.envs.len().min(cfg.episodes - a.episode);
+        let round = play_round(&mut a, cfg, m, i, &mut sc)?;
+        let before = a.episode;
         let (cpu_s, wall_s) = elapsed(&a);
+        let stats = round.stats;
         let mean = |f: fn(&UpdateStats) -> f64| stats.map(|(s, n)| f(&s) / n as f64);
-        let row = EpisodeRow {
-            episode: a.episode,
-            ret,
-            length: len,
-            policy_loss: mean(|s| s.policy_loss),
-            value_loss: mean(|s| s.value_loss),
-            entropy: mean(|s| s.entropy),
-            approx_kl: mean(|s| s.approx_kl),
-            clip_fraction: mean(|s| s.clip_fraction),
-            mean_state_norm: a.actor.mean_state_norm(),
-            skipped_updates: skipped_ep,
-            wall_s,
-            cpu_s,
-        };
-        csv.write(&row).map_err(io(&csv_path))?;
+        let norm = a.actor.mean_state_norm();
+        for j in 0..round.m {
+            a.episode += 1;
+            a.returns.push(sc.rets[j]);
+            let row = EpisodeRow {
+                episode: a.episode,
+                ret: sc.rets[j],
+                length: sc.lens[j],
+                policy_loss: mean(|s| s.policy_loss),
+                value_loss: mean(|s| s.value_loss),
+                entropy: mean(|s| s.entropy),
+                approx_kl: mean(|s| s.approx_kl),
+                clip_fraction: mean(|s| s.clip_fraction),
+                mean_state_norm: norm,
+                // The round's skipped minibatches, counted once (on its last episode).
+                skipped_updates: if j + 1 == round.m { round.skipped } else { 0 },
+                wall_s,
+                cpu_s,
+            };
+            csv.write(&row).map_err(io(&csv_path))?;
+        }
+        a.skipped += round.skipped;
         let ma = log::tail_mean(&a.returns, 20);
         let rate = (a.episode - start_ep) as f64 / wall_start.elapsed().as_secs_f64().max(1e-9);
         progress.episode(i, a.episode, ma, rate);
-        if a.episode % cfg.checkpoint_every == 0 || a.episode == cfg.episodes {
+        let k = cfg.checkpoint_every;
+        if a.episode / k > before / k || a.episode == cfg.episodes {
             checkpoint::save(&ckpt, &a.snapshot(cfg, cpu_s, wall_s))?;
         }
     }
     progress.finish(i);
     let (cpu_s, wall_s) = elapsed(&a);
+    let threshold = a.envs.spec().reward_threshold;
     Ok(AgentSummary {
         agent: i,
         seed: a.seed,
         final_ma20: log::tail_mean(&a.returns, 20),
-        first_ma_195: log::first_ma_195(&a.returns),
+        first_ma_threshold: threshold.and_then(|t| log::first_ma_at_least(&a.returns, t)),
         cpu_s,
         wall_s,
         skipped_updates: a.skipped,
@@ -575,14 +651,16 @@ pub fn train(
     progress: &dyn Progress,
 ) -> Result<Summary, TrainError> {
     cfg.validate().map_err(TrainError::Config)?;
-    // Fail early (before creating files) if the policy cannot be built.
-    let env = build_env(cfg, 0)?;
-    build_policy(
+    // Fail early (before creating files) if the environment or the actor cannot be built:
+    // this is where the circuit/environment contract is checked.
+    let envs = VecEnv::new(cfg, 0, 1)?;
+    build_actor(
         cfg,
-        env.obs_dim(),
-        env.num_actions(),
+        envs.spec(),
+        envs.view(),
         &mut ChaCha8Rng::seed_from_u64(0),
     )?;
+    drop(envs);
     if run.join("config.toml").exists() {
         // Never overwrite an earlier run's results.
         return Err(TrainError::Resume(format!(
@@ -603,13 +681,13 @@ pub fn train(
     run_all(cfg, run, false, opts, progress)
 }
 
-/// Load `run/config.toml` (the resolved config of an earlier run).
+/// Load `run/config.toml` (the resolved config of an earlier run, older forms mapped).
 pub fn load_run_config(run: &Path) -> Result<Config, TrainError> {
     Config::from_toml_file(&run.join("config.toml")).map_err(TrainError::Resume)
 }
 
 /// Continue the run in `run` to `cfg.episodes`. `cfg` must equal the stored config except for
-/// `episodes` (which may grow).
+/// `episodes` (which may grow) and `filter`.
 pub fn resume(
     cfg: &Config,
     run: &Path,
@@ -653,6 +731,7 @@ fn run_all(
     opts: &RunOptions,
     progress: &dyn Progress,
 ) -> Result<Summary, TrainError> {
+    let spec = VecEnv::new(cfg, 0, 1)?.spec().clone();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.jobs)
         .build()
@@ -667,6 +746,8 @@ fn run_all(
     let summary = Summary {
         label: cfg.label.clone(),
         policy: cfg.policy.clone(),
+        env: spec.id.clone(),
+        reward_threshold: spec.reward_threshold,
         agents: cfg.agents,
         episodes: cfg.episodes,
         seed: cfg.seed,
@@ -687,7 +768,8 @@ pub struct EvalResult {
 }
 
 /// Replay the policy of a checkpoint for `episodes` episodes on fresh resets seeded by `seed`;
-/// `greedy` takes the most probable action, otherwise samples.
+/// `greedy` takes the distribution's mode (the most probable action, or the Gaussian's mean),
+/// otherwise samples.
 pub fn eval(
     ckpt: &Path,
     episodes: usize,
@@ -695,25 +777,30 @@ pub fn eval(
     seed: u64,
 ) -> Result<EvalResult, TrainError> {
     let st = checkpoint::load(ckpt)?;
-    let cfg = st.config.clone();
-    let mut env = build_env(&cfg, seed)?;
-    let (od, na) = (env.obs_dim(), env.num_actions());
+    let mut cfg = st.config.clone();
+    cfg.normalize();
+    let mut envs = VecEnv::new(&cfg, seed, 1)?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut actor = build_policy(&cfg, od, na, &mut rng)?;
-    if st.actor_params.len() != actor.num_params() {
+    let (mut actor, mut dist) = build_actor(&cfg, envs.spec(), envs.view(), &mut rng)?;
+    if st.actor_params.len() != actor.num_params() || st.dist_params.len() != dist.params().len() {
         return Err(TrainError::Resume(format!(
             "{}: parameter count does not match its policy",
             ckpt.display()
         )));
     }
     actor.set_params(&st.actor_params);
-    let mut dist: Box<dyn ActionDist> = Box::new(Categorical::new(na));
-    let mut obs = vec![0.0; od];
-    let mut z = vec![0.0; na];
+    dist.set_params(&st.dist_params);
+    let mut obs = vec![0.0; envs.obs_dim()];
+    let mut z = vec![0.0; dist.input_len()];
     let mut action = vec![0.0; dist.action_len()];
     let mut returns = Vec::with_capacity(episodes);
-    for _ in 0..episodes {
-        env.reset(&mut obs);
+    for e in 0..episodes {
+        let env_err = |source| TrainError::EnvStep {
+            agent: 0,
+            episode: e + 1,
+            source,
+        };
+        envs.reset(0, &mut obs).map_err(env_err)?;
         let mut ret = 0.0;
         loop {
             actor.logits(&obs, &mut z);
@@ -723,7 +810,7 @@ pub fn eval(
             } else {
                 dist.sample(&mut rng, &mut action);
             }
-            let s = env.step(action[0] as usize, &mut obs);
+            let s = envs.step(0, &action, &mut obs).map_err(env_err)?;
             ret += s.reward;
             if s.terminated || s.truncated {
                 break;
