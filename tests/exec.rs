@@ -321,15 +321,22 @@ fn loss_channel_keeps_trace_and_scales_photon_number() {
     assert!(before[1] > 0.1);
 }
 
-/// Every Blackbird corpus program with a Strawberry Fields `fock_reference` (copied to
-/// tests/fixtures/exec/blackbird/) runs through the `cvc run` path to those values (1e-8).
-/// Every program must run (nothing unsupported) and match.
+/// Every Blackbird corpus program (tests/fixtures/frontend/blackbird/) with a Strawberry Fields
+/// `fock_reference` (tests/fixtures/exec/blackbird_fock.jsonl) runs through the `cvc run` path
+/// to those values (1e-8). Every program must run (nothing unsupported) and match.
 #[test]
 fn blackbird_corpus_matches_fock_reference() {
     use cvc::exec::run::{run_program, RunError, RunOptions};
     use cvc::exec::ExecError;
-    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/exec/blackbird");
-    let manifest = std::fs::read_to_string(format!("{dir}/manifest.jsonl")).unwrap();
+    let dir = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/frontend/blackbird"
+    );
+    let manifest = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/exec/blackbird_fock.jsonl"
+    ))
+    .unwrap();
     let (mut ok, mut compared, mut skipped) = (0, 0, Vec::new());
     let mut failures = Vec::new();
     for line in manifest.lines() {
