@@ -5,10 +5,18 @@
 //! f32 gymnasium returns, a `Discrete` observation as its index. Selecting components and
 //! one-hot encoding belong to the trainer.
 
+pub mod acrobot;
 pub mod cartpole;
+pub mod mountain_car;
+pub mod mountain_car_continuous;
+pub mod pendulum;
 pub mod time_limit;
 
+pub use acrobot::Acrobot;
 pub use cartpole::{CartPole, ObsMode};
+pub use mountain_car::MountainCar;
+pub use mountain_car_continuous::MountainCarContinuous;
+pub use pendulum::Pendulum;
 pub use time_limit::TimeLimit;
 
 use std::sync::OnceLock;
@@ -184,6 +192,18 @@ pub fn write_obs_f32(spec: &EnvSpec, values: &[f32], obs: &mut [f64]) -> Result<
     Ok(())
 }
 
+/// `x ** 2` as numpy evaluates it on a float64 scalar: libm's `pow(x, 2)`, which is not always
+/// the correctly rounded `x * x`. The exponent passes through `black_box` so that the compiler
+/// cannot turn the call into a multiplication.
+pub(crate) fn numpy_square(x: f64) -> f64 {
+    x.powf(std::hint::black_box(2.0))
+}
+
+/// `x ** 2` on a float32 scalar: libm's `powf(x, 2)`.
+pub(crate) fn numpy_square_f32(x: f32) -> f32 {
+    x.powf(std::hint::black_box(2.0))
+}
+
 /// Constructor of a registered native environment: seed and time-limit override.
 type Maker = fn(u64, Option<usize>) -> Result<Box<dyn Env>, EnvError>;
 
@@ -194,12 +214,14 @@ fn limited<E: Env + 'static>(env: E, limit: Option<usize>) -> Result<Box<dyn Env
 
 /// Every native environment: gymnasium id -> constructor (the spec comes with the environment).
 const REGISTRY: &[(&str, Maker)] = &[
-    ("CartPole-v1", |seed, limit| {
-        limited(CartPole::v1(seed), limit)
+    ("CartPole-v1", |s, l| limited(CartPole::v1(s), l)),
+    ("CartPole-v0", |s, l| limited(CartPole::v0(s), l)),
+    ("Acrobot-v1", |s, l| limited(Acrobot::v1(s), l)),
+    ("MountainCar-v0", |s, l| limited(MountainCar::v0(s), l)),
+    ("MountainCarContinuous-v0", |s, l| {
+        limited(MountainCarContinuous::v0(s), l)
     }),
-    ("CartPole-v0", |seed, limit| {
-        limited(CartPole::v0(seed), limit)
-    }),
+    ("Pendulum-v1", |s, l| limited(Pendulum::v1(s), l)),
 ];
 
 /// The ids `make` builds natively, in registry order.
