@@ -5,7 +5,7 @@ use cvc::rl::adam::Adam;
 use cvc::rl::checkpoint;
 use cvc::rl::config::{Config, Filter};
 use cvc::rl::dist::Categorical;
-use cvc::rl::env::{Action, CartPole, Env, ObsMode, TimeLimit};
+use cvc::rl::env::{Action, CartPole, Env, TimeLimit};
 use cvc::rl::log::{self, CSV_HEADER};
 use cvc::rl::mlp::{Mlp, MlpPolicy};
 use cvc::rl::policy::{kl_categorical, log_softmax, PolicyModel};
@@ -645,16 +645,21 @@ fn seeded_run_is_repeatable_and_independent_of_jobs() {
         "agents",
         "episodes",
         "seed",
+        "env",
+        "reward_threshold",
         "agents_summary",
     ] {
         assert!(summary.get(key).is_some(), "summary.json lacks {key}");
     }
+    // The threshold is the spec's: gymnasium registers CartPole-v0 as solved at 195.
+    assert_eq!(summary["env"], "CartPole-v0");
+    assert_eq!(summary["reward_threshold"], 195.0);
     let first = &summary["agents_summary"][0];
     for key in [
         "agent",
         "seed",
         "final_ma20",
-        "first_ma_195",
+        "first_ma_threshold",
         "cpu_s",
         "wall_s",
         "skipped_updates",
@@ -841,22 +846,50 @@ fn config_toml_roundtrip_defaults_and_unknown_keys() {
     );
     assert_eq!(
         (d.minibatch, d.gamma, d.lam, d.alpha, d.horizon),
-        (8, 0.99, 0.95, 0.075, 200)
+        (8, 0.99, 0.95, 0.075, 0)
     );
     assert_eq!(
-        (d.memory_size, d.epochs, d.critic_hidden, d.obs),
-        (10_000, 4, 32, ObsMode::Restricted)
+        (d.memory_size, d.epochs, d.critic_hidden, d.num_envs),
+        (10_000, 4, 32, 1)
+    );
+    // The default is the paper's task: CartPole-v0 (its own 200-step limit) seeing 2,3.
+    assert_eq!(
+        (d.env.as_str(), d.obs_components(4, false)),
+        ("CartPole-v0", Ok(Some(vec![2, 3])))
     );
     let c = Config::from_toml_str(&d.to_toml().expect("toml")).expect("parse");
     assert_eq!(c, d);
+    // An older run's settings map to the current form: `cartpole` at 500 steps is v1.
     let c = Config::from_toml_str(
-        "policy = \"mlp:8\"\nhorizon = 500\nobs = \"full\"\nfilter = \"paper\"\n",
+        "policy = \"mlp:8\"\nenv = \"cartpole\"\nhorizon = 500\nobs = \"full\"\nfilter = \"paper\"\n",
     )
     .expect("parse");
     assert_eq!(
-        (c.horizon, c.obs, c.filter, c.beta),
-        (500, ObsMode::Full, Filter::Paper, 0.1)
+        (c.env.as_str(), c.horizon, c.obs.as_str(), c.filter, c.beta),
+        ("CartPole-v1", 500, "all", Filter::Paper, 0.1)
     );
+    let c = Config::from_toml_str("env = \"cartpole\"\nhorizon = 200\nobs = \"restricted\"\n")
+        .expect("parse");
+    assert_eq!((c.env.as_str(), c.obs.as_str()), ("CartPole-v0", "2,3"));
+    // Another environment sees all of its observation unless told otherwise.
+    let c = Config {
+        env: "Acrobot-v1".into(),
+        ..Config::default()
+    };
+    assert_eq!(c.obs_components(6, false), Ok(None));
+    let c = Config {
+        obs: "1,7".into(),
+        ..c
+    };
+    let e = c.obs_components(6, false).expect_err("component 7");
+    assert!(e.contains("component 7 does not exist"), "{e}");
+    assert!(Config {
+        filter: Filter::Paper,
+        ..c.clone()
+    }
+    .validate()
+    .expect_err("paper filter off CartPole")
+    .contains("paper"));
     assert!(Config::from_toml_str("betta = 0.2").is_err());
     assert!(Config {
         minibatch: 0,
@@ -964,8 +997,13 @@ fn summary_statistics_and_paper_filter() {
     r.extend(vec![200.0; 30]);
     // Window ending at episode k (1-based) has (k - 19) values of 200 among 20.
     // mean >= 195 needs >= 19.47 -> 20 values of 200 -> first at episode 39.
-    assert_eq!(log::first_ma_195(&r), Some(39));
-    assert_eq!(log::first_ma_195(&[200.0; 19]), None);
+    assert_eq!(log::first_ma_at_least(&r, 195.0), Some(39));
+    assert_eq!(log::first_ma_at_least(&[200.0; 19], 195.0), None);
+    // A negative threshold (Acrobot's -100): the first window averaging at least it.
+    let mut neg = vec![-500.0; 20];
+    neg.extend(vec![-80.0; 40]);
+    // Window ending at 1-based k holds (k - 20) values of -80: mean >= -100 needs 20 of them.
+    assert_eq!(log::first_ma_at_least(&neg, -100.0), Some(40));
     let ma = log::moving_average(&[1.0, 2.0, 3.0, 4.0], 2);
     assert_eq!(ma, vec![1.0, 1.5, 2.5, 3.5]);
     let mut good = vec![20.0; 600];
