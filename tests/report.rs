@@ -173,7 +173,7 @@ fn paper_filter_and_table_numbers() {
     let (mma, _) = run::moving_stats(&stats.mean, 20);
     let last_below = mma.iter().rposition(|&x| x < 195.0);
     assert_eq!(
-        t.mean_ma_195,
+        t.mean_ma_threshold,
         last_below.map(|i| i + 2).filter(|&e| e <= 600)
     );
     // CPU per 1000 episodes: mean over all 5 agents of their last cumulative cpu_s * 1000/600.

@@ -49,7 +49,7 @@ pub const PALETTE: [RGBColor; 10] = [
     RGBColor(0x17, 0xbe, 0xcf),
 ];
 
-/// Colour of the dashed "solved" line at return 195.
+/// Colour of the dashed "solved" line at the environment's reward threshold.
 pub const SOLVED_COLOR: RGBColor = RGBColor(0x60, 0x60, 0x60);
 
 /// Opacity of the ±σ bands.
@@ -85,10 +85,25 @@ fn line(ys: &[f64]) -> Vec<(f64, f64)> {
         .collect()
 }
 
-/// y range: CartPole returns live in [0, 200]; widen only if the data do.
-fn y_range(curves: &[(&[f64], &[f64])]) -> (f64, f64) {
-    let mut lo: f64 = 0.0;
-    let mut hi: f64 = 200.0;
+/// y range: the curves' means and the threshold, widened by the ±σ bands at most 15% of the
+/// means' span (bands beyond come from the spread, not from returns), plus a small margin.
+fn y_range(curves: &[(&[f64], &[f64])], threshold: Option<f64>) -> (f64, f64) {
+    let (mut mlo, mut mhi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for (m, _) in curves {
+        for &a in m.iter().filter(|a| a.is_finite()) {
+            mlo = mlo.min(a);
+            mhi = mhi.max(a);
+        }
+    }
+    if let Some(t) = threshold {
+        mlo = mlo.min(t);
+        mhi = mhi.max(t);
+    }
+    if !mlo.is_finite() {
+        return (0.0, 1.0);
+    }
+    let span = (mhi - mlo).max(1.0);
+    let (mut lo, mut hi) = (mlo, mhi);
     for (m, s) in curves {
         for (a, b) in m.iter().zip(s.iter()) {
             if a.is_finite() && b.is_finite() {
@@ -97,21 +112,27 @@ fn y_range(curves: &[(&[f64], &[f64])]) -> (f64, f64) {
             }
         }
     }
-    // Bands above 200 come from the std, not from returns: cap the axis at 10% headroom.
-    (lo.max(-20.0), hi.min(230.0) + 5.0)
+    let lo = lo.max(mlo - 0.15 * span);
+    let hi = hi.min(mhi + 0.15 * span);
+    (lo - 0.025 * span, hi + 0.025 * span)
 }
 
 type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
-/// CartPole-v0 counts as solved at an average return of 195: a dashed reference line.
+/// The environment's reward threshold (gymnasium's "solved" level, e.g. 195 for CartPole-v0)
+/// as a dashed reference line; none when the environment has no threshold.
 fn draw_solved<DB: DrawingBackend>(
     chart: &mut Chart<'_, DB>,
     n: f64,
+    threshold: Option<f64>,
     legend: bool,
 ) -> Result<(), ReportError> {
+    let Some(t) = threshold else {
+        return Ok(());
+    };
     let series = chart
         .draw_series(DashedLineSeries::new(
-            vec![(1.0, super::table::SOLVED), (n, super::table::SOLVED)],
+            vec![(1.0, t), (n, t)],
             6,
             4,
             SOLVED_COLOR.stroke_width(1),
@@ -119,7 +140,7 @@ fn draw_solved<DB: DrawingBackend>(
         .map_err(perr)?;
     if legend {
         series
-            .label(format!("{:.0} (solved)", super::table::SOLVED))
+            .label(format!("{t} (solved)"))
             .legend(|(x, y)| Rectangle::new([(x, y), (x + 20, y + 1)], SOLVED_COLOR.filled()));
     }
     Ok(())
@@ -175,7 +196,7 @@ fn draw_run<DB: DrawingBackend>(
     let (left, right) = root.split_horizontally(root.dim_in_pixel().0 / 2);
 
     // Left: mean of the kept agents' raw returns, ±1σ across agents.
-    let (lo, hi) = y_range(&[(&stats.mean, &stats.std)]);
+    let (lo, hi) = y_range(&[(&stats.mean, &stats.std)], stats.threshold);
     let mut chart = episode_chart(
         &left,
         "Mean return of kept agents ± 1σ".into(),
@@ -208,7 +229,7 @@ fn draw_run<DB: DrawingBackend>(
             .map_err(perr)?
             .label(format!("mean over {} agents", stats.kept.len()))
             .legend(|(x, y)| Rectangle::new([(x, y - 1), (x + 20, y + 1)], MEAN_COLOR.filled()));
-        draw_solved(&mut chart, n, true)?;
+        draw_solved(&mut chart, n, stats.threshold, true)?;
         chart
             .configure_series_labels()
             .position(SeriesLabelPosition::LowerRight)
@@ -225,7 +246,7 @@ fn draw_run<DB: DrawingBackend>(
         .iter()
         .map(|(m, s)| (m.as_slice(), s.as_slice()))
         .collect();
-    let (lo, hi) = y_range(&curves);
+    let (lo, hi) = y_range(&curves, stats.threshold);
     let mut chart = episode_chart(
         &right,
         format!("Moving average (window {}) per agent ± σ", stats.window),
@@ -251,7 +272,7 @@ fn draw_run<DB: DrawingBackend>(
             .draw_series(LineSeries::new(line(m), c.stroke_width(1)))
             .map_err(perr)?;
     }
-    draw_solved(&mut chart, n, false)?;
+    draw_solved(&mut chart, n, stats.threshold, false)?;
     root.present().map_err(perr)?;
     Ok(())
 }
@@ -282,7 +303,13 @@ fn draw_compare<DB: DrawingBackend>(
         .iter()
         .map(|(_, m, s)| (m.as_slice(), s.as_slice()))
         .collect();
-    let (lo, hi) = y_range(&refs);
+    // One dashed line when every run shares its threshold (runs of different environments
+    // have no common "solved" level).
+    let threshold = runs
+        .first()
+        .and_then(|r| r.threshold)
+        .filter(|t| runs.iter().all(|r| r.threshold == Some(*t)));
+    let (lo, hi) = y_range(&refs, threshold);
     let mut chart = episode_chart(
         root,
         format!("Comparison: mean MA{window} of kept agents ± 1σ"),
@@ -310,7 +337,7 @@ fn draw_compare<DB: DrawingBackend>(
             .label(label.clone())
             .legend(move |(x, y)| Rectangle::new([(x, y - 2), (x + 20, y + 2)], c.filled()));
     }
-    draw_solved(&mut chart, n, true)?;
+    draw_solved(&mut chart, n, threshold, true)?;
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::LowerRight)

@@ -1,5 +1,6 @@
 //! Reading `cvc train` run directories (summary.json + agent_NNN/episodes.csv) and the
-//! statistics the report shows: moving averages, the paper's agent filter, across-agent bands.
+//! statistics the report shows: moving averages, the paper's agent filter, across-agent bands,
+//! the environment's reward threshold.
 
 use super::ReportError;
 use serde::Deserialize;
@@ -19,9 +20,20 @@ pub struct RunSummary {
     pub episodes: Option<usize>,
     #[serde(default)]
     pub seed: Option<u64>,
+    /// The environment's gymnasium id (absent in runs of older trainers: CartPole-v0).
+    #[serde(default)]
+    pub env: Option<String>,
+    /// Its reward threshold; `null` when the environment has none.
+    #[serde(default)]
+    pub reward_threshold: Option<f64>,
     #[serde(default)]
     pub agents_summary: Vec<AgentSummary>,
 }
+
+/// The environment of runs whose summary does not say (older trainers trained only it).
+pub const LEGACY_ENV: &str = "CartPole-v0";
+/// gymnasium's reward threshold of CartPole-v0, for those runs.
+pub const LEGACY_THRESHOLD: f64 = 195.0;
 
 /// One entry of `agents_summary`.
 #[derive(Clone, Debug, Default, Deserialize)]
@@ -32,8 +44,8 @@ pub struct AgentSummary {
     pub seed: Option<u64>,
     #[serde(default)]
     pub final_ma20: Option<f64>,
-    #[serde(default)]
-    pub first_ma_195: Option<usize>,
+    #[serde(default, alias = "first_ma_195")]
+    pub first_ma_threshold: Option<usize>,
     #[serde(default)]
     pub cpu_s: Option<f64>,
     #[serde(default)]
@@ -62,6 +74,11 @@ pub struct Run {
     pub dir: PathBuf,
     /// `summary.json`'s label, else the directory name.
     pub label: String,
+    /// The environment's id (`LEGACY_ENV` for runs that do not record it).
+    pub env: String,
+    /// The average return counted as solved (the dashed line, the tables' "reaches" rows);
+    /// `None` when the environment has none.
+    pub threshold: Option<f64>,
     pub summary: RunSummary,
     /// Sorted by agent number.
     pub agents: Vec<AgentCurve>,
@@ -120,9 +137,15 @@ pub fn load_run(dir: &Path) -> Result<Run, ReportError> {
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_else(|| dir.display().to_string())
     });
+    let (env, threshold) = match &summary.env {
+        Some(env) => (env.clone(), summary.reward_threshold),
+        None => (LEGACY_ENV.to_string(), Some(LEGACY_THRESHOLD)),
+    };
     Ok(Run {
         dir: dir.to_path_buf(),
         label,
+        env,
+        threshold,
         summary,
         agents,
     })
@@ -301,6 +324,10 @@ pub fn first_reach_and_stay(xs: &[f64], threshold: f64) -> Option<usize> {
 pub struct RunStats {
     pub label: String,
     pub window: usize,
+    /// The run's reward threshold (see [`Run::threshold`]).
+    pub threshold: Option<f64>,
+    /// Why the requested filter was not applied (the paper's filter off CartPole).
+    pub filter_note: Option<String>,
     /// Indices into `Run::agents` of the kept agents.
     pub kept: Vec<usize>,
     /// (agent number, reason) of the dropped agents.
@@ -312,7 +339,28 @@ pub struct RunStats {
     pub agent_ma: Vec<(Vec<f64>, Vec<f64>)>,
 }
 
+/// Whether the paper's filter (returns 100 at episodes 1 and 500) means anything on `env`:
+/// CartPole, native or bridged.
+pub fn paper_filter_applies(env: &str) -> bool {
+    matches!(
+        env.strip_prefix("gym:").unwrap_or(env),
+        "CartPole-v0" | "CartPole-v1"
+    )
+}
+
+/// The run with `filter` applied and its statistics. The paper's filter is defined for
+/// CartPole only; on another environment every agent is kept and `filter_note` says why.
 pub fn run_stats(run: &Run, filter: Filter, window: usize) -> RunStats {
+    let (filter, filter_note) = match filter {
+        Filter::Paper { .. } if !paper_filter_applies(&run.env) => (
+            Filter::None,
+            Some(format!(
+                "the paper's filter is defined for CartPole; on {} every agent is kept",
+                run.env
+            )),
+        ),
+        f => (f, None),
+    };
     let mut kept = Vec::new();
     let mut dropped = Vec::new();
     for (i, a) in run.agents.iter().enumerate() {
@@ -333,6 +381,8 @@ pub fn run_stats(run: &Run, filter: Filter, window: usize) -> RunStats {
     RunStats {
         label: run.label.clone(),
         window,
+        threshold: run.threshold,
+        filter_note,
         kept,
         dropped,
         mean,

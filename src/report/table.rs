@@ -1,28 +1,33 @@
 //! The per-run summary table (Markdown, also printed on the terminal): kept agents, episode at
-//! which the moving average first reaches 195 and stays, mean return at fixed episodes, CPU cost.
+//! which the moving average first reaches the environment's reward threshold and stays, mean
+//! return at fixed episodes, CPU cost.
 
 use super::run::{first_reach_and_stay, mean_std, moving_stats, Run, RunStats};
 use std::fmt::Write as _;
 
 /// Episodes at which the table reports the mean return.
 pub const CHECKPOINTS: [usize; 5] = [100, 200, 300, 500, 1000];
-/// CartPole-v0's "solved" level.
-pub const SOLVED: f64 = 195.0;
 
 /// The numbers of one run's table.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RunTable {
     pub label: String,
     pub policy: Option<String>,
+    pub env: String,
+    /// The environment's reward threshold (`None`: it has none, and the "reaches" rows say so).
+    pub threshold: Option<f64>,
+    /// Why the requested filter was not applied, if it was not.
+    pub filter_note: Option<String>,
     pub agents: usize,
     pub kept: usize,
     /// (agent number, reason).
     pub dropped: Vec<(usize, String)>,
     pub episodes: usize,
-    /// 1-based episode from which the MA of the kept agents' mean return stays >= 195.
-    pub mean_ma_195: Option<usize>,
-    /// Per kept agent, 1-based episode from which its own MA stays >= 195.
-    pub agent_ma_195: Vec<Option<usize>>,
+    /// 1-based episode from which the MA of the kept agents' mean return stays at or above
+    /// the threshold.
+    pub mean_ma_threshold: Option<usize>,
+    /// Per kept agent, 1-based episode from which its own MA stays at or above the threshold.
+    pub agent_ma_threshold: Vec<Option<usize>>,
     /// (episode, mean, std over kept agents of the raw return, mean over kept agents of their
     /// MA) for each checkpoint the run reaches.
     pub checkpoints: Vec<(usize, f64, f64, f64)>,
@@ -71,19 +76,24 @@ pub fn run_table(run: &Run, stats: &RunStats) -> RunTable {
             .collect();
         (!v.is_empty()).then(|| mean_std(&v).0)
     };
+    let reach = |m: &[f64]| {
+        stats
+            .threshold
+            .and_then(|th| first_reach_and_stay(m, th))
+            .map(|t| t + 1)
+    };
     RunTable {
         label: run.label.clone(),
         policy: run.summary.policy.clone(),
+        env: run.env.clone(),
+        threshold: stats.threshold,
+        filter_note: stats.filter_note.clone(),
         agents: run.agents.len(),
         kept: stats.kept.len(),
         dropped: stats.dropped.clone(),
         episodes,
-        mean_ma_195: first_reach_and_stay(&mean_ma, SOLVED).map(|t| t + 1),
-        agent_ma_195: stats
-            .agent_ma
-            .iter()
-            .map(|(m, _)| first_reach_and_stay(m, SOLVED).map(|t| t + 1))
-            .collect(),
+        mean_ma_threshold: reach(&mean_ma),
+        agent_ma_threshold: stats.agent_ma.iter().map(|(m, _)| reach(m)).collect(),
         checkpoints,
         cpu_per_1000: per_1000(|a| &a.cpu_s),
         wall_per_1000: per_1000(|a| &a.wall_s),
@@ -103,6 +113,7 @@ impl RunTable {
         if let Some(p) = &self.policy {
             let _ = writeln!(s, "| policy | {p} |");
         }
+        let _ = writeln!(s, "| environment | {} |", self.env);
         let _ = writeln!(s, "| episodes | {} |", self.episodes);
         let _ = writeln!(
             s,
@@ -117,25 +128,36 @@ impl RunTable {
                 .collect();
             let _ = writeln!(s, "| dropped | {} |", list.join("; "));
         }
-        let _ = writeln!(
-            s,
-            "| MA{window} of the kept agents' mean return reaches {SOLVED:.0} and stays, from episode | {} |",
-            opt_ep(self.mean_ma_195)
-        );
-        let reached: Vec<usize> = self.agent_ma_195.iter().flatten().copied().collect();
-        let median = if reached.is_empty() {
-            "—".to_string()
-        } else {
-            let mut r = reached.clone();
-            r.sort_unstable();
-            r[r.len() / 2].to_string()
-        };
-        let _ = writeln!(
-            s,
-            "| kept agents whose own MA{window} reaches {SOLVED:.0} and stays (median episode) | {} of {} ({median}) |",
-            reached.len(),
-            self.kept
-        );
+        if let Some(note) = &self.filter_note {
+            let _ = writeln!(s, "| filter | {note} |");
+        }
+        match self.threshold {
+            Some(th) => {
+                let _ = writeln!(
+                    s,
+                    "| MA{window} of the kept agents' mean return reaches {th} and stays, from episode | {} |",
+                    opt_ep(self.mean_ma_threshold)
+                );
+                let reached: Vec<usize> =
+                    self.agent_ma_threshold.iter().flatten().copied().collect();
+                let median = if reached.is_empty() {
+                    "—".to_string()
+                } else {
+                    let mut r = reached.clone();
+                    r.sort_unstable();
+                    r[r.len() / 2].to_string()
+                };
+                let _ = writeln!(
+                    s,
+                    "| kept agents whose own MA{window} reaches {th} and stays (median episode) | {} of {} ({median}) |",
+                    reached.len(),
+                    self.kept
+                );
+            }
+            None => {
+                let _ = writeln!(s, "| reward threshold | none ({} has none) |", self.env);
+            }
+        }
         let secs = |v: Option<f64>| v.map_or_else(|| "—".to_string(), |x| format!("{x:.1} s"));
         let _ = writeln!(
             s,
