@@ -4,7 +4,7 @@
 //! without it.
 
 use cvc::rl::env::bridge::{BridgeOptions, GymBridge};
-use cvc::rl::env::{make, Action, Env, EnvError, Space, Step};
+use cvc::rl::env::{make, native_ids, Action, Env, EnvError, Space, Step};
 use cvc::rl::seed::Pcg64;
 use serde::Deserialize;
 use std::io::Write;
@@ -98,7 +98,11 @@ fn replay_reference(env_id: &str, exact: bool) {
         let mut obs = vec![0.0; ep.init_obs.len()];
         env.reset(&mut obs).unwrap();
         for (k, (&a, &b)) in obs.iter().zip(&ep.init_obs).enumerate() {
-            assert!(obs_match(a, b, exact), "{} reset obs[{k}]: {a} vs {b}", ep.id);
+            assert!(
+                obs_match(a, b, exact),
+                "{} reset obs[{k}]: {a} vs {b}",
+                ep.id
+            );
         }
         for (t, act) in ep.actions.iter().enumerate() {
             let action = match act {
@@ -107,7 +111,11 @@ fn replay_reference(env_id: &str, exact: bool) {
             };
             let s = env.step(action, &mut obs).unwrap();
             for (k, (&a, &b)) in obs.iter().zip(&ep.obs[t]).enumerate() {
-                assert!(obs_match(a, b, exact), "{} t={t} obs[{k}]: {a} vs {b}", ep.id);
+                assert!(
+                    obs_match(a, b, exact),
+                    "{} t={t} obs[{k}]: {a} vs {b}",
+                    ep.id
+                );
             }
             assert!(
                 reward_match(s.reward, ep.rewards[t], exact),
@@ -152,7 +160,10 @@ fn spec_comes_from_gymnasium() {
     };
     // float32 bounds as exact f64: 2 * 2.4 and 2 * (12 degrees in radians), then infinities.
     assert_eq!(high[0], f64::from(4.8f32));
-    assert_eq!(high[2], f64::from((2.0 * 12.0 * 2.0 * std::f64::consts::PI / 360.0) as f32));
+    assert_eq!(
+        high[2],
+        f64::from((2.0 * 12.0 * 2.0 * std::f64::consts::PI / 360.0) as f32)
+    );
     assert_eq!((high[1], high[3]), (f64::INFINITY, f64::INFINITY));
     assert_eq!(low.iter().map(|v| -v).collect::<Vec<_>>(), *high);
     assert_eq!(b.gymnasium_version(), "1.4.0");
@@ -179,7 +190,12 @@ fn spec_comes_from_gymnasium() {
     let mut obs = [0.0; 3];
     short.reset(&mut obs).unwrap();
     let flags: Vec<bool> = (0..7)
-        .map(|_| short.step(Action::Continuous(&[0.0]), &mut obs).unwrap().truncated)
+        .map(|_| {
+            short
+                .step(Action::Continuous(&[0.0]), &mut obs)
+                .unwrap()
+                .truncated
+        })
         .collect();
     assert_eq!(flags, [false, false, false, false, false, false, true]);
 }
@@ -233,6 +249,13 @@ fn same_as_native(id: &str, exact: bool) {
     let Some(py) = python(&format!("bridge vs native {id}")) else {
         return;
     };
+    if !native_ids().contains(&id) {
+        let _ = writeln!(
+            std::io::stderr(),
+            "skipped: {id} has no native port to compare with"
+        );
+        return;
+    }
     for seed in [0u64, 17, 4_294_967_301] {
         let mut native = make(id, seed, None).unwrap();
         let mut bridged = start(&py, id, seed).unwrap();
@@ -244,11 +267,17 @@ fn same_as_native(id: &str, exact: bool) {
         assert_eq!(n.len(), b.len(), "{id} seed {seed}: episode lengths");
         for (t, ((on, sn), (ob, sb))) in n.iter().zip(&b).enumerate() {
             for (k, (&x, &y)) in on.iter().zip(ob).enumerate() {
-                assert!(obs_match(x, y, exact), "{id} seed {seed} t={t} obs[{k}]: {x} vs {y}");
+                assert!(
+                    obs_match(x, y, exact),
+                    "{id} seed {seed} t={t} obs[{k}]: {x} vs {y}"
+                );
             }
             match (sn, sb) {
                 (Some(sn), Some(sb)) => {
-                    assert!(reward_match(sn.reward, sb.reward, exact), "{id} t={t} reward");
+                    assert!(
+                        reward_match(sn.reward, sb.reward, exact),
+                        "{id} t={t} reward"
+                    );
                     assert_eq!(
                         (sn.terminated, sn.truncated),
                         (sb.terminated, sb.truncated),
@@ -283,7 +312,10 @@ fn make_builds_gym_ids_through_the_bridge() {
     assert_eq!(env.spec().id, "gym:CartPole-v1");
     let mut obs = [0.0; 4];
     env.reset(&mut obs).unwrap();
-    assert!(obs.iter().all(|v| v.abs() <= 0.05), "reset draws from U(-0.05, 0.05)");
+    assert!(
+        obs.iter().all(|v| v.abs() <= 0.05),
+        "reset draws from U(-0.05, 0.05)"
+    );
 }
 
 #[test]
@@ -301,7 +333,10 @@ fn frozen_lake_has_a_discrete_observation_and_seeded_slippery_steps() {
     let traj = trajectory(&mut a, 30, 21);
     for (obs, step) in &traj {
         let cell = obs[0];
-        assert!(cell.fract() == 0.0 && (0.0..16.0).contains(&cell), "index {cell}");
+        assert!(
+            cell.fract() == 0.0 && (0.0..16.0).contains(&cell),
+            "index {cell}"
+        );
         match step {
             None => assert_eq!(cell, 0.0, "episodes start on S"),
             Some(s) => {
@@ -315,7 +350,11 @@ fn frozen_lake_has_a_discrete_observation_and_seeded_slippery_steps() {
     let mut b = start(&py, "FrozenLake-v1", 21).unwrap();
     assert_eq!(trajectory(&mut b, 30, 21), traj);
     let mut c = start(&py, "FrozenLake-v1", 22).unwrap();
-    assert_ne!(trajectory(&mut c, 30, 21), traj, "another seed, another run");
+    assert_ne!(
+        trajectory(&mut c, 30, 21),
+        traj,
+        "another seed, another run"
+    );
 }
 
 #[test]
@@ -337,12 +376,19 @@ fn resumed_generators_continue_identically() {
         let fresh = start(&py, id, 11).unwrap().rng_words();
         let mut c = start(&py, id, 999).unwrap();
         c.set_rng_words(&fresh).unwrap();
-        assert_eq!(trajectory(&mut c, 3, 1), before, "{id}: resumed before any episode");
+        assert_eq!(
+            trajectory(&mut c, 3, 1),
+            before,
+            "{id}: resumed before any episode"
+        );
     }
     // Bad words are refused with a reason.
     let mut d = start(&py, "CartPole-v1", 1).unwrap();
     assert!(d.set_rng_words(&[1, 2]).is_err());
-    assert!(d.set_rng_words(&[7, 0, 0, 0]).unwrap_err().contains("not a gymnasium bridge"));
+    assert!(d
+        .set_rng_words(&[7, 0, 0, 0])
+        .unwrap_err()
+        .contains("not a gymnasium bridge"));
 }
 
 #[test]
@@ -384,7 +430,10 @@ fn spaces_the_trainer_cannot_feed_are_refused_by_name() {
     assert!(e.contains("observation space Dict("), "{e}");
     assert!(e.contains("Discrete(3)"), "{e}");
     let e = err_text(start(&py, "Blackjack-v1", 0));
-    assert!(e.contains("observation space Tuple(Discrete(32), Discrete(11), Discrete(2))"), "{e}");
+    assert!(
+        e.contains("observation space Tuple(Discrete(32), Discrete(11), Discrete(2))"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -394,7 +443,10 @@ fn unknown_ids_get_gymnasiums_message() {
     };
     let e = err_text(start(&py, "NoSuchEnv-v0", 0));
     assert!(e.contains("gym:NoSuchEnv-v0"), "{e}");
-    assert!(e.contains("NameNotFound") && e.contains("doesn't exist"), "{e}");
+    assert!(
+        e.contains("NameNotFound") && e.contains("doesn't exist"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -409,9 +461,15 @@ fn a_child_killed_mid_episode_is_reported_with_episode_and_step() {
         b.step(Action::Discrete(0), &mut obs).unwrap();
     }
     // SAFETY: signalling our own child process.
-    assert_eq!(unsafe { libc::kill(b.child_pid() as i32, libc::SIGKILL) }, 0);
+    assert_eq!(
+        unsafe { libc::kill(b.child_pid() as i32, libc::SIGKILL) },
+        0
+    );
     let e = err_text(b.step(Action::Discrete(1), &mut obs));
-    assert!(e.contains("died while stepping (episode 1 of this environment, step 4)"), "{e}");
+    assert!(
+        e.contains("died while stepping (episode 1 of this environment, step 4)"),
+        "{e}"
+    );
     assert!(e.contains("killed by signal 9"), "{e}");
     // Every later call fails the same way instead of hanging.
     assert!(err_text(b.reset(&mut obs)).contains("died"));

@@ -404,8 +404,7 @@ impl Env for GymBridge {
     /// happened and whether the child's generator words follow.
     fn rng_words(&self) -> Vec<u64> {
         let has_child = self.seeded && !self.child_words.is_empty();
-        let flags =
-            u64::from(self.seeded) * WORDS_SEEDED + u64::from(has_child) * WORDS_CHILD;
+        let flags = u64::from(self.seeded) * WORDS_SEEDED + u64::from(has_child) * WORDS_CHILD;
         let mut w = vec![WORDS_TAG, flags, self.episodes, self.seed];
         if has_child {
             w.extend_from_slice(&self.child_words);
@@ -416,10 +415,15 @@ impl Env for GymBridge {
     fn set_rng_words(&mut self, words: &[u64]) -> Result<(), String> {
         let id = &self.spec.id;
         let [tag, flags, episodes, seed, child @ ..] = words else {
-            return Err(format!("{id}: {} generator words, need at least 4", words.len()));
+            return Err(format!(
+                "{id}: {} generator words, need at least 4",
+                words.len()
+            ));
         };
         if *tag != WORDS_TAG {
-            return Err(format!("{id}: the generator words are not a gymnasium bridge's"));
+            return Err(format!(
+                "{id}: the generator words are not a gymnasium bridge's"
+            ));
         }
         let seeded = flags & WORDS_SEEDED != 0;
         if seeded && flags & WORDS_CHILD == 0 {

@@ -5,6 +5,7 @@
 //! f32 gymnasium returns, a `Discrete` observation as its index. Selecting components and
 //! one-hot encoding belong to the trainer.
 
+pub mod bridge;
 pub mod cartpole;
 pub mod time_limit;
 
@@ -216,12 +217,24 @@ pub fn make(
     seed: u64,
     max_episode_steps: Option<usize>,
 ) -> Result<Box<dyn Env>, EnvError> {
+    make_with_python(id, seed, max_episode_steps, None)
+}
+
+/// `make`, naming the Python interpreter that serves `gym:` ids (`None`: `CVC_PYTHON`, else
+/// `python3`); native ids ignore it.
+pub fn make_with_python(
+    id: &str,
+    seed: u64,
+    max_episode_steps: Option<usize>,
+    python: Option<&std::path::Path>,
+) -> Result<Box<dyn Env>, EnvError> {
     if let Some(gym_id) = id.strip_prefix("gym:") {
-        // The gymnasium bridge (a Python child process) plugs in here.
-        return Err(EnvError::Bridge {
-            message: format!("`gym:{gym_id}`: the gymnasium bridge is not built in"),
-            stderr_tail: String::new(),
-        });
+        let opts = bridge::BridgeOptions {
+            python: python.map(std::path::Path::to_path_buf),
+            max_episode_steps,
+            ..bridge::BridgeOptions::default()
+        };
+        return Ok(Box::new(bridge::GymBridge::start(gym_id, seed, &opts)?));
     }
     match REGISTRY.iter().find(|(name, _)| *name == id) {
         Some((_, maker)) => maker(seed, max_episode_steps),

@@ -30,11 +30,11 @@ pub enum ChildError {
         source: io::Error,
     },
     #[error("the Python child exited ({status}){}", tail_suffix(stderr_tail))]
-    Died {
-        status: String,
-        stderr_tail: String,
-    },
-    #[error("the Python child gave no answer within {secs} s{}", tail_suffix(stderr_tail))]
+    Died { status: String, stderr_tail: String },
+    #[error(
+        "the Python child gave no answer within {secs} s{}",
+        tail_suffix(stderr_tail)
+    )]
     Timeout { secs: u64, stderr_tail: String },
     #[error("pipe to the Python child: {0}")]
     Io(io::Error),
