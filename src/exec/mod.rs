@@ -45,6 +45,7 @@ pub mod build;
 pub mod cli;
 pub mod closed;
 pub mod compile;
+pub mod decompose;
 pub mod gates;
 pub mod kernel;
 pub mod norm_lint;
