@@ -8,20 +8,8 @@
 //! multiply-adds in the same order, so the simulator's and the executor's results are
 //! bit-identical on every CPU.
 
+use super::simd::{as_f64, as_f64_mut, by_gemm_level};
 use num_complex::Complex64 as C;
-
-/// View complex data as interleaved reals (shared with the executor's kernels).
-pub(crate) fn as_f64(v: &[C]) -> &[f64] {
-    // SAFETY: Complex64 is #[repr(C)] { re: f64, im: f64 }, so a slice of n complex numbers
-    // is exactly 2n contiguous f64 with the same alignment requirements.
-    unsafe { std::slice::from_raw_parts(v.as_ptr() as *const f64, v.len() * 2) }
-}
-
-/// Mutable [`as_f64`].
-pub(crate) fn as_f64_mut(v: &mut [C]) -> &mut [f64] {
-    // SAFETY: as in `as_f64`; the borrow is unique.
-    unsafe { std::slice::from_raw_parts_mut(v.as_mut_ptr() as *mut f64, v.len() * 2) }
-}
 
 /// `dst = J src` on interleaved data: (re, im) -> (-im, re).
 pub fn swap_j(src: &[C], dst: &mut [C]) {
@@ -191,24 +179,6 @@ simd_body!(
     _mm512_setzero_pd, _mm512_set1_pd, _mm512_loadu_pd, _mm512_fmadd_pd, _mm512_add_pd,
     _mm512_storeu_pd, _mm512_mul_pd, _mm512_permute_pd, 0x55, small = tile_avx2);
 
-/// Which build of the GEMM body this CPU runs (detected once; `CVC_GEMM=portable|avx2`
-/// forces a slower one, to compare them).
-#[cfg(target_arch = "x86_64")]
-pub(crate) fn gemm_level() -> u8 {
-    use std::sync::OnceLock;
-    static LEVEL: OnceLock<u8> = OnceLock::new();
-    *LEVEL.get_or_init(|| {
-        let avx2 = std::arch::is_x86_feature_detected!("avx2")
-            && std::arch::is_x86_feature_detected!("fma");
-        let avx512 = avx2 && std::arch::is_x86_feature_detected!("avx512f");
-        match std::env::var("CVC_GEMM").as_deref() {
-            Ok("portable") => 0,
-            Ok("avx2") => u8::from(avx2),
-            _ => 2 * u8::from(avx512) + u8::from(avx2 && !avx512),
-        }
-    })
-}
-
 /// `out (m x n) = a (m x k) * b (k x n)`, complex row-major, given `bj = J b` (see
 /// [`swap_j`]); zero entries of `a` are skipped (the checkerboard zeros of squeezing
 /// matrices cost nothing). Fused multiply-adds in a fixed order (see [`body_portable`]):
@@ -230,7 +200,7 @@ pub fn gemm_jfree(a: &[C], b: &[C], out: &mut [C], m: usize, k: usize, n: usize)
     body::<true>(a, b1, &[], o, m, k, 2 * n)
 }
 
-/// The GEMM body of this CPU's build ([`gemm_level`]).
+/// The GEMM body of this CPU's build ([`super::simd::gemm_level`]).
 fn body<const JFREE: bool>(
     a: &[C],
     b1: &[f64],
@@ -240,14 +210,11 @@ fn body<const JFREE: bool>(
     k: usize,
     len: usize,
 ) {
-    #[cfg(target_arch = "x86_64")]
-    match gemm_level() {
-        // SAFETY: the CPU supports the features each function was compiled for.
-        2 => return unsafe { body_avx512::<JFREE>(a, b1, b2, o, m, k, len) },
-        1 => return unsafe { body_avx2::<JFREE>(a, b1, b2, o, m, k, len) },
-        _ => {}
-    }
-    body_portable::<JFREE>(a, b1, b2, o, m, k, len)
+    by_gemm_level!(
+        body_avx512::<JFREE>(a, b1, b2, o, m, k, len),
+        body_avx2::<JFREE>(a, b1, b2, o, m, k, len),
+        body_portable::<JFREE>(a, b1, b2, o, m, k, len)
+    )
 }
 
 /// `out = a * b` (complex row-major), allocating the `J b` scratch: for tests and one-off use;

@@ -17,7 +17,7 @@
 //! build does the same fused multiply-adds in the same order per lane: results do not depend
 //! on the CPU.
 
-use super::kernel::{as_f64, as_f64_mut, gemm_level};
+use super::simd::{as_f64, as_f64_mut, by_gemm_level};
 use num_complex::Complex64 as C;
 
 /// The row tiles of an `m`-row product: pairs `(4q, 4q + 2)`, `(4q + 1, 4q + 3)`, then the
@@ -276,14 +276,11 @@ fn body<const PAIR: bool>(
     k: usize,
     len: usize,
 ) {
-    #[cfg(target_arch = "x86_64")]
-    match gemm_level() {
-        // SAFETY: the CPU supports the features each function was compiled for.
-        2 => return unsafe { body_avx512::<PAIR>(a, step, b, o, m, k, len) },
-        1 => return unsafe { body_avx2::<PAIR>(a, step, b, o, m, k, len) },
-        _ => {}
-    }
-    body_portable::<PAIR>(a, step, b, o, m, k, len)
+    by_gemm_level!(
+        body_avx512::<PAIR>(a, step, b, o, m, k, len),
+        body_avx2::<PAIR>(a, step, b, o, m, k, len),
+        body_portable::<PAIR>(a, step, b, o, m, k, len)
+    )
 }
 
 /// `out (m x n) = A (m x k) b (k x n)`, `b` and `out` complex row-major, `A` real: entry

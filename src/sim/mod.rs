@@ -65,6 +65,7 @@ pub mod linalg;
 pub mod observe;
 pub mod run;
 pub mod sample;
+pub mod simd;
 pub mod state;
 
 pub use run::{prepare_mode, run_ops, Gate, OpSpec, Prep, Simulator};
