@@ -1,7 +1,9 @@
 //! The reverse pass: from an output cotangent to d/d(params) and d/d(inputs) through the
 //! observables, every kept intermediate state (adjoint kernel applications) and the tape.
 
-use crate::exec::compile::{check_len, one_axis, Circuit, GateInst, KShape, PrepKind, Tables};
+use crate::exec::circuit::{check_len, Circuit};
+use crate::exec::forward::one_axis;
+use crate::exec::instance::{GateInst, KShape, PrepKind, Tables};
 use crate::exec::kernel::{
     contract, dense_adjoint, dense_apply_prepared, dense_prepared_len, dense_real_apply,
     dense_real_apply_prepared, dense_weights, diag_apply, diag_weights, group_weights,
@@ -23,14 +25,22 @@ impl Circuit {
         grad_params: &mut [f64],
         grad_inputs: Option<&mut [f64]>,
     ) -> Result<(), ExecError> {
-        check_len("output slots", self.out_nodes.len(), out.len())?;
-        check_len("cotangent values", self.out_nodes.len(), cot.len())?;
-        check_len("parameter gradient slots", self.n_params, grad_params.len())?;
+        check_len("output slots", self.signature.out_nodes.len(), out.len())?;
+        check_len(
+            "cotangent values",
+            self.signature.out_nodes.len(),
+            cot.len(),
+        )?;
+        check_len(
+            "parameter gradient slots",
+            self.signature.n_params,
+            grad_params.len(),
+        )?;
         if let Some(gi) = grad_inputs.as_deref() {
-            check_len("input gradient slots", self.n_inputs, gi.len())?;
+            check_len("input gradient slots", self.signature.n_inputs, gi.len())?;
         }
         // Input-only gates need derivative matrices for input gradients alone.
-        let derivs = grad_inputs.is_some() || self.input_gates_need_params;
+        let derivs = grad_inputs.is_some() || self.inputs.need_params;
         self.prepare_input(input, derivs)?;
         self.run_states();
         self.finish_outputs(out);
@@ -41,8 +51,8 @@ impl Circuit {
     /// [`Circuit::eval`] keeping what [`Circuit::vjp`] needs: for a caller whose cotangent
     /// depends on the outputs (a loss of the logits), so the forward pass runs once.
     pub fn eval_for_vjp(&mut self, input: &[f64], out: &mut [f64]) -> Result<(), ExecError> {
-        check_len("output slots", self.out_nodes.len(), out.len())?;
-        self.prepare_input(input, self.input_gates_need_params)?;
+        check_len("output slots", self.signature.out_nodes.len(), out.len())?;
+        self.prepare_input(input, self.inputs.need_params)?;
         self.run_states();
         self.finish_outputs(out);
         Ok(())
@@ -53,9 +63,17 @@ impl Circuit {
     /// [`Circuit::eval`] when no input-dependent gate depends on a param), without running
     /// it again. The same numbers as [`Circuit::eval_vjp`] at that input.
     pub fn vjp(&mut self, cot: &[f64], grad_params: &mut [f64]) -> Result<(), ExecError> {
-        check_len("cotangent values", self.out_nodes.len(), cot.len())?;
-        check_len("parameter gradient slots", self.n_params, grad_params.len())?;
-        if !self.vjp_ready {
+        check_len(
+            "cotangent values",
+            self.signature.out_nodes.len(),
+            cot.len(),
+        )?;
+        check_len(
+            "parameter gradient slots",
+            self.signature.n_params,
+            grad_params.len(),
+        )?;
+        if !self.status.vjp_ready {
             return Err(ExecError::NoForward);
         }
         self.reverse(cot, grad_params, &mut []);
@@ -71,11 +89,15 @@ impl Circuit {
         jac: &mut [f64],
         mut jac_inputs: Option<&mut [f64]>,
     ) -> Result<(), ExecError> {
-        let n_out = self.out_nodes.len();
+        let n_out = self.signature.out_nodes.len();
         check_len("output slots", n_out, out.len())?;
-        check_len("Jacobian slots", n_out * self.n_params, jac.len())?;
+        check_len("Jacobian slots", n_out * self.signature.n_params, jac.len())?;
         if let Some(ji) = jac_inputs.as_deref() {
-            check_len("input Jacobian slots", n_out * self.n_inputs, ji.len())?;
+            check_len(
+                "input Jacobian slots",
+                n_out * self.signature.n_inputs,
+                ji.len(),
+            )?;
         }
         self.prepare_input(input, true)?;
         self.run_states();
@@ -85,20 +107,20 @@ impl Circuit {
             ji.fill(0.0);
         }
         // One reverse pass per output row; the kept states serve every row.
-        let mut cot = std::mem::take(&mut self.obs_adj_cot);
+        let mut cot = std::mem::take(&mut self.work.jacobian_cot);
         cot.clear();
         cot.resize(n_out, 0.0);
         for i in 0..n_out {
             cot[i] = 1.0;
-            let row = &mut jac[i * self.n_params..(i + 1) * self.n_params];
+            let row = &mut jac[i * self.signature.n_params..(i + 1) * self.signature.n_params];
             let irow: &mut [f64] = match jac_inputs.as_deref_mut() {
-                Some(ji) => &mut ji[i * self.n_inputs..(i + 1) * self.n_inputs],
+                Some(ji) => &mut ji[i * self.signature.n_inputs..(i + 1) * self.signature.n_inputs],
                 None => &mut [],
             };
             self.reverse(&cot, row, irow);
             cot[i] = 0.0;
         }
-        self.obs_adj_cot = cot;
+        self.work.jacobian_cot = cot;
         Ok(())
     }
 
@@ -109,45 +131,59 @@ impl Circuit {
         grad_params: &mut [f64],
         grad_inputs: &mut [f64],
     ) {
-        self.adj.fill(0.0);
-        for (&n, &c) in self.out_nodes.iter().zip(cot) {
-            self.adj[n as usize] += c;
+        self.work.adj.fill(0.0);
+        for (&n, &c) in self.signature.out_nodes.iter().zip(cot) {
+            self.work.adj[n as usize] += c;
         }
         // Phase A: output nodes (over observables) -> observable adjoints.
-        self.obs_adj.fill(0.0);
+        self.work.obs_adj.fill(0.0);
         self.tape.reverse_nodes(
-            &self.values,
-            &mut self.adj,
+            &self.work.values,
+            &mut self.work.adj,
             &mut LeafGrads {
                 inputs: &mut [],
                 params: &mut [],
                 free: &mut [],
-                obs: &mut self.obs_adj,
+                obs: &mut self.work.obs_adj,
             },
-            &self.out_sched,
+            &self.schedules.outputs,
         );
         // Phase B: the circuit, last kernel first; the product-state prefix on mode vectors.
-        let len = self.geom.len;
+        let len = self.dims.geom.len;
         let nk = self.kernels.len();
         let p = self.prefix.len;
-        let fin = &self.states[nk * len..(nk + 1) * len];
-        if self.obs.seed(fin, &self.obs_adj, &mut self.g) {
+        let fin = &self.work.states[nk * len..(nk + 1) * len];
+        if self
+            .obs
+            .seed(fin, &self.work.obs_adj, &mut self.work.cot_out)
+        {
             for i in (p..nk).rev() {
                 let k = self.kernels[i];
                 let gate = &self.gates[k.gate];
-                let psi_in = &self.states[i * len..(i + 1) * len];
-                let psi_out = &self.states[(i + 1) * len..(i + 2) * len];
-                let derivs = takes_derivs(gate, self.input_derivs);
+                let psi_in = &self.work.states[i * len..(i + 1) * len];
+                let psi_out = &self.work.states[(i + 1) * len..(i + 2) * len];
+                let derivs = takes_derivs(gate, self.status.input_derivs);
                 if derivs && gate.build_derivs {
-                    let w = &mut self.w[..gate.len];
-                    let ks = &mut self.ks;
-                    kernel_weights(&self.geom, &self.tables, k.shape, &self.g, psi_in, w, ks);
-                    add_arg_derivs(gate, &self.mats, w, k.conj, &mut self.adj);
+                    let w = &mut self.work.weights[..gate.len];
+                    let ks = &mut self.work.scratch;
+                    kernel_weights(
+                        &self.dims.geom,
+                        &self.tables,
+                        k.shape,
+                        &self.work.cot_out,
+                        psi_in,
+                        w,
+                        ks,
+                    );
+                    add_arg_derivs(gate, &self.work.mats, w, k.conj, &mut self.work.adj);
                 }
                 // Closed-form derivatives: the group weights on `g_out` now, those on `g_in`
                 // once the adjoint application has made it (for the first kernel too when
                 // they need it).
-                let plan = gate.closed.filter(|_| derivs).map(|p| &self.closed[p]);
+                let plan = gate
+                    .closed
+                    .filter(|_| derivs)
+                    .map(|p| &self.closed.plans[p]);
                 let (s, two) = match k.shape {
                     KShape::Dense { s, .. } | KShape::Diag { s } => (s, None),
                     KShape::Sector { offs, diff } => {
@@ -164,100 +200,153 @@ impl Circuit {
                     // Sides 0 and 1: (g_out, psi_in) and (g_out, psi_out).
                     for (side, y) in [psi_in, psi_out].into_iter().enumerate() {
                         let r = pl.side(side);
-                        let w = &mut self.group_w[pl.at[r.start]..pl.at[r.end]];
-                        group_weights(&self.geom, s, two, &pl.groups[r], &self.g, y, w);
+                        let w = &mut self.closed.weights[pl.at[r.start]..pl.at[r.end]];
+                        group_weights(
+                            &self.dims.geom,
+                            s,
+                            two,
+                            &pl.groups[r],
+                            &self.work.cot_out,
+                            y,
+                            w,
+                        );
                     }
                 }
                 let needs_g_in = plan.is_some_and(|pl| pl.needs_g_in());
                 if i > 0 || needs_g_in {
-                    let (g, g2, ks) = (&self.g, &mut self.g2, &mut self.ks);
-                    let at = self.prep_at[i];
-                    let kind = self.prep_kind[i];
+                    let (cot_out, cot_in, scratch) = (
+                        &self.work.cot_out,
+                        &mut self.work.cot_in,
+                        &mut self.work.scratch,
+                    );
+                    let at = self.prepared.at[i];
+                    let kind = self.prepared.kind[i];
                     if let (KShape::Dense { s, .. }, true) = (k.shape, at != usize::MAX) {
                         // The adjoint's prepared matrices follow the forward ones.
-                        let plen = dense_prepared_len(self.cutoff);
-                        let pre = &self.prep[at + plen..at + 2 * plen];
+                        let plen = dense_prepared_len(self.dims.cutoff);
+                        let pre = &self.prepared.data[at + plen..at + 2 * plen];
                         if let PrepKind::DenseReal { left, right } = kind {
                             // U^H = diag(conj r) A^T diag(conj l): l first.
-                            dense_real_apply_prepared(&self.geom, s, pre, left, right, g, g2, ks);
+                            dense_real_apply_prepared(
+                                &self.dims.geom,
+                                s,
+                                pre,
+                                left,
+                                right,
+                                cot_out,
+                                cot_in,
+                                scratch,
+                            );
                         } else {
-                            dense_apply_prepared(&self.geom, s, pre, g, g2);
+                            dense_apply_prepared(&self.dims.geom, s, pre, cot_out, cot_in);
                         }
                     } else if let (Some(ax), true) =
                         (two, at != usize::MAX && kind == PrepKind::SectorReal)
                     {
-                        let pre = &self.prep[at..at + sector_real_prepared_len(ax.table)];
-                        sector_apply_real(ax.table, ax.offs, pre, true, g, g2, ks);
+                        let pre = &self.prepared.data[at..at + sector_real_prepared_len(ax.table)];
+                        sector_apply_real(ax.table, ax.offs, pre, true, cot_out, cot_in, scratch);
                     } else {
-                        let m = &self.mats[gate.u..gate.u + gate.len];
-                        kernel_adjoint(&self.geom, &self.tables, k.shape, m, k.conj, g, g2, ks);
+                        let m = &self.work.mats[gate.u..gate.u + gate.len];
+                        kernel_adjoint(
+                            &self.dims.geom,
+                            &self.tables,
+                            k.shape,
+                            m,
+                            k.conj,
+                            cot_out,
+                            cot_in,
+                            scratch,
+                        );
                     }
                 }
                 if let Some(pl) = plan {
                     if needs_g_in {
                         let r = pl.side(2);
-                        let w = &mut self.group_w[pl.at[r.start]..pl.at[r.end]];
-                        group_weights(&self.geom, s, two, &pl.groups[r], &self.g2, psi_in, w);
+                        let w = &mut self.closed.weights[pl.at[r.start]..pl.at[r.end]];
+                        group_weights(
+                            &self.dims.geom,
+                            s,
+                            two,
+                            &pl.groups[r],
+                            &self.work.cot_in,
+                            psi_in,
+                            w,
+                        );
                     }
-                    let mut coefs = &self.coefs[pl.coef_at..pl.coef_at + pl.coef_len()];
+                    let mut coefs = &self.closed.coefs[pl.coef_at..pl.coef_at + pl.coef_len()];
                     for a in &pl.args {
                         let mut d = 0.0;
                         for &gi in &a.groups {
                             let (z, rest) = coefs.split_at(pl.at[gi + 1] - pl.at[gi]);
                             coefs = rest;
-                            d += contract(z, &self.group_w[pl.at[gi]..pl.at[gi + 1]], k.conj);
+                            d +=
+                                contract(z, &self.closed.weights[pl.at[gi]..pl.at[gi + 1]], k.conj);
                         }
-                        self.adj[a.node as usize] += d;
+                        self.work.adj[a.node as usize] += d;
                     }
                 }
                 if i == 0 {
                     break;
                 }
-                std::mem::swap(&mut self.g, &mut self.g2);
+                std::mem::swap(&mut self.work.cot_out, &mut self.work.cot_in);
             }
             // The prefix back to its first kernel that takes derivatives: no kernel before
             // that one reads a cotangent (none at all: not even the mode cotangents).
-            let takes =
-                |i: usize| takes_derivs(&self.gates[self.kernels[i].gate], self.input_derivs);
+            let takes = |i: usize| {
+                takes_derivs(&self.gates[self.kernels[i].gate], self.status.input_derivs)
+            };
             let first = (0..p).find(|&i| takes(i)).unwrap_or(p);
             if first < p {
                 // psi = v_0 ⊗ ... ⊗ v_{M-1}: Re <g, dpsi> = sum_k Re <g_k, dv_k> with
                 // g_k[n] = sum over the other digits of g[..n..] prod_{j != k} conj(v_j[..]).
-                let c = self.cutoff;
+                let c = self.dims.cutoff;
                 let pre = &mut self.prefix;
-                mode_cotangents(&self.geom, &pre.v, &self.g, &mut pre.g);
+                mode_cotangents(
+                    &self.dims.geom,
+                    &pre.vectors,
+                    &self.work.cot_out,
+                    &mut pre.cots,
+                );
                 for i in (first..p).rev() {
                     let k = self.kernels[i];
                     let gate = &self.gates[k.gate];
                     let md = gate.modes[0];
                     let shape = one_axis(k.shape);
-                    let gm = &mut pre.g[md * c..(md + 1) * c];
+                    let gm = &mut pre.cots[md * c..(md + 1) * c];
                     let psi_in = &pre.kept[i * c..(i + 1) * c];
                     if takes(i) {
-                        let w = &mut self.w[..gate.len];
-                        kernel_weights(&pre.geom, &self.tables, shape, gm, psi_in, w, &mut self.ks);
-                        add_arg_derivs(gate, &self.mats, w, k.conj, &mut self.adj);
+                        let w = &mut self.work.weights[..gate.len];
+                        kernel_weights(
+                            &pre.geom,
+                            &self.tables,
+                            shape,
+                            gm,
+                            psi_in,
+                            w,
+                            &mut self.work.scratch,
+                        );
+                        add_arg_derivs(gate, &self.work.mats, w, k.conj, &mut self.work.adj);
                     }
                     if i > first {
-                        let m = &self.mats[gate.u..gate.u + gate.len];
-                        let (tmp, ks) = (&mut pre.tmp, &mut self.ks);
+                        let m = &self.work.mats[gate.u..gate.u + gate.len];
+                        let (tmp, ks) = (&mut pre.scratch, &mut self.work.scratch);
                         kernel_adjoint(&pre.geom, &self.tables, shape, m, k.conj, gm, tmp, ks);
-                        gm.copy_from_slice(&pre.tmp);
+                        gm.copy_from_slice(&pre.scratch);
                     }
                 }
             }
         }
         // Phase C: everything that is not an output node -> params and inputs.
         self.tape.reverse_nodes(
-            &self.values,
-            &mut self.adj,
+            &self.work.values,
+            &mut self.work.adj,
             &mut LeafGrads {
                 inputs: grad_inputs,
                 params: grad_params,
                 free: &mut [],
                 obs: &mut [],
             },
-            &self.nonobs_sched,
+            &self.schedules.rest,
         );
     }
 }

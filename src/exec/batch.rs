@@ -1,13 +1,13 @@
 //! Batch evaluation: B inputs (a PPO minibatch) through one bound circuit, sharing every
 //! input-independent gate matrix and all workspaces.
 
-use crate::exec::compile::{check_len, Circuit};
+use crate::exec::circuit::{check_len, Circuit};
 use crate::exec::ExecError;
 
 impl Circuit {
     /// `outs[b * O..(b + 1) * O]` = outputs for `inputs[b * I..(b + 1) * I]`.
     pub fn eval_batch(&mut self, inputs: &[f64], outs: &mut [f64]) -> Result<(), ExecError> {
-        let (ni, no) = (self.n_inputs, self.out_nodes.len());
+        let (ni, no) = (self.signature.n_inputs, self.signature.out_nodes.len());
         let b = self.batch_size(inputs.len())?;
         check_len("batch output slots", b * no, outs.len())?;
         for k in 0..b {
@@ -28,7 +28,7 @@ impl Circuit {
         grad_params: &mut [f64],
         mut grad_inputs: Option<&mut [f64]>,
     ) -> Result<(), ExecError> {
-        let (ni, no) = (self.n_inputs, self.out_nodes.len());
+        let (ni, no) = (self.signature.n_inputs, self.signature.out_nodes.len());
         let b = self.batch_size(inputs.len())?;
         check_len("batch output slots", b * no, outs.len())?;
         check_len("batch cotangent values", b * no, cots.len())?;
@@ -52,7 +52,7 @@ impl Circuit {
     }
 
     fn batch_size(&self, n: usize) -> Result<usize, ExecError> {
-        let ni = self.n_inputs;
+        let ni = self.signature.n_inputs;
         if ni == 0 {
             // Without inputs a batch is a single evaluation.
             return Ok(1);

@@ -3,7 +3,7 @@
 //! made when the gate is built, instead of a full weights pass and a derivative matrix.
 //!
 //! A kernel applies `U = L A R` on one axis (`L`, `R`: the unimodular diagonal gates fused into
-//! the dense gate `A`, see `compile::Fusion`; both 1 for an unfused gate), so `psi_out = U
+//! the dense gate `A`, see `instance::Fusion`; both 1 for an unfused gate), so `psi_out = U
 //! psi_in` and the adjoint pass gives `g_in = U^H g_out`. With `W_xy[i, k] = sum_j conj(x[i,
 //! j]) y[k, j]` over every other index `j` of the state:
 //! - a diagonal factor `D = exp(i theta h(N))` on the left: `dU = i h(N) U`, so the derivative
@@ -30,8 +30,9 @@
 //! A kernel applying `conj(U)` (the bra side of a density matrix) takes the conjugated
 //! coefficients on its own weights.
 
-use crate::exec::compile::{phase_product, GateInst};
+use crate::exec::fuse::phase_product;
 use crate::exec::gates::ClosedForm;
+use crate::exec::instance::GateInst;
 pub(crate) use crate::exec::kernel::Group;
 use crate::ir::tape::NodeId;
 use crate::sim::gates::{SectorTable, SqrtTables};
@@ -112,7 +113,7 @@ pub(crate) struct ClosedPlan {
     /// The diagonal factors fused on the left and right (gate indices).
     pub left: Vec<usize>,
     pub right: Vec<usize>,
-    /// Offset of the coefficients in `Circuit::coefs`: per arg, per group it reads, that
+    /// Offset of the coefficients in `ClosedForms::coefs`: per arg, per group it reads, that
     /// group's length.
     pub coef_at: usize,
     pub cutoff: usize,

@@ -23,9 +23,9 @@
 //! on the bra axes). All buffers are allocated at compile time.
 //!
 //! Work saved without changing results beyond rounding: bound diagonal gates (Rgate, Kgate)
-//! are folded into an adjacent bound dense gate at bind time (`compile::Fusion`); the leading
+//! are folded into an adjacent bound dense gate at bind time (`instance::Fusion`, `fuse`); the leading
 //! one-mode gates of a pure circuit act on a product state and run on per-mode vectors
-//! (`compile::Prefix`); gates that are real once their phase is split off (Dgate, Sgate,
+//! (`circuit::Prefix`); gates that are real once their phase is split off (Dgate, Sgate,
 //! BSgate: `gates::GateDef::real_phase`) run in real arithmetic with the phase as Rgates,
 //! and identical input gates (a re-uploaded encoding) share one matrix; dense kernels are
 //! GEMMs on the simulator's shared kernels (`sim::kernel`, `sim::kernel_real`: correctly
@@ -42,17 +42,23 @@ pub mod adjoint;
 pub mod batch;
 pub mod bench;
 pub mod build;
+pub mod circuit;
 pub mod cli;
 pub mod closed;
 pub mod compile;
 pub mod decompose;
+pub mod forward;
+pub mod fuse;
 pub mod gates;
+pub mod init_state;
+pub mod instance;
 pub mod kernel;
 pub mod norm_lint;
 pub mod observe;
 pub mod shots;
 
-pub use compile::{Circuit, CompileOptions, ModeStats, OutputInfo};
+pub use circuit::{Circuit, ModeStats, OutputInfo};
+pub use compile::CompileOptions;
 
 use crate::ir::tape::TapeError;
 

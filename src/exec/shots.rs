@@ -10,7 +10,7 @@
 //! variance (`1 / (N - 1)`). `norm()` cannot be measured and stays analytic. Each observable
 //! gets its own N shots (a chip measures one quadrature per run).
 
-use super::compile::{Circuit, ModeStats};
+use super::circuit::{Circuit, ModeStats};
 use super::ExecError;
 use crate::ir::program::{ObservableKind, Stat};
 use crate::ir::tape::{Leaves, ObsSlot};
@@ -151,9 +151,9 @@ impl Circuit {
         rng: &mut R,
         out: &mut [f64],
     ) -> Result<(), ExecError> {
-        super::compile::check_len("output slots", self.out_nodes.len(), out.len())?;
+        super::circuit::check_len("output slots", self.signature.out_nodes.len(), out.len())?;
         let slots: Vec<ObsSlot> = self.tape.observables().to_vec();
-        let analytic = self.obs_vals.clone();
+        let analytic = self.work.obs_vals.clone();
         let mut estimates = vec![0.0; slots.len()];
         {
             let mut s = ShotSampler::new(self, shots)?;
@@ -162,16 +162,16 @@ impl Circuit {
             }
         }
         let leaves = Leaves {
-            inputs: &self.input,
-            params: &self.params,
-            free: &self.free,
+            inputs: &self.work.input,
+            params: &self.work.params,
+            free: &self.work.free,
             measured: &[],
             obs: &estimates,
         };
-        let mut values = self.values.clone();
+        let mut values = self.work.values.clone();
         self.tape
-            .forward_subset(&leaves, &mut values, &self.out_sched);
-        for (o, &n) in out.iter_mut().zip(&self.out_nodes) {
+            .forward_subset(&leaves, &mut values, &self.schedules.outputs);
+        for (o, &n) in out.iter_mut().zip(&self.signature.out_nodes) {
             *o = values[n as usize];
         }
         Ok(())
