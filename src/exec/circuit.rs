@@ -30,7 +30,7 @@ pub struct ModeStats {
 
 /// A compiled, differentiable circuit. See the module docs of [`crate::exec`]. Each field
 /// group is fixed by the compile pass named on it (see [`crate::exec::compile`]); only
-/// [`Workspace`] and [`Status`] change after compiling.
+/// `Workspace` and `Status` change after compiling.
 pub struct Circuit {
     /// `start`: sizes and the state's geometry.
     pub(super) dims: Dims,

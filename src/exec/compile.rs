@@ -1,4 +1,4 @@
-//! `Program -> Circuit` as a sequence of named passes over a [`Plan`]:
+//! `Program -> Circuit` as a sequence of named passes over a `Plan`:
 //! `start -> expand -> add_outputs -> fuse -> layout -> schedule -> signature -> prefix ->
 //! closed_forms -> share_inputs -> prepare -> allocate`. Each pass reads what the earlier ones
 //! fixed and adds its own part; the last one sizes every buffer, so nothing allocates later.
