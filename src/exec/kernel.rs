@@ -278,7 +278,7 @@ pub fn dense_prepared_len(c: usize) -> usize {
 }
 
 /// The matrices [`dense_apply_prepared`] multiplies by for matrix data `m` on the axis of
-/// stride `s` (`adjoint`: for [`dense_adjoint`]): `E` as in [`effective`], transposed and
+/// stride `s` (`adjoint`: for [`dense_adjoint`]): `E` as in `effective`, transposed and
 /// followed by `J E^T` for the last axis (`s = 1`). A bound gate's prepared matrices do not
 /// change between evaluations, so the executor makes them once per `bind_params`.
 pub fn dense_prepare(c: usize, s: usize, m: &[C], conj: bool, adjoint: bool, out: &mut [C]) {
@@ -1554,7 +1554,7 @@ macro_rules! dispatch {
 
 dispatch!(simd
     /// The dot products over every other index of the row pairs of `groups` (see [`Group`]):
-    /// what closed-form derivatives read ([`group_weights_impl`]).
+    /// what closed-form derivatives read (`group_weights_impl`).
     group_weights => group_weights_impl(g: &Geometry, s: usize, two: Option<SectorAxes>, groups: &[Group], x: &[C], y: &[C], w: &mut [C]));
 dispatch!(simd
     /// `out = B inp` (`adjoint`: `B^T inp`, the adjoint of a real map, and the conjugate maps

@@ -10,7 +10,7 @@
 //! c.eval_batch(&xs, &mut outs)?;           // B inputs sharing the bound work
 //! ```
 //!
-//! How it works. Gate arguments and outputs are nodes of one scalar [`Tape`]; nodes that depend
+//! How it works. Gate arguments and outputs are nodes of one scalar [`Tape`](crate::ir::tape::Tape); nodes that depend
 //! only on params and free parameters are evaluated at [`Circuit::bind_params`], those that
 //! depend on inputs at each evaluation, output nodes (over expectation values) after the
 //! circuit. The circuit is a list of linear kernels (see [`kernel`]); the forward pass keeps
@@ -35,7 +35,7 @@
 //! conjugation, fused Rgate/Kgate factors, the BSgate angle) are
 //! differentiated from a few row dot products of the kept states and cotangents, without a
 //! derivative matrix or weights pass ([`closed`]); [`Circuit::eval_for_vjp`] +
-//! [`Circuit::vjp`] differentiate a loss of the outputs with one forward pass. [`bench`]
+//! [`Circuit::vjp`] differentiate a loss of the outputs with one forward pass. [`mod@bench`]
 //! times the three figures of `cvc bench`.
 
 pub mod adjoint;

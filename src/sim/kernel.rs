@@ -211,7 +211,7 @@ pub(crate) fn gemm_level() -> u8 {
 
 /// `out (m x n) = a (m x k) * b (k x n)`, complex row-major, given `bj = J b` (see
 /// [`swap_j`]); zero entries of `a` are skipped (the checkerboard zeros of squeezing
-/// matrices cost nothing). Fused multiply-adds in a fixed order (see [`body_portable`]):
+/// matrices cost nothing). Fused multiply-adds in a fixed order (see `body_portable`):
 /// the simulator and the executor share it, and its results do not depend on the CPU, so
 /// seeded training reproduces everywhere.
 pub fn gemm_j(a: &[C], b: &[C], bj: &[C], out: &mut [C], m: usize, k: usize, n: usize) {

@@ -2,8 +2,8 @@
 //!
 //! SF 0.23 convention: `D(alpha) = exp(alpha a^+ - alpha^* a)`, `alpha = r e^{i phi}` (r may be
 //! negative). Generating function `e^{-r^2/2} exp(alpha x - alpha^* y + x y)` gives
-//!   D[0,0] = e^{-r^2/2},  sqrt(m) D[m,0] = alpha D[m-1,0],
-//!   sqrt(n) D[m,n] = -alpha^* D[m,n-1] + sqrt(m) D[m-1,n-1].
+//!   `D[0,0] = e^{-r^2/2},  sqrt(m) D[m,0] = alpha D[m-1,0]`,
+//!   `sqrt(n) D[m,n] = -alpha^* D[m,n-1] + sqrt(m) D[m-1,n-1]`.
 //! Built as the real `D(r, 0)` (alpha = r) and the phases of `D(r,phi) = R(phi) D(r,0)
 //! R(-phi)`, `D[m,n] = e^{i phi (m - n)} D(r,0)[m,n]`. d/dr: forward mode of the real
 //! recurrence, with the same phases. d/dphi: `dD/dphi[m,n] = i (m - n) D[m,n]`.

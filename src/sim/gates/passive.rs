@@ -3,9 +3,9 @@
 //!
 //! Convention: `U a_j^+ U^+ = sum_i W[i][j] a_i^+`, so `<m,n|U|p,q>` has generating function
 //! `exp(alpha^T W beta)` (alpha: output, beta: input). Recurrences (all in n0+n1 sectors):
-//!   sqrt(q) Z[m,n,p,q] = W01 sqrt(m) Z[m-1,n,p,q-1] + W11 sqrt(n) Z[m,n-1,p,q-1]   (q > 0)
-//!   sqrt(p) Z[m,n,p,0] = W00 sqrt(m) Z[m-1,n,p-1,0] + W10 sqrt(n) Z[m,n-1,p-1,0]
-//! with Z[0,0,0,0] = 1. Derivatives are the forward-mode derivatives of these recurrences for
+//!   `sqrt(q) Z[m,n,p,q] = W01 sqrt(m) Z[m-1,n,p,q-1] + W11 sqrt(n) Z[m,n-1,p,q-1]   (q > 0)`
+//!   `sqrt(p) Z[m,n,p,0] = W00 sqrt(m) Z[m-1,n,p-1,0] + W10 sqrt(n) Z[m,n-1,p-1,0]`
+//! with `Z[0,0,0,0] = 1`. Derivatives are the forward-mode derivatives of these recurrences for
 //! given dW (exact: every element is a polynomial in the entries of W).
 
 use super::{isq, sq, SectorKind, SectorTable, ZERO};

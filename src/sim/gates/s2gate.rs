@@ -4,9 +4,9 @@
 //! `S2 = exp(tau a0^+ a1^+) sech(r)^(n0+n1+1) exp(-tau^* a0 a1)` with `tau = e^{i phi} tanh r`,
 //! so `<m,n|S2|p,q>` has generating function
 //! `sech r exp(tau a0 a1 - tau^* b0 b1 + sech r (a0 b0 + a1 b1))` and
-//!   Z[n,n,0,0] = sech r tau^n,
-//!   sqrt(p) Z[m,n,p,0] = sech r sqrt(m) Z[m-1,n,p-1,0],
-//!   sqrt(q) Z[m,n,p,q] = sech r sqrt(n) Z[m,n-1,p,q-1] - tau^* sqrt(p) Z[m,n,p-1,q-1].
+//!   `Z[n,n,0,0] = sech r tau^n`,
+//!   `sqrt(p) Z[m,n,p,0] = sech r sqrt(m) Z[m-1,n,p-1,0]`,
+//!   `sqrt(q) Z[m,n,p,q] = sech r sqrt(n) Z[m,n-1,p,q-1] - tau^* sqrt(p) Z[m,n,p-1,q-1]`.
 //! d/dr: forward mode of the recurrence. d/dphi: `S2(phi) = R0(phi) S2(r,0) R0(-phi)`, so
 //! `dZ/dphi = i (m - p) Z`.
 

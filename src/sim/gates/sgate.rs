@@ -3,8 +3,8 @@
 //! SF 0.23 convention: `S(z) = exp((z^* a^2 - z a^+^2) / 2)`, `z = r e^{i phi}`. Disentangled,
 //! `S = exp(-tau a^+^2/2) sech(r)^(n+1/2) exp(tau^* a^2/2)`, `tau = e^{i phi} tanh r`, so with
 //! generating function `sqrt(sech r) exp(-tau x^2/2 + tau^* y^2/2 + sech r x y)`:
-//!   S[0,0] = sqrt(sech r),  sqrt(m) S[m,0] = -tau sqrt(m-1) S[m-2,0],
-//!   sqrt(n) S[m,n] = tau^* sqrt(n-1) S[m,n-2] + sech r sqrt(m) S[m-1,n-1].
+//!   `S[0,0] = sqrt(sech r),  sqrt(m) S[m,0] = -tau sqrt(m-1) S[m-2,0]`,
+//!   `sqrt(n) S[m,n] = tau^* sqrt(n-1) S[m,n-2] + sech r sqrt(m) S[m-1,n-1]`.
 //! Elements with m + n odd vanish. d/dr: forward mode of the recurrence. d/dphi:
 //! `S(r,phi) = R(phi/2) S(r,0) R(-phi/2)`, so `dS/dphi[m,n] = i (m - n)/2 S[m,n]`.
 
