@@ -15,9 +15,6 @@ use std::path::Path;
 /// no longer exists, so whoever removes a debt also deletes its line here, and the list ends
 /// empty.
 const KNOWN_DEBT: &[(&str, &str)] = &[
-    // The lints walk the lowered program with the lowering's helpers (arrows back up).
-    ("sema/lints.rs", "ir/lower.rs"),
-    ("sema/lints.rs", "ir/program.rs"),
     // compile.rs plans the closed forms of closed.rs, which reads compile.rs's gate instances.
     ("exec/closed.rs", "exec/compile.rs"),
     // run.rs expands composites with composite.rs, which builds run.rs's `Gate`s.
