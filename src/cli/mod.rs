@@ -34,8 +34,8 @@ pub enum Command {
     Grad(run::RunArgs),
     /// Time forward, forward + gradient and a batch of forward + gradients (params from `~ init`).
     Bench(bench::BenchArgs),
-    /// Train a circuit (or a classical MLP) as the actor of PPO agents on CartPole.
-    Train(Box<cvc::rl::config::TrainArgs>),
+    /// Train a circuit (or a classical MLP) as the actor of PPO agents on a gymnasium environment.
+    Train(Box<train::TrainArgs>),
     /// Learning-curve figures and summary tables of training runs.
     Report(report::ReportArgs),
     /// Draw a circuit: quantikz-style SVG, or text for the terminal.

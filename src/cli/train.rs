@@ -1,9 +1,210 @@
-//! `cvc train`: resolves the configuration (flags, `--config`, or a run's own config on
-//! `--resume`), trains with progress bars on a terminal, and prints a one-line summary.
+//! `cvc train`: its flags (one per config key, each overriding `--config` and the defaults),
+//! resolving the configuration (flags, `--config`, or a run's own config on `--resume`),
+//! training with progress bars on a terminal, and the one-line summary.
 
-use cvc::rl::config::TrainArgs;
+use cvc::rl::config::{Config, Filter};
 use cvc::rl::train;
 use std::io::IsTerminal;
+use std::path::PathBuf;
+
+/// `--filter`: how the paper's agent filter is applied in summary.json.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum FilterArg {
+    /// Keep every agent.
+    None,
+    /// Drop agents whose return at episode 500 is below 100, and agents whose first-episode
+    /// return is above 100 (the paper's protocol; CartPole only).
+    Paper,
+}
+
+/// Flags of `cvc train`: each hyperparameter overrides the TOML file and the defaults.
+#[derive(Clone, Debug, Default, clap::Args)]
+pub struct TrainArgs {
+    /// Circuit file (`.cv`) for the photonic policy (default: the paper's re-uploading circuit).
+    pub circuit: Option<PathBuf>,
+    /// TOML file with any of the config keys (flags override it).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Continue an interrupted run in DIR (only --episodes and --filter may change).
+    #[arg(long, value_name = "DIR")]
+    pub resume: Option<PathBuf>,
+    /// Run directory (default: the first of runs/<label>, runs/<label>-2, ... not yet used).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Worker threads (0: all cores). Results do not depend on it.
+    #[arg(long, default_value_t = 0)]
+    pub jobs: usize,
+    /// Hide the progress bars.
+    #[arg(long)]
+    pub no_progress: bool,
+    /// Name of the run (the default run directory and the report's title).
+    #[arg(long)]
+    pub label: Option<String>,
+    /// `circuit` (photonic actor) or `mlp:H` (classical obs-H-actions tanh actor; `mlp:8` is
+    /// the paper's baseline).
+    #[arg(long)]
+    pub policy: Option<String>,
+    /// Circuit output used as the logits (Discrete action spaces).
+    #[arg(long, value_name = "NAME")]
+    pub logits: Option<String>,
+    /// Circuit output used as the Gaussian's mean (Box action spaces).
+    #[arg(long, value_name = "NAME")]
+    pub mean: Option<String>,
+    /// Environment: a gymnasium id (CartPole-v0, CartPole-v1, Acrobot-v1, MountainCar-v0,
+    /// MountainCarContinuous-v0, Pendulum-v1) or gym:ID for any gymnasium environment.
+    #[arg(long, value_name = "ID")]
+    pub env: Option<String>,
+    /// Fock cutoff for the circuit (overrides its `cutoff_dim`; 0 keeps the file's).
+    #[arg(long)]
+    pub cutoff: Option<usize>,
+    /// Independent agents, each with its own seed (derived from --seed).
+    #[arg(long)]
+    pub agents: Option<usize>,
+    /// Episodes per agent (over all its environment copies).
+    #[arg(long)]
+    pub episodes: Option<usize>,
+    /// Run seed: with it every agent's run is bit-for-bit repeatable.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Episode time limit in steps (0: the environment's own).
+    #[arg(long)]
+    pub horizon: Option<usize>,
+    /// Observation components the actor sees (`2,3`), or `all` (default: 2,3 on CartPole-v0,
+    /// the paper's task; all elsewhere).
+    #[arg(long, value_name = "LIST")]
+    pub obs: Option<String>,
+    /// Environment copies per agent, stepped in lockstep (results depend on it).
+    #[arg(long)]
+    pub num_envs: Option<usize>,
+    /// Initial log standard deviation of the Gaussian policy (Box action spaces).
+    #[arg(long, allow_negative_numbers = true)]
+    pub log_std_init: Option<f64>,
+    /// Logit temperature: Pr(a) = softmax(logits / tau).
+    #[arg(long)]
+    pub tau: Option<f64>,
+    /// Adam learning rate of the actor.
+    #[arg(long)]
+    pub actor_lr: Option<f64>,
+    /// Adam learning rate of the critic.
+    #[arg(long)]
+    pub critic_lr: Option<f64>,
+    /// Hidden width of the tanh critic (obs-H-1).
+    #[arg(long)]
+    pub critic_hidden: Option<usize>,
+    /// Adam's first-moment decay.
+    #[arg(long)]
+    pub adam_beta1: Option<f64>,
+    /// Adam's second-moment decay.
+    #[arg(long)]
+    pub adam_beta2: Option<f64>,
+    /// Adam's epsilon.
+    #[arg(long)]
+    pub adam_eps: Option<f64>,
+    /// PPO clip range of the probability ratio.
+    #[arg(long)]
+    pub clip_eps: Option<f64>,
+    /// Coefficient of the KL(pi || pi_old) penalty.
+    #[arg(long)]
+    pub beta: Option<f64>,
+    /// Coefficient of the entropy bonus.
+    #[arg(long)]
+    pub c2: Option<f64>,
+    /// Coefficient of the L2 penalty on the active gates' parameters.
+    #[arg(long)]
+    pub alpha: Option<f64>,
+    /// Discount factor.
+    #[arg(long)]
+    pub gamma: Option<f64>,
+    /// GAE lambda.
+    #[arg(long)]
+    pub lam: Option<f64>,
+    /// Passes over the collected transitions per update.
+    #[arg(long)]
+    pub epochs: Option<usize>,
+    /// Minibatch size of the updates.
+    #[arg(long)]
+    pub minibatch: Option<usize>,
+    /// Normalise the advantages over each update's batch (true / false).
+    #[arg(long)]
+    pub normalize_adv: Option<bool>,
+    /// Transition buffer capacity (an update is forced when it is full).
+    #[arg(long)]
+    pub memory_size: Option<usize>,
+    /// 0: update when an episode ends (with --num-envs N: when all N copies have ended
+    /// theirs); N > 0: update every N transitions.
+    #[arg(long)]
+    pub update_every: Option<usize>,
+    /// Checkpoint every K episodes (and always at the end).
+    #[arg(long)]
+    pub checkpoint_every: Option<usize>,
+    /// Agent filter of summary.json's `kept` flag (`paper`: CartPole only).
+    #[arg(long, value_enum)]
+    pub filter: Option<FilterArg>,
+}
+
+impl TrainArgs {
+    /// Apply every flag that was given on top of `cfg`.
+    pub fn apply(&self, cfg: &mut Config) {
+        macro_rules! set {
+            ($($f:ident),*) => { $( if let Some(v) = &self.$f { cfg.$f = v.clone(); } )* };
+        }
+        set!(
+            label,
+            policy,
+            logits,
+            mean,
+            env,
+            cutoff,
+            agents,
+            episodes,
+            seed,
+            horizon,
+            obs,
+            num_envs,
+            log_std_init,
+            tau,
+            actor_lr,
+            critic_lr,
+            critic_hidden,
+            adam_beta1,
+            adam_beta2,
+            adam_eps,
+            clip_eps,
+            beta,
+            c2,
+            alpha,
+            gamma,
+            lam,
+            epochs,
+            minibatch,
+            normalize_adv,
+            memory_size,
+            update_every,
+            checkpoint_every
+        );
+        if let Some(f) = self.filter {
+            cfg.filter = match f {
+                FilterArg::None => Filter::None,
+                FilterArg::Paper => Filter::Paper,
+            };
+        }
+        if let Some(c) = &self.circuit {
+            cfg.circuit = c.display().to_string();
+        }
+        cfg.normalize();
+    }
+
+    /// Defaults, then the TOML file, then the flags.
+    pub fn resolve(&self) -> Result<Config, String> {
+        let mut cfg = match &self.config {
+            Some(p) => Config::from_toml_file(p)?,
+            None => Config::default(),
+        };
+        self.apply(&mut cfg);
+        cfg.validate()?;
+        Ok(cfg)
+    }
+}
 
 /// `cvc train`: exit 1 on bad flags, an unreadable circuit or a refused checkpoint.
 pub fn train_command(args: TrainArgs) -> anyhow::Result<()> {
