@@ -42,7 +42,7 @@ fn head(cfg: &Config, action: &Space) -> Result<Head, ActorError> {
             dist: Box::new(Categorical::new(*n)),
             output: cfg.logits.clone(),
             flag: "--logits",
-            needs: format!("{}: {n} actions", action.describe()),
+            needs: format!("{} needs {n} logits", action.describe()),
         }),
         Space::Box { low, .. } => {
             if cfg.tau != 1.0 {
@@ -57,7 +57,7 @@ fn head(cfg: &Config, action: &Space) -> Result<Head, ActorError> {
                 dist: Box::new(DiagGaussian::new(low.len(), cfg.log_std_init)),
                 output: cfg.mean.clone(),
                 flag: "--mean",
-                needs: format!("{}: {} dimensions", action.describe(), low.len()),
+                needs: format!("{} needs a mean of {}", action.describe(), low.len()),
             })
         }
     }
@@ -94,9 +94,8 @@ pub fn build_actor(
         let program = circuit_program(cfg)?;
         let cutoff = (cfg.cutoff > 0).then_some(cfg.cutoff);
         let sides = format!(
-            "{} observes {} ({} {}), its action space is {}",
+            "{}: the actor sees {obs_dim} observation values ({}, {}) and the action space {}",
             spec.id,
-            obs_dim,
             spec.observation.describe(),
             view.describe(),
             head.needs
