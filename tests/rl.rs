@@ -616,6 +616,12 @@ fn assert_same_run(a: &Path, b: &Path, agents: usize) {
         assert_eq!(sa.actor_opt, sb.actor_opt);
         assert_eq!(sa.rng, sb.rng);
         assert_eq!(sa.env_rng, sb.env_rng);
+        assert_eq!(sa.other_env_rngs, sb.other_env_rngs);
+        assert_eq!(
+            bits(&sa.dist_params),
+            bits(&sb.dist_params),
+            "agent {i} distribution params"
+        );
     }
 }
 
@@ -1119,4 +1125,153 @@ fn killed_process_resumes_to_the_same_results() {
     eprintln!("killed with {rows_at_kill} rows of agent 0 written");
     let _ = std::fs::remove_dir_all(straight);
     let _ = std::fs::remove_dir_all(killed);
+}
+
+// ---------------------------------------------------------------- other environments
+
+fn circuit_file(name: &str) -> String {
+    concat!(env!("CARGO_MANIFEST_DIR"), "/circuits/").to_string() + name
+}
+
+/// A Gaussian (Box action) agent on Pendulum-v1, classical and photonic: repeatable with a
+/// seed whatever --jobs is, and a killed-then-resumed run equals the uninterrupted one; the
+/// log-std trains (moves from its initial value) and is kept in the checkpoint.
+#[test]
+fn gaussian_agent_on_pendulum_is_repeatable_and_resumable() {
+    for (tag, policy, circuit, episodes) in [
+        ("mlp", "mlp:8", String::new(), 6),
+        ("circ", "circuit", circuit_file("pendulum.cv"), 2),
+    ] {
+        let cfg = Config {
+            env: "Pendulum-v1".into(),
+            policy: policy.into(),
+            circuit,
+            cutoff: 6,
+            update_every: 64,
+            checkpoint_every: 2,
+            ..small_cfg(2, episodes)
+        };
+        let (a, b, c) = (
+            tmpdir(&format!("pend-a-{tag}")),
+            tmpdir(&format!("pend-b-{tag}")),
+            tmpdir(&format!("pend-c-{tag}")),
+        );
+        train::train(&cfg, &a, &jobs(1), &NoProgress).expect("run a");
+        train::train(&cfg, &b, &jobs(2), &NoProgress).expect("run b");
+        assert_same_run(&a, &b, 2);
+        let opts = RunOptions {
+            jobs: 2,
+            interrupt_after: Some(episodes / 2),
+        };
+        let e = train::train(&cfg, &c, &opts, &NoProgress).expect_err("interrupted");
+        assert!(matches!(e, TrainError::Interrupted(_)), "{e}");
+        train::resume(&cfg, &c, &jobs(2), &NoProgress).expect("resume");
+        assert_same_run(&a, &c, 2);
+        let st = final_state(&a, 0);
+        assert_eq!(st.env_id, "Pendulum-v1");
+        assert_eq!(st.dist_params.len(), 1, "one log-std for the 1-d torque");
+        assert_ne!(st.dist_params[0], 0.0, "the log-std trains");
+        assert_eq!(st.buffer.action_len, 1);
+        // eval replays the Gaussian policy (greedy: its mean) on fresh episodes.
+        let ckpt = train::agent_dir(&a, 0).join("checkpoint.json");
+        let r = train::eval(&ckpt, 2, true, 3).expect("eval");
+        assert_eq!(r.returns.len(), 2);
+        assert!(
+            r.returns.iter().all(|x| x.is_finite() && *x <= 0.0),
+            "{r:?}"
+        );
+        for d in [a, b, c] {
+            let _ = std::fs::remove_dir_all(d);
+        }
+    }
+}
+
+/// `--num-envs 4`: four copies per agent in lockstep; the results depend on the seed and the
+/// number of copies, never on --jobs, and a resumed run equals the uninterrupted one.
+#[test]
+fn num_envs_results_are_independent_of_jobs_and_resume() {
+    let cfg = Config {
+        num_envs: 4,
+        checkpoint_every: 8,
+        ..small_cfg(2, 16)
+    };
+    let (a, b, c) = (tmpdir("venv-a"), tmpdir("venv-b"), tmpdir("venv-c"));
+    train::train(&cfg, &a, &jobs(1), &NoProgress).expect("run a");
+    train::train(&cfg, &b, &jobs(2), &NoProgress).expect("run b");
+    assert_same_run(&a, &b, 2);
+    assert_eq!(final_state(&a, 0).other_env_rngs.len(), 3);
+    let opts = RunOptions {
+        jobs: 2,
+        interrupt_after: Some(8),
+    };
+    train::train(&cfg, &c, &opts, &NoProgress).expect_err("interrupted");
+    train::resume(&cfg, &c, &jobs(1), &NoProgress).expect("resume");
+    assert_same_run(&a, &c, 2);
+    // One copy is a different run: the copies change the results.
+    let one = tmpdir("venv-one");
+    train::train(&small_cfg(2, 16), &one, &jobs(2), &NoProgress).expect("one copy");
+    assert_ne!(csv_rows(&a, 0), csv_rows(&one, 0));
+    for d in [a, b, c, one] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+/// The circuit/environment contract is checked before anything is written, and the message
+/// names both sides: what the circuit takes and gives, what the environment observes and needs.
+#[test]
+fn circuit_environment_contract_mismatch_names_both_sides() {
+    let run = tmpdir("contract");
+    // The paper's circuit takes 2 inputs; CartPole-v1 with every component observed gives 4.
+    let cfg = Config {
+        env: "CartPole-v1".into(),
+        obs: "all".into(),
+        ..photonic_cfg(1, 1)
+    };
+    let e = refused(&cfg, &run, "inputs");
+    assert!(e.contains("inputs take 2 values"), "{e}");
+    assert!(e.contains("observation has 4"), "{e}");
+    assert!(e.contains("CartPole-v1"), "{e}");
+    // Acrobot (Discrete(3)) seen through --obs 0,1: the inputs fit, the 2 logits do not.
+    let cfg = Config {
+        env: "Acrobot-v1".into(),
+        obs: "0,1".into(),
+        ..photonic_cfg(1, 1)
+    };
+    let e = refused(&cfg, &run, "outputs");
+    assert!(e.contains("`logits` has 2 elements"), "{e}");
+    assert!(e.contains("Discrete(3) needs 3 logits"), "{e}");
+    // A Box action space reads `mean`, which the paper's circuit does not have.
+    let cfg = Config {
+        env: "Pendulum-v1".into(),
+        obs: "0,1".into(),
+        ..photonic_cfg(1, 1)
+    };
+    let e = refused(&cfg, &run, "no mean");
+    assert!(
+        e.contains("no output `mean`") && e.contains("--mean"),
+        "{e}"
+    );
+    assert!(!run.join("config.toml").exists(), "nothing written");
+}
+
+/// summary.json carries the environment's own reward threshold, and the first episode at
+/// which an agent's MA20 reaches it.
+#[test]
+fn summary_threshold_comes_from_the_environment_spec() {
+    for (env, threshold) in [("CartPole-v1", Some(475.0)), ("Pendulum-v1", None)] {
+        let run = tmpdir(&format!("thr-{env}"));
+        let cfg = Config {
+            env: env.into(),
+            ..small_cfg(1, 2)
+        };
+        let s = train::train(&cfg, &run, &jobs(1), &NoProgress).expect("run");
+        assert_eq!((s.env.as_str(), s.reward_threshold), (env, threshold));
+        let json: Value = serde_json::from_str(
+            &std::fs::read_to_string(run.join("summary.json")).expect("summary"),
+        )
+        .expect("json");
+        assert_eq!(json["reward_threshold"].as_f64(), threshold);
+        assert_eq!(s.agents_summary[0].first_ma_threshold, None, "2 episodes");
+        let _ = std::fs::remove_dir_all(run);
+    }
 }
