@@ -17,14 +17,18 @@ fn python(test: &str) -> Option<PathBuf> {
     match std::env::var_os("CVC_PYTHON") {
         Some(p) if !p.is_empty() => Some(PathBuf::from(p)),
         _ => {
-            let _ = writeln!(
-                std::io::stderr(),
+            notice(&format!(
                 "skipped: CVC_PYTHON not set ({test} needs a Python with gymnasium==1.4.0; \
                  .ci/run creates one)"
-            );
+            ));
             None
         }
     }
+}
+
+/// One line on the process's stderr in a single write, past the test harness's capture.
+fn notice(line: &str) {
+    let _ = std::io::stderr().write_all(format!("{line}\n").as_bytes());
 }
 
 fn start(py: &Path, id: &str, seed: u64) -> Result<GymBridge, EnvError> {
@@ -250,10 +254,7 @@ fn same_as_native(id: &str, exact: bool) {
         return;
     };
     if !native_ids().contains(&id) {
-        let _ = writeln!(
-            std::io::stderr(),
-            "skipped: {id} has no native port to compare with"
-        );
+        notice(&format!("skipped: {id} has no native port to compare with"));
         return;
     }
     for seed in [0u64, 17, 4_294_967_301] {
