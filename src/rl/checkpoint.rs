@@ -45,17 +45,28 @@ pub struct ChaChaState {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AgentState {
     pub config: Config,
+    /// The environment it trained on (empty in checkpoints written before it was recorded:
+    /// then `config.env` says).
+    #[serde(default)]
+    pub env_id: String,
     pub agent: usize,
     pub seed: u64,
     /// Episodes completed.
     pub episode: usize,
     pub actor_params: Vec<f64>,
+    /// The action distribution's own parameters (a Gaussian's log standard deviations; empty
+    /// for the categorical). `actor_opt` covers `[actor_params, dist_params]`.
+    #[serde(default)]
+    pub dist_params: Vec<f64>,
     pub critic_params: Vec<f64>,
     pub actor_opt: Adam,
     pub critic_opt: Adam,
     pub rng: ChaChaState,
-    /// Environment generator words (`Env::rng_words`).
+    /// Environment generator words (`Env::rng_words`) of copy 0.
     pub env_rng: Vec<u64>,
+    /// Those of copies 1.. with `num_envs > 1`.
+    #[serde(default)]
+    pub other_env_rngs: Vec<Vec<u64>>,
     /// Transitions not yet used by an update (only with `update_every > 0`).
     pub buffer: Buffer,
     /// Returns of all completed episodes (for moving averages across a resume).
@@ -105,6 +116,7 @@ pub fn save(path: &Path, state: &AgentState) -> Result<(), CheckpointError> {
     let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
     for (what, ok) in [
         ("actor parameters", finite(&state.actor_params)),
+        ("distribution parameters", finite(&state.dist_params)),
         ("critic parameters", finite(&state.critic_params)),
         (
             "actor optimiser state",
@@ -118,7 +130,8 @@ pub fn save(path: &Path, state: &AgentState) -> Result<(), CheckpointError> {
             "buffered transitions",
             finite(&state.buffer.obs)
                 && finite(&state.buffer.next_obs)
-                && finite(&state.buffer.old_logp),
+                && finite(&state.buffer.actions)
+                && finite(&state.buffer.records),
         ),
         ("returns", finite(&state.returns)),
     ] {
@@ -153,6 +166,15 @@ pub fn save(path: &Path, state: &AgentState) -> Result<(), CheckpointError> {
     Ok(())
 }
 
+/// The compact JSON of `state` inside a file written by `save`: `state` is the last field,
+/// so it runs from after its key to the closing brace of the file object.
+fn state_text(text: &str) -> Option<&str> {
+    let key = "\"state\":";
+    let start = text.find(key)? + key.len();
+    let end = text.trim_end().strip_suffix('}')?.len();
+    text.get(start..end)
+}
+
 /// Read and verify a checkpoint.
 pub fn load(path: &Path) -> Result<AgentState, CheckpointError> {
     let text = std::fs::read_to_string(path).map_err(io_err(path))?;
@@ -168,9 +190,14 @@ pub fn load(path: &Path) -> Result<AgentState, CheckpointError> {
         });
     }
     let file: FileRepr = serde_json::from_value(v).map_err(|e| corrupt(path, e))?;
+    // The checksum covers the state's bytes as `save` wrote them (the text after `"state":`).
+    // Files from before a field was added re-serialise differently, so the bytes are what
+    // is checked; re-serialising the parsed state is the fallback for hand-reformatted files.
+    let raw = state_text(&text);
+    let sum_raw = raw.map(|r| format!("{:016x}", fnv1a64(r.as_bytes())));
     let body = serde_json::to_string(&file.state).map_err(|e| corrupt(path, e))?;
     let sum = format!("{:016x}", fnv1a64(body.as_bytes()));
-    if sum != file.checksum {
+    if sum_raw.as_deref() != Some(file.checksum.as_str()) && sum != file.checksum {
         return Err(corrupt(
             path,
             format!(
