@@ -51,6 +51,11 @@ pub trait Progress: Sync {
     fn start(&self, _agent: usize, _done: usize, _total: usize) {}
     fn episode(&self, _agent: usize, _episode: usize, _ma20: f64, _eps_per_s: f64) {}
     fn finish(&self, _agent: usize) {}
+    /// Polled before every episode: `true` asks every agent to checkpoint where it is and stop
+    /// (the run then ends with `TrainError::Interrupted` and `resume` continues it exactly).
+    fn stop_requested(&self) -> bool {
+        false
+    }
 }
 
 /// Reports nothing.
@@ -461,6 +466,11 @@ fn run_agent(
     };
     while a.episode < cfg.episodes {
         if opts.interrupt_after == Some(a.episode) {
+            return Err(TrainError::Interrupted(a.episode));
+        }
+        if progress.stop_requested() {
+            let (cpu_s, wall_s) = elapsed(&a);
+            checkpoint::save(&ckpt, &a.snapshot(cfg, cpu_s, wall_s))?;
             return Err(TrainError::Interrupted(a.episode));
         }
         a.env.reset(&mut obs);
