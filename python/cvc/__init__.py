@@ -333,14 +333,15 @@ class Circuit:
     def _rows(self, inputs: Values) -> Tuple[np.ndarray, Tuple[int, ...]]:
         x = self.flat_inputs(inputs)
         lead = x.shape[:-1]
-        return x.reshape(-1, self.input_size), lead
+        return x.reshape(int(np.prod(lead, dtype=np.int64)), self.input_size), lead
 
     def forward(self, inputs: ArrayLike, params: ArrayLike) -> np.ndarray:
         """Flat outputs ``(..., O)`` for flat inputs ``(..., I)`` and flat params ``(P,)``:
         the fastest call (no dicts), used by the JAX adapter."""
         x = np.ascontiguousarray(inputs, dtype=np.float64)
         lead = x.shape[:-1]
-        out, _, _ = self._c.forward(x.reshape(-1, self.input_size), _vec(params))
+        rows = x.reshape(int(np.prod(lead, dtype=np.int64)), self.input_size)
+        out, _, _ = self._c.forward(rows, _vec(params))
         return out.reshape(lead + (self.output_size,))
 
     def run(
@@ -411,7 +412,7 @@ class Circuit:
         p = self.flat_params(params)
         cot = _pack(cotangents, self._outputs, self.output_size, "cotangents", zero_missing=True)
         cot = np.ascontiguousarray(np.broadcast_to(cot, lead + (self.output_size,)))
-        out, gp, gi = self._c.vjp(x, p, cot.reshape(-1, self.output_size), wrt_inputs)
+        out, gp, gi = self._c.vjp(x, p, cot.reshape(x.shape[0], self.output_size), wrt_inputs)
         res = {"outputs": out.reshape(lead + (self.output_size,)), "params": gp}
         if wrt_inputs:
             res["inputs"] = gi.reshape(lead + (self.input_size,))
