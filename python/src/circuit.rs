@@ -439,6 +439,51 @@ impl Compiled {
         Ok((owned(py, out, &[b, no])?, owned(py, gp, &[np])?, gi))
     }
 
+    /// Seconds per call of the Rust work `forward` (`kind="forward"`: `eval_batch`) or `vjp`
+    /// (`kind="vjp"`: `eval_vjp_batch` with input gradients) does, timed over `reps` calls
+    /// inside Rust: the baseline the Python call's overhead is measured against.
+    fn bench_native(
+        &self,
+        py: Python<'_>,
+        kind: &str,
+        inputs: PyReadonlyArrayDyn<'_, f64>,
+        params: PyReadonlyArrayDyn<'_, f64>,
+        reps: usize,
+    ) -> PyResult<f64> {
+        let (ni, no, np) = (self.n_inputs, self.n_outputs, self.n_params);
+        let b = batch_of(&inputs, ni, "inputs")?;
+        let x = flat(&inputs);
+        let p = vector_of(&params, np, "params")?;
+        let (x, p) = (&*x, &*p);
+        let vjp = match kind {
+            "forward" => false,
+            "vjp" => true,
+            k => return Err(CircuitError::new_err(format!("unknown kind `{k}`"))),
+        };
+        let res = py.detach(|| -> Result<f64, String> {
+            let mut ex = self.lock();
+            ex.ready(p)?;
+            let mut out = vec![0.0; b * no];
+            let cot = vec![1.0; b * no];
+            let mut gp = vec![0.0; np];
+            let mut gi = vec![0.0; b * ni];
+            let t = std::time::Instant::now();
+            for _ in 0..reps {
+                if vjp {
+                    gp.iter_mut().for_each(|g| *g = 0.0);
+                    gi.iter_mut().for_each(|g| *g = 0.0);
+                    ex.circuit
+                        .eval_vjp_batch(x, &cot, &mut out, &mut gp, Some(&mut gi))
+                        .map_err(|e| e.to_string())?;
+                } else {
+                    ex.circuit.eval_batch(x, &mut out).map_err(|e| e.to_string())?;
+                }
+            }
+            Ok(t.elapsed().as_secs_f64() / reps.max(1) as f64)
+        });
+        res.map_err(CircuitError::new_err)
+    }
+
     /// Final states `(B, D)` (complex; `D = cutoff^modes` for a ket, its square for a density
     /// matrix, row-major over the ket axes then the bra axes).
     fn state<'py>(
