@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import os
 import tempfile
 from dataclasses import dataclass, field
@@ -146,14 +147,14 @@ class Circuit:
         off = 0
         ins = []
         for name, shape in native.inputs:
-            n = int(np.prod(shape, dtype=np.int64))
+            n = math.prod(shape)
             ins.append(Tensor(name, tuple(shape), off, n))
             off += n
         self._inputs = tuple(ins)
         off = 0
         ps = []
         for name, shape, init, args in native.params:
-            n = int(np.prod(shape, dtype=np.int64))
+            n = math.prod(shape)
             ps.append(Param(name, tuple(shape), off, n, init, tuple(args)))
             off += n
         self._params = tuple(ps)
@@ -325,6 +326,8 @@ class Circuit:
     def split_outputs(self, flat: np.ndarray) -> Dict[str, np.ndarray]:
         """A flat output array ``(..., O)`` as a dict by output name of ``(..., *shape)``."""
         lead = flat.shape[:-1]
+        if len(self._outputs) == 1 and self._outputs[0].shape == (self.output_size,):
+            return {self._outputs[0].name: flat}
         return {
             o.name: flat[..., o.offset : o.offset + o.size].reshape(lead + o.shape)
             for o in self._outputs
@@ -333,15 +336,18 @@ class Circuit:
     def _rows(self, inputs: Values) -> Tuple[np.ndarray, Tuple[int, ...]]:
         x = self.flat_inputs(inputs)
         lead = x.shape[:-1]
-        return x.reshape(int(np.prod(lead, dtype=np.int64)), self.input_size), lead
+        return x.reshape(math.prod(lead), self.input_size), lead
 
     def forward(self, inputs: ArrayLike, params: ArrayLike) -> np.ndarray:
         """Flat outputs ``(..., O)`` for flat inputs ``(..., I)`` and flat params ``(P,)``:
         the fastest call (no dicts), used by the JAX adapter."""
-        x = np.ascontiguousarray(inputs, dtype=np.float64)
+        x = _f64(inputs)
+        p = _f64(params)
+        if x.ndim <= 2:
+            # one row or one batch axis: the native call takes and returns these shapes
+            return self._c.forward(x, p)[0]
         lead = x.shape[:-1]
-        rows = x.reshape(int(np.prod(lead, dtype=np.int64)), self.input_size)
-        out, _, _ = self._c.forward(rows, _vec(params))
+        out, _, _ = self._c.forward(x.reshape(math.prod(lead), self.input_size), p)
         return out.reshape(lead + (self.output_size,))
 
     def run(
@@ -411,7 +417,15 @@ class Circuit:
         x, lead = self._rows(inputs)
         p = self.flat_params(params)
         cot = _pack(cotangents, self._outputs, self.output_size, "cotangents", zero_missing=True)
-        cot = np.ascontiguousarray(np.broadcast_to(cot, lead + (self.output_size,)))
+        if cot.shape[:-1] != lead:
+            cot = np.ascontiguousarray(np.broadcast_to(cot, lead + (self.output_size,)))
+        if len(lead) <= 1:
+            # one row or one batch axis: the native call takes and returns these shapes
+            out, gp, gi = self._c.vjp(x.reshape(lead + (self.input_size,)), p, cot, wrt_inputs)
+            res = {"outputs": out, "params": gp}
+            if wrt_inputs:
+                res["inputs"] = gi
+            return res
         out, gp, gi = self._c.vjp(x, p, cot.reshape(x.shape[0], self.output_size), wrt_inputs)
         res = {"outputs": out.reshape(lead + (self.output_size,)), "params": gp}
         if wrt_inputs:
@@ -429,16 +443,27 @@ class Circuit:
         return s.reshape(lead + axes)
 
 
+def _f64(a: ArrayLike) -> np.ndarray:
+    """``a`` as a C-contiguous float64 array, the array itself when it already is one."""
+    if type(a) is np.ndarray and a.dtype == np.float64 and a.flags.c_contiguous:
+        return a
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
 def _vec(a: ArrayLike) -> np.ndarray:
-    return np.ascontiguousarray(a, dtype=np.float64).reshape(-1)
+    return _f64(a).reshape(-1)
 
 
 def _pack(values: Any, decls: Sequence[Tensor], size: int, what: str, zero_missing: bool) -> np.ndarray:
     """A flat float64 array ``(..., size)`` from a flat array or a dict by declared name."""
+    if type(values) is np.ndarray and values.dtype == np.float64 and values.flags.c_contiguous:
+        # the common case first: no copy, no conversion
+        if values.ndim and values.shape[-1] == size:
+            return values
     if values is None:
         return np.zeros((size,), dtype=np.float64)
-    if not isinstance(values, Mapping):
-        a = np.ascontiguousarray(values, dtype=np.float64)
+    if not isinstance(values, dict) and not isinstance(values, Mapping):
+        a = _f64(values)
         if a.ndim == 0 or a.shape[-1] != size:
             if size == 1 and a.ndim == 0:
                 return a.reshape(1)

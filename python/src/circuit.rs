@@ -93,6 +93,22 @@ fn batch_of(a: &PyReadonlyArrayDyn<'_, f64>, n: usize, what: &str) -> PyResult<u
     }
 }
 
+/// As [`batch_of`], also taking one row `(n,)`: the batch size and whether it was one row
+/// (whose results then drop the batch axis, sparing the caller two reshapes per call).
+fn rows_of(a: &PyReadonlyArrayDyn<'_, f64>, n: usize, what: &str) -> PyResult<(usize, bool)> {
+    match a.shape() {
+        [m] if *m == n => Ok((1, true)),
+        _ => Ok((batch_of(a, n, what)?, false)),
+    }
+}
+
+/// `[b, rest..]`, or `rest` alone for one row.
+fn lead(b: usize, single: bool, rest: &[usize]) -> Vec<usize> {
+    let mut v = if single { Vec::new() } else { vec![b] };
+    v.extend_from_slice(rest);
+    v
+}
+
 fn vector_of<'a>(
     a: &'a PyReadonlyArrayDyn<'_, f64>,
     n: usize,
@@ -261,7 +277,7 @@ impl Compiled {
         Option<Bound<'py, PyArrayDyn<f64>>>,
     )> {
         let (ni, no, m) = (self.n_inputs, self.n_outputs, self.modes);
-        let b = batch_of(&inputs, ni, "inputs")?;
+        let (b, single) = rows_of(&inputs, ni, "inputs")?;
         let x = flat(&inputs);
         let p = vector_of(&params, self.n_params, "params")?;
         let (x, p) = (&*x, &*p);
@@ -312,14 +328,14 @@ impl Compiled {
             Ok((out, st, norms))
         });
         let (out, st, norms) = res.map_err(CircuitError::new_err)?;
-        let out = owned(py, out, &[b, no])?;
+        let out = owned(py, out, &lead(b, single, &[no]))?;
         if !stats {
             return Ok((out, None, None));
         }
         Ok((
             out,
-            Some(owned(py, st, &[b, m, 5])?),
-            Some(owned(py, norms, &[b])?),
+            Some(owned(py, st, &lead(b, single, &[m, 5]))?),
+            Some(owned(py, norms, &lead(b, single, &[]))?),
         ))
     }
 
@@ -392,11 +408,11 @@ impl Compiled {
         Option<Bound<'py, PyArrayDyn<f64>>>,
     )> {
         let (ni, no, np) = (self.n_inputs, self.n_outputs, self.n_params);
-        let b = batch_of(&inputs, ni, "inputs")?;
-        if batch_of(&cotangents, no, "cotangents")? != b {
+        let (b, single) = rows_of(&inputs, ni, "inputs")?;
+        if rows_of(&cotangents, no, "cotangents")? != (b, single) {
             return Err(CircuitError::new_err(format!(
-                "cotangents: expected {b} rows (one per input row), got {}",
-                cotangents.shape()[0]
+                "cotangents: expected one row of {no} per input row, got shape {:?}",
+                cotangents.shape()
             )));
         }
         let x = flat(&inputs);
@@ -432,11 +448,15 @@ impl Compiled {
         });
         let (out, gp, gi) = res.map_err(CircuitError::new_err)?;
         let gi = if wrt_inputs {
-            Some(owned(py, gi, &[b, ni])?)
+            Some(owned(py, gi, &lead(b, single, &[ni]))?)
         } else {
             None
         };
-        Ok((owned(py, out, &[b, no])?, owned(py, gp, &[np])?, gi))
+        Ok((
+            owned(py, out, &lead(b, single, &[no]))?,
+            owned(py, gp, &[np])?,
+            gi,
+        ))
     }
 
     /// Seconds per call of the Rust work `forward` (`kind="forward"`: `eval_batch`) or `vjp`
@@ -476,7 +496,9 @@ impl Compiled {
                         .eval_vjp_batch(x, &cot, &mut out, &mut gp, Some(&mut gi))
                         .map_err(|e| e.to_string())?;
                 } else {
-                    ex.circuit.eval_batch(x, &mut out).map_err(|e| e.to_string())?;
+                    ex.circuit
+                        .eval_batch(x, &mut out)
+                        .map_err(|e| e.to_string())?;
                 }
             }
             Ok(t.elapsed().as_secs_f64() / reps.max(1) as f64)
