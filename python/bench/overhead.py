@@ -3,14 +3,13 @@
 For circuits/cartpole_reupload.cv (2 modes, cutoff 16, 42 params), single inputs and batches
 of 64: the Rust executor's own time per call (`eval_batch` / `eval_vjp_batch`, timed inside
 Rust), the same work through `Circuit.forward` / `Circuit.run` / `Circuit.vjp`, and through
-the jitted JAX adapter (`cvc.jax.function`, forward and `jax.grad`). Prints medians over
-repeated timing rounds, in microseconds per call, and the overhead (Python - Rust).
+the jitted JAX adapter (`cvc.jax.function`, forward and `jax.grad`). Prints the best of
+repeated timing rounds (the least disturbed by other work on the machine), in microseconds per call, and the overhead (Python - Rust).
 
     python python/bench/overhead.py [--rounds 7] [--calls 400]
 """
 
 import argparse
-import statistics
 import time
 from pathlib import Path
 
@@ -29,7 +28,7 @@ def per_call(fn, calls, rounds):
         for _ in range(calls):
             fn()
         ts.append((time.perf_counter() - t) / calls)
-    return statistics.median(ts) * 1e6
+    return min(ts) * 1e6
 
 
 def main():
@@ -46,8 +45,8 @@ def main():
         x = rng.normal(size=(b, c.input_size))
         cot = np.ones((b, c.output_size))
         n = max(a.calls // b, 10)
-        native_f = statistics.median(c._c.bench_native("forward", x, p, n) for _ in range(a.rounds)) * 1e6
-        native_v = statistics.median(c._c.bench_native("vjp", x, p, n) for _ in range(a.rounds)) * 1e6
+        native_f = min(c._c.bench_native("forward", x, p, n) for _ in range(a.rounds)) * 1e6
+        native_v = min(c._c.bench_native("vjp", x, p, n) for _ in range(a.rounds)) * 1e6
         xs = x[0] if b == 1 else x
         cs = cot[0] if b == 1 else cot
         rows.append((f"forward, batch {b}", native_f, per_call(lambda: c.forward(xs, p), n, a.rounds)))

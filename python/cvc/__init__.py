@@ -368,6 +368,9 @@ class Circuit:
         (``cvc run --shots N --shot-seed S``; batch row b draws from stream b of the seed, so
         row 0 is the command line's numbers); the norm stays exact.
         """
+        if _plain(inputs, 2) and _plain(params, 1) and not stats:
+            out = self._c.forward(inputs, params, False, shots, int(shot_seed))[0]
+            return self.split_outputs(out)
         x, lead = self._rows(inputs)
         p = self.flat_params(params)
         out, st, norm = self._c.forward(x, p, stats, shots, int(shot_seed))
@@ -414,6 +417,13 @@ class Circuit:
         (..., I)}`` where ``params`` is ``sum over rows of cot . d out / d params`` and
         ``inputs`` is each row's ``cot . d out / d inputs``. ``cotangents`` is flat
         ``(..., O)`` or a dict by output name (outputs missing from it get zero)."""
+        if _plain(inputs, 2) and _plain(params, 1) and _plain(cotangents, 2):
+            # flat float64 arrays, one row or one batch axis: straight to the native call
+            out, gp, gi = self._c.vjp(inputs, params, cotangents, wrt_inputs)
+            res = {"outputs": out, "params": gp}
+            if wrt_inputs:
+                res["inputs"] = gi
+            return res
         x, lead = self._rows(inputs)
         p = self.flat_params(params)
         cot = _pack(cotangents, self._outputs, self.output_size, "cotangents", zero_missing=True)
@@ -448,6 +458,16 @@ def _f64(a: ArrayLike) -> np.ndarray:
     if type(a) is np.ndarray and a.dtype == np.float64 and a.flags.c_contiguous:
         return a
     return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def _plain(a: Any, max_ndim: int) -> bool:
+    """``a`` is a C-contiguous float64 numpy array of 1 to ``max_ndim`` axes."""
+    return (
+        type(a) is np.ndarray
+        and a.dtype == np.float64
+        and 0 < a.ndim <= max_ndim
+        and a.flags.c_contiguous
+    )
 
 
 def _vec(a: ArrayLike) -> np.ndarray:
