@@ -710,34 +710,54 @@ class Policy:
 
     @property
     def obs_dim(self) -> int:
+        """Numbers per observation the policy reads."""
         return self._p.obs_dim
 
     @property
-    def num_actions(self) -> int:
-        return self._p.num_actions
+    def discrete(self) -> bool:
+        """The action space is Discrete (actions are indices; :meth:`logits` are logits)."""
+        return self._p.discrete
+
+    @property
+    def output_len(self) -> int:
+        """Policy outputs per observation: the logits, or a Gaussian policy's means."""
+        return self._p.output_len
+
+    @property
+    def action_len(self) -> int:
+        """Numbers per action (1 for a discrete action)."""
+        return self._p.action_len
 
     def _obs(self, obs: ArrayLike) -> Tuple[np.ndarray, Tuple[int, ...]]:
-        o = np.ascontiguousarray(obs, dtype=np.float64)
+        o = _f64(obs)
         lead = o.shape[:-1]
-        return o.reshape(-1, self.obs_dim), lead
+        return o.reshape(math.prod(lead), self.obs_dim), lead
 
     def logits(self, obs: ArrayLike) -> np.ndarray:
-        """Action logits ``(..., A)`` for observations ``(..., obs_dim)``."""
+        """Policy outputs ``(..., output_len)`` for observations ``(..., obs_dim)``."""
         o, lead = self._obs(obs)
-        return self._p.logits(o).reshape(lead + (self.num_actions,))
+        return self._p.logits(o).reshape(lead + (self.output_len,))
 
     def probs(self, obs: ArrayLike) -> np.ndarray:
-        """Action probabilities ``softmax(logits)``."""
+        """Action probabilities ``softmax(logits)`` of a discrete policy."""
+        if not self.discrete:
+            raise ValueError("probs: the policy's actions are continuous")
         z = self.logits(obs)
         e = np.exp(z - z.max(axis=-1, keepdims=True))
         return e / e.sum(axis=-1, keepdims=True)
 
     def act(self, obs: ArrayLike, greedy: bool = False) -> Union[int, np.ndarray]:
-        """An action for one observation (an int), or actions ``(...)`` for a batch: the most
-        probable with ``greedy``, else sampled with the policy's seeded generator."""
+        """The action for one observation, or actions for a batch ``(..., obs_dim)``: the
+        distribution's mode with ``greedy`` (the most probable action, a Gaussian's mean),
+        else a sample drawn with the policy's seeded generator, one row after another.
+        Discrete actions are ints (``(...)`` int64 for a batch); continuous ones float arrays
+        ``(..., action_len)``."""
         o, lead = self._obs(obs)
         a = self._p.act(o, bool(greedy))
-        return int(a[0]) if lead == () else a.reshape(lead)
+        if self.discrete:
+            a = a[:, 0].astype(np.int64)
+            return int(a[0]) if lead == () else a.reshape(lead)
+        return a.reshape(lead + (self.action_len,))
 
     def evaluate(self, episodes: int = 10, *, greedy: bool = False, seed: int = 12345) -> np.ndarray:
         """``cvc eval``: the returns of ``episodes`` episodes on fresh resets seeded by ``seed``."""

@@ -240,7 +240,7 @@ impl Compiled {
         py: Python<'py>,
         seed: u64,
     ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-        let v = cvc::exec::cli::init_params(&self.program, seed);
+        let v = cvc::ir::params::init_params(&self.program, seed);
         let n = v.len();
         owned(py, v, &[n])
     }
@@ -251,7 +251,7 @@ impl Compiled {
         py: Python<'py>,
         text: &str,
     ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-        let v = cvc::exec::cli::params_from_json(&self.program, text)
+        let v = cvc::ir::params::params_from_json(&self.program, text)
             .map_err(|e| CircuitError::new_err(e.to_string()))?;
         let n = v.len();
         owned(py, v, &[n])

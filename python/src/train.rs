@@ -4,13 +4,16 @@
 
 use crate::arrays::{flat, owned};
 use crate::{CircuitError, TrainError};
+use cvc::rl::actor::build_actor;
 use cvc::rl::config::Config;
-use cvc::rl::policy::{argmax, sample_categorical, softmax, PolicyModel};
-use cvc::rl::seed::u64_to_unit;
+use cvc::rl::dist::ActionDist;
+use cvc::rl::env::Space;
+use cvc::rl::policy::PolicyModel;
 use cvc::rl::train::{self as trainer, Progress};
+use cvc::rl::vec_env::VecEnv;
 use numpy::{PyArrayDyn, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::prelude::*;
-use rand_chacha::rand_core::{Rng, SeedableRng};
+use rand_chacha::rand_core::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -171,15 +174,24 @@ pub fn train(
     serde_json::to_string(&summary).map_err(train_err)
 }
 
-/// The actor of a training checkpoint, rebuilt as `cvc eval` rebuilds it.
+/// The actor of a checkpoint with its action distribution, rebuilt as `cvc eval` rebuilds it.
 #[pyclass(module = "cvc._cvc", frozen)]
 pub struct NativePolicy {
-    inner: Mutex<(Box<dyn PolicyModel>, ChaCha8Rng)>,
+    inner: Mutex<Actor>,
     config: String,
     episode: usize,
     obs_dim: usize,
-    num_actions: usize,
+    output_len: usize,
+    action_len: usize,
+    discrete: bool,
     path: PathBuf,
+}
+
+/// The policy model, its distribution head and the generator actions are sampled with.
+struct Actor {
+    model: Box<dyn PolicyModel>,
+    dist: Box<dyn ActionDist>,
+    rng: ChaCha8Rng,
 }
 
 #[pymethods]
@@ -190,29 +202,40 @@ impl NativePolicy {
     fn new(py: Python<'_>, checkpoint: PathBuf, seed: u64) -> PyResult<Self> {
         let built = py.detach(|| -> Result<_, String> {
             let st = cvc::rl::checkpoint::load(&checkpoint).map_err(|e| e.to_string())?;
-            let cfg = st.config.clone();
-            let env = trainer::build_env(&cfg, seed).map_err(|e| e.to_string())?;
-            let (od, na) = (env.obs_dim(), env.num_actions());
+            let mut cfg = st.config.clone();
+            cfg.normalize();
+            let envs = VecEnv::new(&cfg, seed, 1).map_err(|e| e.to_string())?;
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
-            let mut actor =
-                trainer::build_policy(&cfg, od, na, &mut rng).map_err(|e| e.to_string())?;
-            if st.actor_params.len() != actor.num_params() {
+            let (mut model, mut dist) =
+                build_actor(&cfg, envs.spec(), envs.view(), &mut rng).map_err(|e| e.to_string())?;
+            if st.actor_params.len() != model.num_params()
+                || st.dist_params.len() != dist.params().len()
+            {
                 return Err(format!(
                     "{}: parameter count does not match its policy",
                     checkpoint.display()
                 ));
             }
-            actor.set_params(&st.actor_params);
-            Ok((actor, rng, cfg, st.episode, od, na))
+            model.set_params(&st.actor_params);
+            dist.set_params(&st.dist_params);
+            let discrete = matches!(envs.spec().action, Space::Discrete(_));
+            Ok((
+                Actor { model, dist, rng },
+                cfg,
+                st.episode,
+                envs.obs_dim(),
+                discrete,
+            ))
         });
-        let (actor, rng, cfg, episode, obs_dim, num_actions) =
-            built.map_err(TrainError::new_err)?;
+        let (actor, cfg, episode, obs_dim, discrete) = built.map_err(TrainError::new_err)?;
         Ok(NativePolicy {
-            inner: Mutex::new((actor, rng)),
+            output_len: actor.dist.input_len(),
+            action_len: actor.dist.action_len(),
+            inner: Mutex::new(actor),
             config: config_json(&cfg)?,
             episode,
             obs_dim,
-            num_actions,
+            discrete,
             path: checkpoint,
         })
     }
@@ -231,81 +254,90 @@ impl NativePolicy {
     fn obs_dim(&self) -> usize {
         self.obs_dim
     }
+    /// Policy outputs per state (logits, or a Gaussian's means).
     #[getter]
-    fn num_actions(&self) -> usize {
-        self.num_actions
+    fn output_len(&self) -> usize {
+        self.output_len
+    }
+    /// Numbers per action (1 for a discrete action's index).
+    #[getter]
+    fn action_len(&self) -> usize {
+        self.action_len
+    }
+    /// The action space is Discrete.
+    #[getter]
+    fn discrete(&self) -> bool {
+        self.discrete
     }
     #[getter]
     fn path(&self) -> PathBuf {
         self.path.clone()
     }
 
-    /// Logits `(B, A)` for observations `(B, obs_dim)`.
+    /// Policy outputs `(B, output_len)` for observations `(B, obs_dim)`.
     fn logits<'py>(
         &self,
         py: Python<'py>,
         obs: PyReadonlyArrayDyn<'py, f64>,
     ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-        let (b, z) = self.map_obs(py, &obs, |_, z, _| z)?;
-        owned(py, z, &[b, self.num_actions])
+        let b = self.rows(&obs)?;
+        let (od, no) = (self.obs_dim, self.output_len);
+        let x = flat(&obs);
+        let x = &*x;
+        let z = py.detach(|| {
+            let mut g = self.inner.lock().unwrap_or_else(|p| p.into_inner());
+            let mut z = vec![0.0; b * no];
+            for k in 0..b {
+                g.model
+                    .logits(&x[k * od..(k + 1) * od], &mut z[k * no..(k + 1) * no]);
+            }
+            z
+        });
+        owned(py, z, &[b, no])
     }
 
-    /// Actions `(B,)`: the most probable (`greedy`) or sampled from the softmax with the
-    /// policy's generator, one draw per row (the draws `cvc eval` makes).
+    /// Actions `(B, action_len)`: the distribution's mode (`greedy`) or a sample drawn with
+    /// the policy's generator, one per row in order (the draws `cvc eval` makes).
     fn act<'py>(
         &self,
         py: Python<'py>,
         obs: PyReadonlyArrayDyn<'py, f64>,
         greedy: bool,
-    ) -> PyResult<Bound<'py, PyArrayDyn<i64>>> {
-        let na = self.num_actions;
-        let (b, z) = self.map_obs(py, &obs, |rng, z, probs| {
-            let mut acts = Vec::with_capacity(z.len() / na.max(1));
-            for row in z.chunks_exact(na) {
-                softmax(row, probs);
-                let a = if greedy {
-                    argmax(probs)
+    ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        let b = self.rows(&obs)?;
+        let (od, no, na) = (self.obs_dim, self.output_len, self.action_len);
+        let x = flat(&obs);
+        let x = &*x;
+        let acts = py.detach(|| {
+            let mut g = self.inner.lock().unwrap_or_else(|p| p.into_inner());
+            let Actor { model, dist, rng } = &mut *g;
+            let mut z = vec![0.0; no];
+            let mut acts = vec![0.0; b * na];
+            for k in 0..b {
+                model.logits(&x[k * od..(k + 1) * od], &mut z);
+                dist.set_input(&z);
+                let a = &mut acts[k * na..(k + 1) * na];
+                if greedy {
+                    dist.mode(a);
                 } else {
-                    sample_categorical(probs, u64_to_unit(rng.next_u64()))
-                };
-                acts.push(a as f64);
+                    dist.sample(rng, a);
+                }
             }
             acts
-        })?;
-        owned(py, z.into_iter().map(|a| a as i64).collect(), &[b])
+        });
+        owned(py, acts, &[b, na])
     }
 }
 
 impl NativePolicy {
-    /// Logits of every row, then `post(rng, logits, probs scratch)`.
-    fn map_obs<'py>(
-        &self,
-        py: Python<'py>,
-        obs: &PyReadonlyArrayDyn<'py, f64>,
-        post: impl FnOnce(&mut ChaCha8Rng, Vec<f64>, &mut [f64]) -> Vec<f64> + Send,
-    ) -> PyResult<(usize, Vec<f64>)> {
-        let (od, na) = (self.obs_dim, self.num_actions);
-        let b = match obs.shape() {
-            [b, n] if *n == od => *b,
-            s => {
-                return Err(CircuitError::new_err(format!(
-                    "observations: expected shape (batch, {od}), got {s:?}"
-                )))
-            }
-        };
-        let x = flat(obs);
-        let x = &*x;
-        let out = py.detach(|| {
-            let mut g = self.inner.lock().unwrap_or_else(|p| p.into_inner());
-            let (actor, rng) = &mut *g;
-            let mut z = vec![0.0; b * na];
-            for (row, o) in x.chunks_exact(od.max(1)).zip(z.chunks_exact_mut(na)) {
-                actor.logits(row, o);
-            }
-            let mut probs = vec![0.0; na];
-            post(rng, z, &mut probs)
-        });
-        Ok((b, out))
+    fn rows(&self, obs: &PyReadonlyArrayDyn<'_, f64>) -> PyResult<usize> {
+        match obs.shape() {
+            [b, n] if *n == self.obs_dim => Ok(*b),
+            s => Err(CircuitError::new_err(format!(
+                "observations: expected shape (batch, {}), got {s:?}",
+                self.obs_dim
+            ))),
+        }
     }
 }
 

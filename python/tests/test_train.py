@@ -51,8 +51,8 @@ def test_circuit_object_and_mlp(cli, circuits, tmp_path):
     cvc.train(c, out=tmp_path / "py", agents=1, episodes=3, seed=2)
     cli("train", circuits / "cartpole_single.cv", "--cutoff", 8, "--agents", 1, "--episodes", 3, "--seed", 2, "--out", tmp_path / "cli", "--no-progress")
     assert rows(tmp_path / "py") == rows(tmp_path / "cli")
-    cvc.train(policy="mlp:8", env="cartpole", out=tmp_path / "mlp", agents=1, episodes=3, seed=2)
-    cli("train", "--policy", "mlp:8", "--agents", 1, "--episodes", 3, "--seed", 2, "--out", tmp_path / "mlp-cli", "--no-progress")
+    cvc.train(policy="mlp:8", env="CartPole-v0", out=tmp_path / "mlp", agents=1, episodes=3, seed=2)
+    cli("train", "--policy", "mlp:8", "--env", "CartPole-v0", "--agents", 1, "--episodes", 3, "--seed", 2, "--out", tmp_path / "mlp-cli", "--no-progress")
     assert rows(tmp_path / "mlp") == rows(tmp_path / "mlp-cli")
 
 
@@ -115,7 +115,7 @@ def test_load_run_and_policy(cli, reference):
     np.testing.assert_array_equal(e["return"], e["length"].astype(float))
     assert np.isfinite(e["policy_loss"]).all()
     p = cvc.Policy.load(r.checkpoint(1))
-    assert (p.obs_dim, p.num_actions, p.episode) == (2, 2, 6)
+    assert (p.obs_dim, p.output_len, p.action_len, p.discrete, p.episode) == (2, 2, 1, True, 6)
     obs = np.array([[0.01, 0.2], [-0.05, -0.4]])
     probs = p.probs(obs)
     np.testing.assert_allclose(probs.sum(-1), 1.0)
