@@ -52,7 +52,8 @@ class Compiled:
     def forward(
         self, inputs: F64, params: F64, stats: bool = False, shots: Optional[int] = None, shot_seed: int = 0
     ) -> Tuple[F64, Optional[F64], Optional[F64]]:
-        """Outputs `(B, O)`; with `stats` per-mode `(B, M, 5)` and norms `(B,)`."""
+        """Outputs `(B, O)` (or `(O,)` for one row `(I,)`); with `stats` per-mode
+        `(B, M, 5)` and norms `(B,)`."""
     def jacobian(self, inputs: F64, params: F64, wrt_inputs: bool = False) -> Tuple[F64, F64, Optional[F64]]:
         """Outputs `(B, O)`, `d out/d params` `(B, O, P)`, `d out/d inputs` `(B, O, I)`."""
     def vjp(
@@ -61,6 +62,8 @@ class Compiled:
         """Outputs `(B, O)`, summed parameter gradient `(P,)`, input gradients `(B, I)`."""
     def state(self, inputs: F64, params: F64) -> npt.NDArray[np.complex128]:
         """Final states `(B, D)`."""
+    def bench_native(self, kind: str, inputs: F64, params: F64, reps: int) -> float:
+        """Seconds per call of the Rust work of `forward` (`"forward"`) or `vjp` (`"vjp"`)."""
 
 def check(
     *,
