@@ -74,6 +74,12 @@ pub trait Progress: Sync {
     fn start(&self, _agent: usize, _done: usize, _total: usize) {}
     fn episode(&self, _agent: usize, _episode: usize, _ma20: f64, _eps_per_s: f64) {}
     fn finish(&self, _agent: usize) {}
+    /// Polled before every round of episodes: `true` asks every agent to checkpoint where it
+    /// is and stop (the run then ends with `TrainError::Interrupted` and `resume` continues
+    /// it exactly).
+    fn stop_requested(&self) -> bool {
+        false
+    }
 }
 
 /// Reports nothing.
@@ -575,6 +581,11 @@ fn run_agent(
     };
     while a.episode < cfg.episodes {
         if opts.interrupt_after == Some(a.episode) {
+            return Err(TrainError::Interrupted(a.episode));
+        }
+        if progress.stop_requested() {
+            let (cpu_s, wall_s) = elapsed(&a);
+            checkpoint::save(&ckpt, &a.snapshot(cfg, cpu_s, wall_s))?;
             return Err(TrainError::Interrupted(a.episode));
         }
         let m = a.envs.len().min(cfg.episodes - a.episode);
