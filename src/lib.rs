@@ -9,6 +9,7 @@ pub mod diag;
 pub mod driver;
 pub mod exec;
 pub mod ir;
+pub mod lsp;
 pub mod report;
 pub mod rl;
 pub mod sema;

@@ -1,6 +1,7 @@
 //! Syntax: tokens (logos), the parser (chumsky) and the AST.
 
 pub mod ast;
+pub mod format;
 pub mod parser;
 pub mod token;
 
