@@ -9,7 +9,7 @@ pub mod text;
 
 use analysis::Analysis;
 use features::Doc;
-use lsp_server::{Connection, Message, Notification, Request, RequestId, Response};
+use lsp_server::{Connection, Message, Notification, Request, Response};
 use lsp_types as lt;
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -309,7 +309,3 @@ fn publish(uri: lt::Uri, diagnostics: Vec<lt::Diagnostic>, version: Option<i32>)
     )
 }
 
-/// A request id from a number (for in-process clients: tests and benches).
-pub fn request_id(n: i32) -> RequestId {
-    RequestId::from(n)
-}
