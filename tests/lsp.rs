@@ -450,3 +450,27 @@ fn an_error_in_an_included_file_is_shown_on_the_include_line() {
     assert!(c.child.wait().expect("wait").success());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn the_editor_grammar_knows_every_gate_of_the_table() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("editors/vscode/syntaxes/cv.tmLanguage.json");
+    let grammar: Value =
+        serde_json::from_str(&std::fs::read_to_string(path).expect("grammar")).expect("json");
+    let patterns = grammar["repository"]["expression"]["patterns"]
+        .as_array()
+        .expect("patterns");
+    let gates = patterns
+        .iter()
+        .find(|p| p["name"] == "support.function.gate.cv")
+        .and_then(|p| p["match"].as_str())
+        .expect("gate pattern");
+    let inner = gates
+        .strip_prefix("\\b(")
+        .and_then(|s| s.strip_suffix(")\\b"))
+        .expect("\\b(...)\\b");
+    let mut listed: Vec<&str> = inner.split('|').collect();
+    listed.sort();
+    let mut table: Vec<&str> = cvc::sema::gates::all_names().collect();
+    table.sort();
+    assert_eq!(listed, table);
+}

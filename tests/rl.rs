@@ -4,11 +4,12 @@
 use cvc::rl::adam::Adam;
 use cvc::rl::checkpoint;
 use cvc::rl::config::{Config, Filter};
-use cvc::rl::env::{CartPole, Env, ObsMode};
+use cvc::rl::dist::Categorical;
+use cvc::rl::env::{Action, CartPole, Env, TimeLimit};
 use cvc::rl::log::{self, CSV_HEADER};
 use cvc::rl::mlp::{Mlp, MlpPolicy};
 use cvc::rl::policy::{kl_categorical, log_softmax, PolicyModel};
-use cvc::rl::ppo::{self, Buffer, PpoParams, Scratch};
+use cvc::rl::ppo::{self, Buffer, Models, PpoParams, Scratch};
 use cvc::rl::seed::{Pcg64, SeedSequence};
 use cvc::rl::train::{self, NoProgress, RunOptions, TrainError};
 use rand_chacha::rand_core::SeedableRng;
@@ -38,39 +39,41 @@ fn cartpole_matches_every_gymnasium_trajectory_bit_for_bit() {
         let id = d["id"].as_str().expect("id");
         let horizon = d["max_episode_steps"].as_u64().expect("horizon") as usize;
         let init: Vec<f64> = f64s(&d["init_state"]);
-        let mut env = CartPole::new(0, horizon, ObsMode::Full);
+        let limited = |seed| TimeLimit::new(CartPole::v1(seed), Some(horizon)).expect("limit");
+        let mut env = limited(0);
         let mut obs = vec![0.0; 4];
         if let Some(seed) = d["reset_seed"].as_u64() {
-            env = CartPole::new(seed, horizon, ObsMode::Full);
-            env.reset(&mut obs);
+            env = limited(seed);
+            env.reset(&mut obs).expect("reset");
             for k in 0..4 {
                 assert_eq!(
-                    env.state[k].to_bits(),
+                    env.inner().state[k].to_bits(),
                     init[k].to_bits(),
                     "{id}: seeded reset state[{k}]"
                 );
             }
         } else {
-            env.set_state([init[0], init[1], init[2], init[3]]);
+            env.inner_mut()
+                .set_state([init[0], init[1], init[2], init[3]]);
         }
         let init_obs = f64s(&d["init_obs"]);
         for k in 0..4 {
-            assert_eq!(env.full_obs_f32()[k], init_obs[k] as f32, "{id}: init obs");
+            assert_eq!(
+                env.inner().full_obs_f32()[k],
+                init_obs[k] as f32,
+                "{id}: init obs"
+            );
         }
         let actions = d["actions"].as_array().expect("actions");
         let steps = d["steps"].as_u64().expect("steps") as usize;
-        let mut restricted = CartPole::new(0, horizon, ObsMode::Restricted);
-        restricted.set_state(env.state);
-        let mut robs = vec![0.0; 2];
         for t in 0..steps {
             let a = actions[t].as_u64().expect("action") as usize;
-            let s = env.step(a, &mut obs);
-            let rs = restricted.step(a, &mut robs);
+            let s = env.step(Action::Discrete(a), &mut obs).expect("step");
             let want_state = f64s(&d["state"][t]);
             let want_obs = f64s(&d["obs"][t]);
             for k in 0..4 {
                 assert_eq!(
-                    env.state[k].to_bits(),
+                    env.inner().state[k].to_bits(),
                     want_state[k].to_bits(),
                     "{id} t={t} state[{k}]"
                 );
@@ -81,7 +84,6 @@ fn cartpole_matches_every_gymnasium_trajectory_bit_for_bit() {
                     "{id} t={t} obs[{k}] is an f32"
                 );
             }
-            assert_eq!(robs, vec![obs[2], obs[3]], "{id} t={t} restricted obs");
             assert_eq!(
                 s.reward,
                 d["rewards"][t].as_f64().expect("r"),
@@ -97,7 +99,6 @@ fn cartpole_matches_every_gymnasium_trajectory_bit_for_bit() {
                 d["truncated"][t].as_bool().expect("trunc"),
                 "{id} t={t} truncated"
             );
-            assert_eq!(s, rs, "{id} t={t} restricted flags");
             let last = t + 1 == steps;
             if !last {
                 assert!(
@@ -145,13 +146,13 @@ fn seedsequence_pcg64_and_resets_match_numpy() {
             let want: u64 = w.as_str().expect("s").parse().expect("u64");
             assert_eq!(g2.next_u64(), want, "seed {seed}: raw output {i}");
         }
-        let mut env = CartPole::new(seed, 200, ObsMode::Full);
+        let mut env = CartPole::v0(seed);
         let mut obs = vec![0.0; 4];
         for (key_s, key_o) in [
             ("reset_state", "reset_obs"),
             ("second_reset_state", "second_reset_obs"),
         ] {
-            env.reset(&mut obs);
+            env.reset(&mut obs).expect("reset");
             let ws = f64s(&s[key_s]);
             let wo = f64s(&s[key_o]);
             for k in 0..4 {
@@ -259,6 +260,24 @@ fn params() -> PpoParams {
     }
 }
 
+/// PPO's per-sample objective with the categorical distribution over logits `z`; `lp` gets
+/// `log softmax(z)`, `dj` the gradient with respect to `z`.
+#[allow(clippy::too_many_arguments)]
+fn cat_objective(
+    z: &[f64],
+    action: usize,
+    old: &[f64],
+    adv: f64,
+    p: &PpoParams,
+    lp: &mut [f64],
+    dj: &mut [f64],
+) -> ppo::SampleTerms {
+    let mut dist = Categorical::new(z.len());
+    let t = ppo::sample_objective(&mut dist, z, &[action as f64], old, adv, p, dj, &mut []);
+    lp.copy_from_slice(dist.log_probs());
+    t
+}
+
 #[test]
 fn ppo_sample_objective_matches_hand_values() {
     // z = (0.3, -0.2), old logits (0.1, 0), a = 0, A = 1.5: values from an independent
@@ -267,7 +286,7 @@ fn ppo_sample_objective_matches_hand_values() {
     let mut old = [0.0; 2];
     log_softmax(&[0.1, 0.0], &mut old);
     let (mut lp, mut dj) = ([0.0; 2], [0.0; 2]);
-    let t = ppo::sample_objective(&[0.3, -0.2], 0, &old, 1.5, &p, &mut lp, &mut dj);
+    let t = cat_objective(&[0.3, -0.2], 0, &old, 1.5, &p, &mut lp, &mut dj);
     assert!((t.ratio - 1.1856838252789308).abs() < 1e-14);
     assert!(
         (t.surrogate - 1.7785257379183963).abs() < 1e-14,
@@ -294,12 +313,12 @@ fn ppo_clipped_branch_has_no_surrogate_gradient() {
     // choose z so that log p_0 - log q_0 = 0.5 exactly is not needed: just large ratio
     z[0] = 1.5;
     let (mut lp, mut dj) = ([0.0; 2], [0.0; 2]);
-    let t = ppo::sample_objective(&z, 0, &old, 2.0, &p, &mut lp, &mut dj);
+    let t = cat_objective(&z, 0, &old, 2.0, &p, &mut lp, &mut dj);
     assert!(t.ratio > 1.2 && t.clipped);
     assert!((t.surrogate - 1.2 * 2.0).abs() < 1e-15);
     assert_eq!(dj, [0.0, 0.0]);
     // Negative advantage with large ratio: the unclipped term is the minimum -> gradient flows.
-    let t = ppo::sample_objective(&z, 0, &old, -2.0, &p, &mut lp, &mut dj);
+    let t = cat_objective(&z, 0, &old, -2.0, &p, &mut lp, &mut dj);
     assert!((t.surrogate - t.ratio * -2.0).abs() < 1e-15);
     assert!(dj[0] < 0.0);
 }
@@ -316,14 +335,14 @@ fn ppo_objective_gradient_matches_finite_differences() {
         let mut old = [0.0; 3];
         log_softmax(&oldz, &mut old);
         let (mut lp, mut dj) = ([0.0; 3], [0.0; 3]);
-        let t0 = ppo::sample_objective(&z, a, &old, adv, &p, &mut lp, &mut dj);
+        let t0 = cat_objective(&z, a, &old, adv, &p, &mut lp, &mut dj);
         assert!(
             (t0.ratio - 1.0).abs() < 0.19,
             "keep away from the clip kink"
         );
         let j = |zz: &[f64; 3]| {
             let (mut l, mut d) = ([0.0; 3], [0.0; 3]);
-            let t = ppo::sample_objective(zz, a, &old, adv, &p, &mut l, &mut d);
+            let t = cat_objective(zz, a, &old, adv, &p, &mut l, &mut d);
             t.surrogate - p.beta * t.kl + p.c2 * t.entropy
         };
         for k in 0..3 {
@@ -351,10 +370,12 @@ fn gae_bootstraps_on_truncation_not_termination() {
         &vn,
         &[false, false, true],
         &ends,
+        &[],
         0.99,
         0.95,
         &mut adv,
         &mut ret,
+        &mut Vec::new(),
     );
     let want = [2.3588066749999994, 1.5553499999999998, 0.7];
     for k in 0..3 {
@@ -367,10 +388,12 @@ fn gae_bootstraps_on_truncation_not_termination() {
         &vn,
         &[false; 3],
         &ends,
+        &[],
         0.99,
         0.95,
         &mut adv,
         &mut ret,
+        &mut Vec::new(),
     );
     let want = [2.5339456444999997, 1.7415689999999997, 0.8979999999999999];
     for k in 0..3 {
@@ -384,10 +407,12 @@ fn gae_bootstraps_on_truncation_not_termination() {
         &vn,
         &[true, false, false],
         &[true, false, true],
+        &[],
         0.99,
         0.95,
         &mut adv2,
         &mut ret,
+        &mut Vec::new(),
     );
     assert!((adv2[0] - (1.0 - 0.5)).abs() < 1e-15);
     assert!((adv2[2] - want[2]).abs() < 1e-14);
@@ -453,13 +478,14 @@ fn non_finite_gradient_skips_update() {
     let c0 = critic.params().to_vec();
     let mut ao = Adam::new(1, 0.01, 0.9, 0.999, 1e-8);
     let mut co = Adam::new(c0.len(), 0.01, 0.9, 0.999, 1e-8);
-    let mut buf = Buffer::new(2, 2, 16);
+    let mut buf = Buffer::new(2, 1, 2, 16);
     let mut lp = [0.0; 2];
     log_softmax(&[0.0, 0.0], &mut lp);
     for t in 0..10 {
         buf.push(
+            0,
             &[0.1 * t as f64, 0.0],
-            t % 2,
+            &[(t % 2) as f64],
             &lp,
             1.0,
             &[0.0, 0.0],
@@ -468,10 +494,13 @@ fn non_finite_gradient_skips_update() {
         );
     }
     let s = ppo::update(
-        &mut actor,
-        &mut critic,
-        &mut ao,
-        &mut co,
+        Models {
+            actor: &mut actor,
+            dist: &mut Categorical::new(2),
+            critic: &mut critic,
+            actor_opt: &mut ao,
+            critic_opt: &mut co,
+        },
         &buf,
         &params(),
         &mut rng,
@@ -500,14 +529,17 @@ fn update_with_mlp_improves_chosen_action_probability() {
     actor.logits(&obs, &mut z);
     let mut lp = [0.0; 2];
     log_softmax(&z, &mut lp);
-    let mut buf = Buffer::new(2, 2, 4);
-    buf.push(&obs, 1, &lp, 10.0, &obs, true, true);
-    buf.push(&obs, 0, &lp, 0.0, &obs, true, true);
+    let mut buf = Buffer::new(2, 1, 2, 4);
+    buf.push(0, &obs, &[1.0], &lp, 10.0, &obs, true, true);
+    buf.push(0, &obs, &[0.0], &lp, 0.0, &obs, true, true);
     let s = ppo::update(
-        &mut actor,
-        &mut critic,
-        &mut ao,
-        &mut co,
+        Models {
+            actor: &mut actor,
+            dist: &mut Categorical::new(2),
+            critic: &mut critic,
+            actor_opt: &mut ao,
+            critic_opt: &mut co,
+        },
         &buf,
         &params(),
         &mut rng,
@@ -613,16 +645,21 @@ fn seeded_run_is_repeatable_and_independent_of_jobs() {
         "agents",
         "episodes",
         "seed",
+        "env",
+        "reward_threshold",
         "agents_summary",
     ] {
         assert!(summary.get(key).is_some(), "summary.json lacks {key}");
     }
+    // The threshold is the spec's: gymnasium registers CartPole-v0 as solved at 195.
+    assert_eq!(summary["env"], "CartPole-v0");
+    assert_eq!(summary["reward_threshold"], 195.0);
     let first = &summary["agents_summary"][0];
     for key in [
         "agent",
         "seed",
         "final_ma20",
-        "first_ma_195",
+        "first_ma_threshold",
         "cpu_s",
         "wall_s",
         "skipped_updates",
@@ -809,22 +846,50 @@ fn config_toml_roundtrip_defaults_and_unknown_keys() {
     );
     assert_eq!(
         (d.minibatch, d.gamma, d.lam, d.alpha, d.horizon),
-        (8, 0.99, 0.95, 0.075, 200)
+        (8, 0.99, 0.95, 0.075, 0)
     );
     assert_eq!(
-        (d.memory_size, d.epochs, d.critic_hidden, d.obs),
-        (10_000, 4, 32, ObsMode::Restricted)
+        (d.memory_size, d.epochs, d.critic_hidden, d.num_envs),
+        (10_000, 4, 32, 1)
+    );
+    // The default is the paper's task: CartPole-v0 (its own 200-step limit) seeing 2,3.
+    assert_eq!(
+        (d.env.as_str(), d.obs_components(4, false)),
+        ("CartPole-v0", Ok(Some(vec![2, 3])))
     );
     let c = Config::from_toml_str(&d.to_toml().expect("toml")).expect("parse");
     assert_eq!(c, d);
+    // An older run's settings map to the current form: `cartpole` at 500 steps is v1.
     let c = Config::from_toml_str(
-        "policy = \"mlp:8\"\nhorizon = 500\nobs = \"full\"\nfilter = \"paper\"\n",
+        "policy = \"mlp:8\"\nenv = \"cartpole\"\nhorizon = 500\nobs = \"full\"\nfilter = \"paper\"\n",
     )
     .expect("parse");
     assert_eq!(
-        (c.horizon, c.obs, c.filter, c.beta),
-        (500, ObsMode::Full, Filter::Paper, 0.1)
+        (c.env.as_str(), c.horizon, c.obs.as_str(), c.filter, c.beta),
+        ("CartPole-v1", 500, "all", Filter::Paper, 0.1)
     );
+    let c = Config::from_toml_str("env = \"cartpole\"\nhorizon = 200\nobs = \"restricted\"\n")
+        .expect("parse");
+    assert_eq!((c.env.as_str(), c.obs.as_str()), ("CartPole-v0", "2,3"));
+    // Another environment sees all of its observation unless told otherwise.
+    let c = Config {
+        env: "Acrobot-v1".into(),
+        ..Config::default()
+    };
+    assert_eq!(c.obs_components(6, false), Ok(None));
+    let c = Config {
+        obs: "1,7".into(),
+        ..c
+    };
+    let e = c.obs_components(6, false).expect_err("component 7");
+    assert!(e.contains("component 7 does not exist"), "{e}");
+    assert!(Config {
+        filter: Filter::Paper,
+        ..c.clone()
+    }
+    .validate()
+    .expect_err("paper filter off CartPole")
+    .contains("paper"));
     assert!(Config::from_toml_str("betta = 0.2").is_err());
     assert!(Config {
         minibatch: 0,
@@ -932,8 +997,13 @@ fn summary_statistics_and_paper_filter() {
     r.extend(vec![200.0; 30]);
     // Window ending at episode k (1-based) has (k - 19) values of 200 among 20.
     // mean >= 195 needs >= 19.47 -> 20 values of 200 -> first at episode 39.
-    assert_eq!(log::first_ma_195(&r), Some(39));
-    assert_eq!(log::first_ma_195(&[200.0; 19]), None);
+    assert_eq!(log::first_ma_at_least(&r, 195.0), Some(39));
+    assert_eq!(log::first_ma_at_least(&[200.0; 19], 195.0), None);
+    // A negative threshold (Acrobot's -100): the first window averaging at least it.
+    let mut neg = vec![-500.0; 20];
+    neg.extend(vec![-80.0; 40]);
+    // Window ending at 1-based k holds (k - 20) values of -80: mean >= -100 needs 20 of them.
+    assert_eq!(log::first_ma_at_least(&neg, -100.0), Some(40));
     let ma = log::moving_average(&[1.0, 2.0, 3.0, 4.0], 2);
     assert_eq!(ma, vec![1.0, 1.5, 2.5, 3.5]);
     let mut good = vec![20.0; 600];
@@ -1019,9 +1089,26 @@ fn killed_process_resumes_to_the_same_results() {
     while !first.exists() && child.try_wait().expect("wait").is_none() {
         std::thread::sleep(std::time::Duration::from_millis(2));
     }
-    let _ = child.kill();
-    let _ = child.wait();
+    // The kill must land mid-run, or the resume below would have nothing to continue.
+    assert!(
+        child.try_wait().expect("wait").is_none(),
+        "cvc train exited before its first checkpoint, so it could not be killed mid-run"
+    );
+    child.kill().expect("kill cvc train");
+    let status = child.wait().expect("wait");
+    assert!(
+        !status.success(),
+        "the killed run exited normally: {status}"
+    );
+    assert!(
+        !killed.join("summary.json").exists(),
+        "the killed run wrote summary.json, so it had finished"
+    );
     let rows_at_kill = csv_rows(&killed, 0).len();
+    assert!(
+        rows_at_kill < 300 || csv_rows(&killed, 1).len() < 300,
+        "both agents had written all 300 episodes when killed"
+    );
     let st = Command::new(exe)
         .args(["train", "--resume", &out, "--no-progress"])
         .stdout(Stdio::null())

@@ -7,7 +7,6 @@
 use crate::driver::{check_source, Checked, Options};
 use crate::source::{FileId, Span};
 use crate::syntax::ast::{DeclValue, Expr, ExprKind, File, LoopIter, OpArg, Stmt, StmtKind};
-use crate::syntax::parse;
 use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 
@@ -78,7 +77,7 @@ pub struct ParamElement {
 pub struct Analysis {
     pub checked: Checked,
     pub root: FileId,
-    /// Each loaded file's syntax tree (the root's from the buffer).
+    /// Each loaded file's syntax tree (the root's from the buffer), as `cvc check` parsed it.
     pub asts: HashMap<FileId, File>,
     pub symbols: Vec<Symbol>,
     /// Uses of names: (where, which symbol).
@@ -93,12 +92,9 @@ impl Analysis {
     /// Checks `text` as the file at `path` and indexes it.
     pub fn new(path: &Path, text: &str, opts: &Options) -> Analysis {
         let name = path.display().to_string();
-        let checked = check_source(&name, text, opts);
+        let mut checked = check_source(&name, text, opts);
         let root = FileId(0);
-        let mut asts = HashMap::new();
-        for (id, f) in checked.sources.files() {
-            asts.insert(id, parse(id, &f.text, checked.dialect).0);
-        }
+        let asts = std::mem::take(&mut checked.asts);
         let mut a = Analysis {
             checked,
             root,

@@ -188,7 +188,7 @@ pub fn gate_signature(spec: &gates::GateSpec) -> String {
 
 fn default_text(d: gates::DefaultValue) -> String {
     match d {
-        gates::DefaultValue::Real(x) => crate::ir::lower::format_f64(x),
+        gates::DefaultValue::Real(x) => crate::ir::print::format_f64(x),
         gates::DefaultValue::Int(i) => i.to_string(),
         gates::DefaultValue::Bool(b) => if b { "True" } else { "False" }.to_string(),
         gates::DefaultValue::Str(s) => format!("\"{s}\""),
