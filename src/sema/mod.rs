@@ -5,6 +5,7 @@
 //! lowered program are in `ir/lints.rs`.
 
 pub mod functions;
+pub mod gate_docs;
 pub mod gates;
 pub mod lints;
 pub mod suggest;
