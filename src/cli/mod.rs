@@ -5,7 +5,9 @@ pub mod bench;
 pub mod check;
 pub mod draw;
 pub mod eval;
+pub mod fmt;
 pub mod lower;
+pub mod lsp;
 pub mod report;
 pub mod run;
 pub mod train;
@@ -34,8 +36,8 @@ pub enum Command {
     Grad(run::RunArgs),
     /// Time forward, forward + gradient and a batch of forward + gradients (params from `~ init`).
     Bench(bench::BenchArgs),
-    /// Train a circuit (or a classical MLP) as the actor of PPO agents on CartPole.
-    Train(Box<cvc::rl::config::TrainArgs>),
+    /// Train a circuit (or a classical MLP) as the actor of PPO agents on a gymnasium environment.
+    Train(Box<train::TrainArgs>),
     /// Learning-curve figures and summary tables of training runs.
     Report(report::ReportArgs),
     /// Draw a circuit: quantikz-style SVG, or text for the terminal.
@@ -46,6 +48,10 @@ pub enum Command {
     Check(check::CheckArgs),
     /// Lower a circuit to the flat IR and print it.
     Lower(lower::LowerArgs),
+    /// Format circuit files in place (canonical layout; `-` formats standard input).
+    Fmt(fmt::FmtArgs),
+    /// Run the language server on standard input/output (LSP 3.17).
+    Lsp,
 }
 
 /// How a command prints its result.

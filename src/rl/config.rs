@@ -1,21 +1,27 @@
-//! Every training hyperparameter in one serde struct (defaults from design/paper.md), its TOML
-//! file form (`--config FILE.toml`), and the clap flags that override it (defaults < TOML < flags).
+//! Every training hyperparameter in one serde struct (defaults: the paper's, see
+//! docs/reproduction.md), its TOML file form (`--config FILE.toml`), and the mapping of older
+//! runs' settings to the current ones. The flags that override it live in `cvc`'s command line
+//! (defaults < TOML < flags).
 
-use super::env::ObsMode;
 use super::ppo::PpoParams;
 use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// How the paper's agent filter is applied in the summary.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Filter {
     /// Keep every agent.
     None,
     /// Drop agents whose return at episode 500 is below 100, and agents whose first-episode
-    /// return is above 100.
+    /// return is above 100 (the paper's protocol, defined for its task, CartPole-v0 only).
     Paper,
 }
+
+/// The environment of the paper's task, the default.
+pub const PAPER_ENV: &str = "CartPole-v0";
+/// The observation components the paper's agent sees: (pole angle, pole angular velocity).
+pub const PAPER_OBS: &str = "2,3";
 
 /// The fully resolved configuration of a training run (written to `RUN/config.toml`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -27,19 +33,28 @@ pub struct Config {
     pub policy: String,
     /// Circuit file for `policy = "circuit"` (empty: the embedded default circuit).
     pub circuit: String,
-    /// Output name read from the circuit (`--logits NAME`).
+    /// Output read from the circuit as the logits of a Discrete action space (`--logits NAME`).
     pub logits: String,
-    /// Environment: `cartpole`.
+    /// Output read from the circuit as the mean of a Box action space (`--mean NAME`).
+    pub mean: String,
+    /// gymnasium id of a native environment (`CartPole-v0`, `Pendulum-v1`, ...) or `gym:ID`
+    /// for any gymnasium environment through the bridge.
     pub env: String,
     /// Fock cutoff override for the circuit (0: the file's `cutoff_dim`).
     pub cutoff: usize,
     pub agents: usize,
     pub episodes: usize,
     pub seed: u64,
-    /// Episode time limit: 200 (CartPole-v0, the paper) or 500 (v1).
+    /// Episode time limit in steps (0: the environment's own, e.g. 200 for CartPole-v0).
     pub horizon: usize,
-    /// `restricted` (pole angle, angular velocity: the paper) or `full`.
-    pub obs: ObsMode,
+    /// Observation components the actor sees, as indices into the environment's observation
+    /// (`2,3`), `all`, or empty: the paper's `2,3` on CartPole-v0 and `all` elsewhere.
+    pub obs: String,
+    /// Copies of the environment per agent, stepped in lockstep (the policy is evaluated on
+    /// the batch of their observations in one call).
+    pub num_envs: usize,
+    /// Initial log standard deviation of the Gaussian policy (Box action spaces).
+    pub log_std_init: f64,
     /// Logit temperature: `Pr(a) = softmax(logits / tau)`.
     pub tau: f64,
     pub actor_lr: f64,
@@ -78,13 +93,16 @@ impl Default for Config {
             policy: "circuit".into(),
             circuit: String::new(),
             logits: "logits".into(),
-            env: "cartpole".into(),
+            mean: "mean".into(),
+            env: PAPER_ENV.into(),
             cutoff: 0,
             agents: 20,
             episodes: 1000,
             seed: 0,
-            horizon: 200,
-            obs: ObsMode::Restricted,
+            horizon: 0,
+            obs: String::new(),
+            num_envs: 1,
+            log_std_init: 0.0,
             tau: 1.0,
             actor_lr: 0.01,
             critic_lr: 0.005,
@@ -110,9 +128,70 @@ impl Default for Config {
 }
 
 impl Config {
-    /// Parse a TOML file (unknown keys are an error; missing keys take the defaults).
+    /// Parse a TOML file (unknown keys are an error; missing keys take the defaults; the
+    /// settings of older runs are mapped to the current ones, see [`Config::normalize`]).
     pub fn from_toml_str(s: &str) -> Result<Self, String> {
-        toml::from_str(s).map_err(|e| e.to_string())
+        let mut cfg: Config = toml::from_str(s).map_err(|e| e.to_string())?;
+        cfg.normalize();
+        Ok(cfg)
+    }
+
+    /// Map the settings older runs wrote to their current form, so their `config.toml` and
+    /// checkpoints keep working: `env = "cartpole"` was CartPole with the configured horizon
+    /// (CartPole-v1 at 500 steps, CartPole-v0 otherwise; the horizon stays explicit, so the
+    /// dynamics and time limit are unchanged), `obs = "restricted"` the components `2,3` and
+    /// `obs = "full"` all four.
+    pub fn normalize(&mut self) {
+        if self.env == "cartpole" {
+            self.env = if self.horizon == 500 {
+                "CartPole-v1".into()
+            } else {
+                PAPER_ENV.into()
+            };
+        }
+        match self.obs.as_str() {
+            "restricted" => self.obs = PAPER_OBS.into(),
+            "full" => self.obs = "all".into(),
+            _ => {}
+        }
+    }
+
+    /// The observation components the actor sees, as indices into an observation of
+    /// `obs_len` values (`None`: all of them, in order). `discrete` says the observation
+    /// space is Discrete (fed one-hot; no components to select).
+    pub fn obs_components(
+        &self,
+        obs_len: usize,
+        discrete: bool,
+    ) -> Result<Option<Vec<usize>>, String> {
+        let text = match self.obs.trim() {
+            "" if self.env == PAPER_ENV => PAPER_OBS,
+            "" | "all" => return Ok(None),
+            t => t,
+        };
+        if discrete {
+            return Err(format!(
+                "obs = `{text}`: {} has a Discrete observation (fed one-hot), there are no \
+                 components to select; use `all`",
+                self.env
+            ));
+        }
+        let mut picked = Vec::new();
+        for part in text.split(',') {
+            let i: usize = part.trim().parse().map_err(|_| {
+                format!("obs = `{text}`: expected component indices like `2,3`, or `all`")
+            })?;
+            if i >= obs_len {
+                return Err(format!(
+                    "obs = `{text}`: component {i} does not exist ({} observations have {obs_len} \
+                     components, 0..{})",
+                    self.env,
+                    obs_len.saturating_sub(1)
+                ));
+            }
+            picked.push(i);
+        }
+        Ok(Some(picked))
     }
 
     pub fn from_toml_file(path: &Path) -> Result<Self, String> {
@@ -145,8 +224,17 @@ impl Config {
         if self.agents == 0 {
             bad.push("agents must be >= 1");
         }
-        if self.horizon == 0 {
-            bad.push("horizon must be >= 1");
+        if self.num_envs == 0 {
+            bad.push("num_envs must be >= 1");
+        }
+        if self.num_envs > MAX_NUM_ENVS {
+            bad.push("num_envs must be <= 1024");
+        }
+        if self.filter == Filter::Paper && self.env != PAPER_ENV {
+            bad.push(
+                "filter = \"paper\" is the paper's protocol for its task (return 100 at \
+                 episode 500 on CartPole-v0); use filter = \"none\" for other environments",
+            );
         }
         if self.minibatch == 0 {
             bad.push("minibatch must be >= 1");
@@ -162,6 +250,9 @@ impl Config {
         }
         if self.update_every == 0 && self.horizon > self.memory_size {
             bad.push("horizon must not exceed memory_size when updating per episode");
+        }
+        if !self.log_std_init.is_finite() {
+            bad.push("log_std_init must be finite");
         }
         if !(self.tau.is_finite() && self.tau > 0.0) {
             bad.push("tau must be > 0");
@@ -197,153 +288,5 @@ impl Config {
     }
 }
 
-/// Flags of `cvc train`: each hyperparameter overrides the TOML file and the defaults.
-#[derive(Clone, Debug, Default, clap::Args)]
-pub struct TrainArgs {
-    /// Circuit file (`.cv`) for the photonic policy.
-    pub circuit: Option<PathBuf>,
-    /// TOML file with any of the config keys.
-    #[arg(long)]
-    pub config: Option<PathBuf>,
-    /// Continue an interrupted run in DIR (only --episodes may change).
-    #[arg(long, value_name = "DIR")]
-    pub resume: Option<PathBuf>,
-    /// Run directory (default: the first of runs/<label>, runs/<label>-2, ... not yet used).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// Worker threads (0: all cores). Results do not depend on it.
-    #[arg(long, default_value_t = 0)]
-    pub jobs: usize,
-    /// Hide the progress bars.
-    #[arg(long)]
-    pub no_progress: bool,
-    #[arg(long)]
-    pub label: Option<String>,
-    /// `circuit` or `mlp:H` (classical obs-H-2 actor; `mlp:8` is the paper's baseline).
-    #[arg(long)]
-    pub policy: Option<String>,
-    /// Circuit output used as the logits.
-    #[arg(long)]
-    pub logits: Option<String>,
-    /// Environment (`cartpole`).
-    #[arg(long)]
-    pub env: Option<String>,
-    /// Fock cutoff for the circuit (overrides its `cutoff_dim`; 0 keeps the file's).
-    #[arg(long)]
-    pub cutoff: Option<usize>,
-    #[arg(long)]
-    pub agents: Option<usize>,
-    #[arg(long)]
-    pub episodes: Option<usize>,
-    #[arg(long)]
-    pub seed: Option<u64>,
-    #[arg(long)]
-    pub horizon: Option<usize>,
-    #[arg(long, value_parser = parse_obs)]
-    pub obs: Option<ObsMode>,
-    #[arg(long)]
-    pub tau: Option<f64>,
-    #[arg(long)]
-    pub actor_lr: Option<f64>,
-    #[arg(long)]
-    pub critic_lr: Option<f64>,
-    #[arg(long)]
-    pub critic_hidden: Option<usize>,
-    #[arg(long)]
-    pub adam_beta1: Option<f64>,
-    #[arg(long)]
-    pub adam_beta2: Option<f64>,
-    #[arg(long)]
-    pub adam_eps: Option<f64>,
-    #[arg(long)]
-    pub clip_eps: Option<f64>,
-    #[arg(long)]
-    pub beta: Option<f64>,
-    #[arg(long)]
-    pub c2: Option<f64>,
-    #[arg(long)]
-    pub alpha: Option<f64>,
-    #[arg(long)]
-    pub gamma: Option<f64>,
-    #[arg(long)]
-    pub lam: Option<f64>,
-    #[arg(long)]
-    pub epochs: Option<usize>,
-    #[arg(long)]
-    pub minibatch: Option<usize>,
-    #[arg(long)]
-    pub normalize_adv: Option<bool>,
-    #[arg(long)]
-    pub memory_size: Option<usize>,
-    #[arg(long)]
-    pub update_every: Option<usize>,
-    #[arg(long)]
-    pub checkpoint_every: Option<usize>,
-    #[arg(long, value_enum)]
-    pub filter: Option<Filter>,
-}
-
-fn parse_obs(s: &str) -> Result<ObsMode, String> {
-    match s {
-        "restricted" => Ok(ObsMode::Restricted),
-        "full" => Ok(ObsMode::Full),
-        _ => Err(format!(
-            "unknown observation mode `{s}` (restricted | full)"
-        )),
-    }
-}
-
-impl TrainArgs {
-    /// Apply every flag that was given on top of `cfg`.
-    pub fn apply(&self, cfg: &mut Config) {
-        macro_rules! set {
-            ($($f:ident),*) => { $( if let Some(v) = &self.$f { cfg.$f = v.clone(); } )* };
-        }
-        set!(
-            label,
-            policy,
-            logits,
-            env,
-            cutoff,
-            agents,
-            episodes,
-            seed,
-            horizon,
-            obs,
-            tau,
-            actor_lr,
-            critic_lr,
-            critic_hidden,
-            adam_beta1,
-            adam_beta2,
-            adam_eps,
-            clip_eps,
-            beta,
-            c2,
-            alpha,
-            gamma,
-            lam,
-            epochs,
-            minibatch,
-            normalize_adv,
-            memory_size,
-            update_every,
-            checkpoint_every,
-            filter
-        );
-        if let Some(c) = &self.circuit {
-            cfg.circuit = c.display().to_string();
-        }
-    }
-
-    /// Defaults, then the TOML file, then the flags.
-    pub fn resolve(&self) -> Result<Config, String> {
-        let mut cfg = match &self.config {
-            Some(p) => Config::from_toml_file(p)?,
-            None => Config::default(),
-        };
-        self.apply(&mut cfg);
-        cfg.validate()?;
-        Ok(cfg)
-    }
-}
+/// The most environment copies per agent (`num_envs`), so buffers sized by it stay bounded.
+pub const MAX_NUM_ENVS: usize = 1024;
