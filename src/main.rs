@@ -15,6 +15,7 @@ fn main() -> anyhow::Result<()> {
         Command::Report(a) => std::process::exit(cli::report::report_command(&a)),
         Command::Draw(a) => std::process::exit(cli::draw::draw_command(&a)),
         Command::Eval(a) => cli::eval::eval_command(&a),
+        Command::Env(a) => cli::env::env_command(&a),
         Command::Check(a) => std::process::exit(cli::check::check_command(&a)),
         Command::Lower(a) => cli::lower::lower_command(&a),
     }

@@ -4,6 +4,7 @@
 pub mod bench;
 pub mod check;
 pub mod draw;
+pub mod env;
 pub mod eval;
 pub mod lower;
 pub mod report;
@@ -42,6 +43,8 @@ pub enum Command {
     Draw(draw::DrawArgs),
     /// Replay the policy stored in a training checkpoint.
     Eval(eval::EvalArgs),
+    /// Replay actions on an environment from a seeded reset: one JSON line per reset and step.
+    Env(env::EnvArgs),
     /// Check circuit files: every error and lint in one run.
     Check(check::CheckArgs),
     /// Lower a circuit to the flat IR and print it.

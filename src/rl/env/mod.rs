@@ -10,6 +10,7 @@ pub mod cartpole;
 pub mod mountain_car;
 pub mod mountain_car_continuous;
 pub mod pendulum;
+pub mod replay;
 pub mod time_limit;
 
 pub use acrobot::Acrobot;
