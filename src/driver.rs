@@ -40,6 +40,8 @@ pub struct Checked {
     pub diagnostics: Vec<Diagnostic>,
     /// The root file's `target` line, where lints about the cutoff point.
     pub target_span: Option<Span>,
+    /// The syntax tree of each loaded file (the language server indexes them).
+    pub asts: HashMap<FileId, File>,
 }
 
 impl Checked {
@@ -118,6 +120,7 @@ pub fn check(path: &Path, opts: &Options) -> Checked {
                     format!("cannot read `{name}`: {e}"),
                 )],
                 target_span: None,
+                asts: HashMap::new(),
             }
         }
     }
@@ -305,5 +308,6 @@ fn check_source_at(
         program: (!has_errors).then_some(low.program),
         diagnostics: diags,
         target_span,
+        asts: l.asts,
     }
 }

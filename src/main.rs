@@ -18,5 +18,7 @@ fn main() -> anyhow::Result<()> {
         Command::Env(a) => cli::env::env_command(&a),
         Command::Check(a) => std::process::exit(cli::check::check_command(&a)),
         Command::Lower(a) => cli::lower::lower_command(&a),
+        Command::Fmt(a) => std::process::exit(cli::fmt::fmt_command(&a)),
+        Command::Lsp => cli::lsp::lsp_command(),
     }
 }

@@ -5,7 +5,7 @@ use cvc::rl::adam::Adam;
 use cvc::rl::checkpoint;
 use cvc::rl::config::{Config, Filter};
 use cvc::rl::dist::Categorical;
-use cvc::rl::env::{Action, CartPole, Env, ObsMode, TimeLimit};
+use cvc::rl::env::{Action, CartPole, Env, TimeLimit};
 use cvc::rl::log::{self, CSV_HEADER};
 use cvc::rl::mlp::{Mlp, MlpPolicy};
 use cvc::rl::policy::{kl_categorical, log_softmax, PolicyModel};
@@ -616,6 +616,12 @@ fn assert_same_run(a: &Path, b: &Path, agents: usize) {
         assert_eq!(sa.actor_opt, sb.actor_opt);
         assert_eq!(sa.rng, sb.rng);
         assert_eq!(sa.env_rng, sb.env_rng);
+        assert_eq!(sa.other_env_rngs, sb.other_env_rngs);
+        assert_eq!(
+            bits(&sa.dist_params),
+            bits(&sb.dist_params),
+            "agent {i} distribution params"
+        );
     }
 }
 
@@ -645,16 +651,21 @@ fn seeded_run_is_repeatable_and_independent_of_jobs() {
         "agents",
         "episodes",
         "seed",
+        "env",
+        "reward_threshold",
         "agents_summary",
     ] {
         assert!(summary.get(key).is_some(), "summary.json lacks {key}");
     }
+    // The threshold is the spec's: gymnasium registers CartPole-v0 as solved at 195.
+    assert_eq!(summary["env"], "CartPole-v0");
+    assert_eq!(summary["reward_threshold"], 195.0);
     let first = &summary["agents_summary"][0];
     for key in [
         "agent",
         "seed",
         "final_ma20",
-        "first_ma_195",
+        "first_ma_threshold",
         "cpu_s",
         "wall_s",
         "skipped_updates",
@@ -841,22 +852,50 @@ fn config_toml_roundtrip_defaults_and_unknown_keys() {
     );
     assert_eq!(
         (d.minibatch, d.gamma, d.lam, d.alpha, d.horizon),
-        (8, 0.99, 0.95, 0.075, 200)
+        (8, 0.99, 0.95, 0.075, 0)
     );
     assert_eq!(
-        (d.memory_size, d.epochs, d.critic_hidden, d.obs),
-        (10_000, 4, 32, ObsMode::Restricted)
+        (d.memory_size, d.epochs, d.critic_hidden, d.num_envs),
+        (10_000, 4, 32, 1)
+    );
+    // The default is the paper's task: CartPole-v0 (its own 200-step limit) seeing 2,3.
+    assert_eq!(
+        (d.env.as_str(), d.obs_components(4, false)),
+        ("CartPole-v0", Ok(Some(vec![2, 3])))
     );
     let c = Config::from_toml_str(&d.to_toml().expect("toml")).expect("parse");
     assert_eq!(c, d);
+    // An older run's settings map to the current form: `cartpole` at 500 steps is v1.
     let c = Config::from_toml_str(
-        "policy = \"mlp:8\"\nhorizon = 500\nobs = \"full\"\nfilter = \"paper\"\n",
+        "policy = \"mlp:8\"\nenv = \"cartpole\"\nhorizon = 500\nobs = \"full\"\nfilter = \"paper\"\n",
     )
     .expect("parse");
     assert_eq!(
-        (c.horizon, c.obs, c.filter, c.beta),
-        (500, ObsMode::Full, Filter::Paper, 0.1)
+        (c.env.as_str(), c.horizon, c.obs.as_str(), c.filter, c.beta),
+        ("CartPole-v1", 500, "all", Filter::Paper, 0.1)
     );
+    let c = Config::from_toml_str("env = \"cartpole\"\nhorizon = 200\nobs = \"restricted\"\n")
+        .expect("parse");
+    assert_eq!((c.env.as_str(), c.obs.as_str()), ("CartPole-v0", "2,3"));
+    // Another environment sees all of its observation unless told otherwise.
+    let c = Config {
+        env: "Acrobot-v1".into(),
+        ..Config::default()
+    };
+    assert_eq!(c.obs_components(6, false), Ok(None));
+    let c = Config {
+        obs: "1,7".into(),
+        ..c
+    };
+    let e = c.obs_components(6, false).expect_err("component 7");
+    assert!(e.contains("component 7 does not exist"), "{e}");
+    assert!(Config {
+        filter: Filter::Paper,
+        ..c.clone()
+    }
+    .validate()
+    .expect_err("paper filter off CartPole")
+    .contains("paper"));
     assert!(Config::from_toml_str("betta = 0.2").is_err());
     assert!(Config {
         minibatch: 0,
@@ -964,8 +1003,13 @@ fn summary_statistics_and_paper_filter() {
     r.extend(vec![200.0; 30]);
     // Window ending at episode k (1-based) has (k - 19) values of 200 among 20.
     // mean >= 195 needs >= 19.47 -> 20 values of 200 -> first at episode 39.
-    assert_eq!(log::first_ma_195(&r), Some(39));
-    assert_eq!(log::first_ma_195(&[200.0; 19]), None);
+    assert_eq!(log::first_ma_at_least(&r, 195.0), Some(39));
+    assert_eq!(log::first_ma_at_least(&[200.0; 19], 195.0), None);
+    // A negative threshold (Acrobot's -100): the first window averaging at least it.
+    let mut neg = vec![-500.0; 20];
+    neg.extend(vec![-80.0; 40]);
+    // Window ending at 1-based k holds (k - 20) values of -80: mean >= -100 needs 20 of them.
+    assert_eq!(log::first_ma_at_least(&neg, -100.0), Some(40));
     let ma = log::moving_average(&[1.0, 2.0, 3.0, 4.0], 2);
     assert_eq!(ma, vec![1.0, 1.5, 2.5, 3.5]);
     let mut good = vec![20.0; 600];
@@ -1081,4 +1125,153 @@ fn killed_process_resumes_to_the_same_results() {
     eprintln!("killed with {rows_at_kill} rows of agent 0 written");
     let _ = std::fs::remove_dir_all(straight);
     let _ = std::fs::remove_dir_all(killed);
+}
+
+// ---------------------------------------------------------------- other environments
+
+fn circuit_file(name: &str) -> String {
+    concat!(env!("CARGO_MANIFEST_DIR"), "/circuits/").to_string() + name
+}
+
+/// A Gaussian (Box action) agent on Pendulum-v1, classical and photonic: repeatable with a
+/// seed whatever --jobs is, and a killed-then-resumed run equals the uninterrupted one; the
+/// log-std trains (moves from its initial value) and is kept in the checkpoint.
+#[test]
+fn gaussian_agent_on_pendulum_is_repeatable_and_resumable() {
+    for (tag, policy, circuit, episodes) in [
+        ("mlp", "mlp:8", String::new(), 6),
+        ("circ", "circuit", circuit_file("pendulum.cv"), 2),
+    ] {
+        let cfg = Config {
+            env: "Pendulum-v1".into(),
+            policy: policy.into(),
+            circuit,
+            cutoff: 6,
+            update_every: 64,
+            checkpoint_every: 2,
+            ..small_cfg(2, episodes)
+        };
+        let (a, b, c) = (
+            tmpdir(&format!("pend-a-{tag}")),
+            tmpdir(&format!("pend-b-{tag}")),
+            tmpdir(&format!("pend-c-{tag}")),
+        );
+        train::train(&cfg, &a, &jobs(1), &NoProgress).expect("run a");
+        train::train(&cfg, &b, &jobs(2), &NoProgress).expect("run b");
+        assert_same_run(&a, &b, 2);
+        let opts = RunOptions {
+            jobs: 2,
+            interrupt_after: Some(episodes / 2),
+        };
+        let e = train::train(&cfg, &c, &opts, &NoProgress).expect_err("interrupted");
+        assert!(matches!(e, TrainError::Interrupted(_)), "{e}");
+        train::resume(&cfg, &c, &jobs(2), &NoProgress).expect("resume");
+        assert_same_run(&a, &c, 2);
+        let st = final_state(&a, 0);
+        assert_eq!(st.env_id, "Pendulum-v1");
+        assert_eq!(st.dist_params.len(), 1, "one log-std for the 1-d torque");
+        assert_ne!(st.dist_params[0], 0.0, "the log-std trains");
+        assert_eq!(st.buffer.action_len, 1);
+        // eval replays the Gaussian policy (greedy: its mean) on fresh episodes.
+        let ckpt = train::agent_dir(&a, 0).join("checkpoint.json");
+        let r = train::eval(&ckpt, 2, true, 3).expect("eval");
+        assert_eq!(r.returns.len(), 2);
+        assert!(
+            r.returns.iter().all(|x| x.is_finite() && *x <= 0.0),
+            "{r:?}"
+        );
+        for d in [a, b, c] {
+            let _ = std::fs::remove_dir_all(d);
+        }
+    }
+}
+
+/// `--num-envs 4`: four copies per agent in lockstep; the results depend on the seed and the
+/// number of copies, never on --jobs, and a resumed run equals the uninterrupted one.
+#[test]
+fn num_envs_results_are_independent_of_jobs_and_resume() {
+    let cfg = Config {
+        num_envs: 4,
+        checkpoint_every: 8,
+        ..small_cfg(2, 16)
+    };
+    let (a, b, c) = (tmpdir("venv-a"), tmpdir("venv-b"), tmpdir("venv-c"));
+    train::train(&cfg, &a, &jobs(1), &NoProgress).expect("run a");
+    train::train(&cfg, &b, &jobs(2), &NoProgress).expect("run b");
+    assert_same_run(&a, &b, 2);
+    assert_eq!(final_state(&a, 0).other_env_rngs.len(), 3);
+    let opts = RunOptions {
+        jobs: 2,
+        interrupt_after: Some(8),
+    };
+    train::train(&cfg, &c, &opts, &NoProgress).expect_err("interrupted");
+    train::resume(&cfg, &c, &jobs(1), &NoProgress).expect("resume");
+    assert_same_run(&a, &c, 2);
+    // One copy is a different run: the copies change the results.
+    let one = tmpdir("venv-one");
+    train::train(&small_cfg(2, 16), &one, &jobs(2), &NoProgress).expect("one copy");
+    assert_ne!(csv_rows(&a, 0), csv_rows(&one, 0));
+    for d in [a, b, c, one] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+/// The circuit/environment contract is checked before anything is written, and the message
+/// names both sides: what the circuit takes and gives, what the environment observes and needs.
+#[test]
+fn circuit_environment_contract_mismatch_names_both_sides() {
+    let run = tmpdir("contract");
+    // The paper's circuit takes 2 inputs; CartPole-v1 with every component observed gives 4.
+    let cfg = Config {
+        env: "CartPole-v1".into(),
+        obs: "all".into(),
+        ..photonic_cfg(1, 1)
+    };
+    let e = refused(&cfg, &run, "inputs");
+    assert!(e.contains("inputs take 2 values"), "{e}");
+    assert!(e.contains("observation has 4"), "{e}");
+    assert!(e.contains("CartPole-v1"), "{e}");
+    // Acrobot (Discrete(3)) seen through --obs 0,1: the inputs fit, the 2 logits do not.
+    let cfg = Config {
+        env: "Acrobot-v1".into(),
+        obs: "0,1".into(),
+        ..photonic_cfg(1, 1)
+    };
+    let e = refused(&cfg, &run, "outputs");
+    assert!(e.contains("`logits` has 2 elements"), "{e}");
+    assert!(e.contains("Discrete(3) needs 3 logits"), "{e}");
+    // A Box action space reads `mean`, which the paper's circuit does not have.
+    let cfg = Config {
+        env: "Pendulum-v1".into(),
+        obs: "0,1".into(),
+        ..photonic_cfg(1, 1)
+    };
+    let e = refused(&cfg, &run, "no mean");
+    assert!(
+        e.contains("no output `mean`") && e.contains("--mean"),
+        "{e}"
+    );
+    assert!(!run.join("config.toml").exists(), "nothing written");
+}
+
+/// summary.json carries the environment's own reward threshold, and the first episode at
+/// which an agent's MA20 reaches it.
+#[test]
+fn summary_threshold_comes_from_the_environment_spec() {
+    for (env, threshold) in [("CartPole-v1", Some(475.0)), ("Pendulum-v1", None)] {
+        let run = tmpdir(&format!("thr-{env}"));
+        let cfg = Config {
+            env: env.into(),
+            ..small_cfg(1, 2)
+        };
+        let s = train::train(&cfg, &run, &jobs(1), &NoProgress).expect("run");
+        assert_eq!((s.env.as_str(), s.reward_threshold), (env, threshold));
+        let json: Value = serde_json::from_str(
+            &std::fs::read_to_string(run.join("summary.json")).expect("summary"),
+        )
+        .expect("json");
+        assert_eq!(json["reward_threshold"].as_f64(), threshold);
+        assert_eq!(s.agents_summary[0].first_ma_threshold, None, "2 episodes");
+        let _ = std::fs::remove_dir_all(run);
+    }
 }
