@@ -26,6 +26,9 @@ pub enum ActorError {
     },
 }
 
+/// An actor: the policy model and the action distribution over its outputs.
+pub type Actor = (Box<dyn PolicyModel>, Box<dyn ActionDist>);
+
 /// The policy head an action space needs: the distribution, the circuit output it reads, and
 /// the flag that names that output.
 struct Head {
@@ -76,7 +79,7 @@ pub fn build_actor(
     spec: &EnvSpec,
     view: &ObsView,
     rng: &mut ChaCha8Rng,
-) -> Result<(Box<dyn PolicyModel>, Box<dyn ActionDist>), ActorError> {
+) -> Result<Actor, ActorError> {
     let head = head(cfg, &spec.action)?;
     let obs_dim = view.len();
     let out_len = head.dist.input_len();

@@ -366,7 +366,10 @@ mod tests {
 
     /// The quantities of a distribution as functions of (z, params), with gradients checked
     /// against central differences in both.
-    fn check_grads(make: &dyn Fn(&[f64], &[f64]) -> Box<dyn ActionDist>, z: &[f64], p: &[f64]) {
+    /// Builds a distribution at inputs `z` and parameters `p`.
+    type Make = dyn Fn(&[f64], &[f64]) -> Box<dyn ActionDist>;
+
+    fn check_grads(make: &Make, z: &[f64], p: &[f64]) {
         let d = make(z, p);
         let mut action = vec![0.0; d.action_len()];
         let mut rng = ChaCha8Rng::seed_from_u64(3);
