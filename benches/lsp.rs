@@ -67,7 +67,10 @@ impl Client {
     }
 
     fn notify(&self, method: &str, params: serde_json::Value) {
-        self.send(Message::Notification(Notification::new(method.into(), params)));
+        self.send(Message::Notification(Notification::new(
+            method.into(),
+            params,
+        )));
     }
 
     fn recv_response(&self) {
@@ -110,7 +113,11 @@ fn bench_did_change(c: &mut Criterion) {
     let uri = format!("file://{}/cvc_bench_1000.cv", dir.display());
     let client = Client::start();
     let texts = [thousand_lines(0), thousand_lines(1)];
-    assert!(texts[0].lines().count() >= 1000, "{}", texts[0].lines().count());
+    assert!(
+        texts[0].lines().count() >= 1000,
+        "{}",
+        texts[0].lines().count()
+    );
     client.notify(
         "textDocument/didOpen",
         json!({"textDocument": {"uri": uri, "languageId": "cv", "version": 0, "text": texts[0]}}),

@@ -453,7 +453,8 @@ fn an_error_in_an_included_file_is_shown_on_the_include_line() {
 
 #[test]
 fn the_editor_grammar_knows_every_gate_of_the_table() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("editors/vscode/syntaxes/cv.tmLanguage.json");
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("editors/vscode/syntaxes/cv.tmLanguage.json");
     let grammar: Value =
         serde_json::from_str(&std::fs::read_to_string(path).expect("grammar")).expect("json");
     let patterns = grammar["repository"]["expression"]["patterns"]

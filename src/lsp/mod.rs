@@ -308,4 +308,3 @@ fn publish(uri: lt::Uri, diagnostics: Vec<lt::Diagnostic>, version: Option<i32>)
         },
     )
 }
-
