@@ -15,8 +15,6 @@ use std::path::Path;
 /// no longer exists, so whoever removes a debt also deletes its line here, and the list ends
 /// empty.
 const KNOWN_DEBT: &[(&str, &str)] = &[
-    // compile.rs plans the closed forms of closed.rs, which reads compile.rs's gate instances.
-    ("exec/closed.rs", "exec/compile.rs"),
     // run.rs expands composites with composite.rs, which builds run.rs's `Gate`s.
     ("sim/gates/composite.rs", "sim/run.rs"),
 ];

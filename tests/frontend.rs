@@ -771,7 +771,7 @@ fn paper_circuits_check_clean() {
         if path
             .file_name()
             .and_then(|s| s.to_str())
-            .is_some_and(|s| s.starts_with("cartpole"))
+            .is_some_and(|s| s == "cartpole_reupload.cv" || s == "cartpole_single.cv")
         {
             assert_eq!(
                 c.program.expect("program").param_count(),
