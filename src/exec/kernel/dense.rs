@@ -44,7 +44,7 @@ pub fn dense_prepared_len(c: usize) -> usize {
 }
 
 /// The matrices [`dense_apply_prepared`] multiplies by for matrix data `m` on the axis of
-/// stride `s` (`adjoint`: for [`dense_adjoint`]): `E` as in [`effective`], transposed and
+/// stride `s` (`adjoint`: for [`dense_adjoint`]): `E` as in `effective`, transposed and
 /// followed by `J E^T` for the last axis (`s = 1`). A bound gate's prepared matrices do not
 /// change between evaluations, so the executor makes them once per `bind_params`.
 pub fn dense_prepare(c: usize, s: usize, m: &[C], conj: bool, adjoint: bool, out: &mut [C]) {

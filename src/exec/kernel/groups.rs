@@ -273,5 +273,5 @@ fn sector_edges_group(c: usize, ax: SectorAxes, x: &[C], y: &[C], wg: &mut [C]) 
 
 dispatch!(simd
     /// The dot products over every other index of the row pairs of `groups` (see [`Group`]):
-    /// what closed-form derivatives read ([`group_weights_impl`]).
+    /// what closed-form derivatives read (`group_weights_impl`).
     group_weights => group_weights_impl(g: &Geometry, s: usize, two: Option<SectorAxes>, groups: &[Group], x: &[C], y: &[C], w: &mut [C]));

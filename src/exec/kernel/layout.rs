@@ -14,7 +14,7 @@ pub struct SectorTable {
     /// Total stored entries (sum of squared block sizes).
     pub data_len: usize,
     /// Per block, the offset of its real columns in a real prepared layout (see
-    /// [`sector_real_prepare`]): `size` columns of `size` rows padded to a multiple of 8.
+    /// `sector_real_prepare`): `size` columns of `size` rows padded to a multiple of 8.
     pub real_offs: Vec<usize>,
     /// Length of that layout in `f64`.
     pub real_len: usize,

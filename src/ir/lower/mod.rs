@@ -4,13 +4,13 @@
 //! arguments become numbers or real `Expr`s over inputs/params/free parameters/`qN`. The checks
 //! that need values (names and scopes, types and shapes, indices in bounds, gate
 //! arity/kwargs/modes against the gate table) happen during the walk, so they see each
-//! unrolled iteration. The walker is [`Lowerer`]; each construct family has its own file, and
+//! unrolled iteration. The walker is `Lowerer`; each construct family has its own file, and
 //! the sub-checkers borrow the walker:
 //!
 //! - `statements.rs`: the statement walk (headers, declarations, loops, outputs);
-//! - `op_call.rs`: operation calls checked against the gate table ([`op_call::OpCall`]);
+//! - `op_call.rs`: operation calls checked against the gate table (`op_call::OpCall`);
 //! - `defs.rs`: `def` definitions and their expansion;
-//! - `consteval.rs`: compile-time evaluation of expressions ([`consteval::ConstEvaluator`])
+//! - `consteval.rs`: compile-time evaluation of expressions (`consteval::ConstEvaluator`)
 //!   and the conversion of values to the IR's values and expressions;
 //! - `observables.rs`: `mean(X(m))`, `var(...)`, `norm()` in outputs;
 //! - `values.rs`: the compile-time values and what names are bound to.
