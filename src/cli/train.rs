@@ -200,7 +200,11 @@ impl TrainArgs {
             Some(p) => Config::from_toml_file(p)?,
             None => Config::default(),
         };
+        let toml_label = cfg.label != Config::default().label;
         self.apply(&mut cfg);
+        if self.label.is_none() && !toml_label {
+            cfg.label = cvc::rl::config::default_label(&cfg.env);
+        }
         cfg.validate()?;
         Ok(cfg)
     }

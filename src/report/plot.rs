@@ -170,6 +170,9 @@ fn episode_chart<'a, DB: DrawingBackend>(
         .configure_mesh()
         .x_desc("episode")
         .y_desc(y_desc)
+        // At most one label per episode: with fewer than ten episodes plotters' default of ten
+        // labels would print fractional episodes rounded to repeated integers.
+        .x_labels((n as usize).clamp(2, 10))
         .x_label_formatter(&|x| format!("{x:.0}"))
         .y_label_formatter(&|y| format!("{y:.0}"))
         .label_style(("sans-serif", 14))

@@ -20,6 +20,17 @@ pub enum Filter {
 
 /// The environment of the paper's task, the default.
 pub const PAPER_ENV: &str = "CartPole-v0";
+
+/// The label a run gets when neither the flags nor the TOML name one: `cartpole` (the paper's
+/// task, and every run before environments had ids) on CartPole, else the environment id in
+/// lower case with `:` and `/` as `-` (`pendulum-v1`, `gym-lunarlander-v3`), so a run's default
+/// directory says what it trained on.
+pub fn default_label(env: &str) -> String {
+    if env.starts_with("CartPole") {
+        return "cartpole".into();
+    }
+    env.to_lowercase().replace([':', '/'], "-")
+}
 /// The observation components the paper's agent sees: (pole angle, pole angular velocity).
 pub const PAPER_OBS: &str = "2,3";
 
