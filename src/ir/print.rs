@@ -324,3 +324,27 @@ pub fn program_text(prog: &Program) -> String {
     }
     s
 }
+
+/// A gate-table row as a call, `Sgate(r, phi=0.0)`: each parameter by name, with its default as
+/// `.cv` source writes it. Shared by lowering's signature notes and the language server.
+pub fn gate_call_text(spec: &crate::sema::gates::GateSpec) -> String {
+    use crate::sema::gates::DefaultValue;
+    let params: Vec<String> = spec
+        .params
+        .iter()
+        .map(|p| match p.default {
+            None => p.name.to_string(),
+            Some(d) => {
+                let text = match d {
+                    DefaultValue::Real(x) => format_f64(x),
+                    DefaultValue::Int(i) => i.to_string(),
+                    DefaultValue::Bool(b) => if b { "True" } else { "False" }.to_string(),
+                    DefaultValue::Str(s) => format!("\"{s}\""),
+                    DefaultValue::None => "None".to_string(),
+                };
+                format!("{}={text}", p.name)
+            }
+        })
+        .collect();
+    format!("{}({})", spec.name, params.join(", "))
+}

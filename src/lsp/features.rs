@@ -170,30 +170,12 @@ pub fn diagnostics(
 
 /// The signature line of a gate: `Sgate(r, phi=0) | 1 mode`.
 pub fn gate_signature(spec: &gates::GateSpec) -> String {
-    let params: Vec<String> = spec
-        .params
-        .iter()
-        .map(|p| match p.default {
-            None => p.name.to_string(),
-            Some(d) => format!("{}={}", p.name, default_text(d)),
-        })
-        .collect();
     let modes = match spec.modes {
         gates::ModeCount::Exactly(1) => "1 mode".to_string(),
         gates::ModeCount::Exactly(n) => format!("{n} modes"),
         gates::ModeCount::AtLeast(n) => format!("{n}+ modes"),
     };
-    format!("{}({}) | {modes}", spec.name, params.join(", "))
-}
-
-fn default_text(d: gates::DefaultValue) -> String {
-    match d {
-        gates::DefaultValue::Real(x) => crate::ir::print::format_f64(x),
-        gates::DefaultValue::Int(i) => i.to_string(),
-        gates::DefaultValue::Bool(b) => if b { "True" } else { "False" }.to_string(),
-        gates::DefaultValue::Str(s) => format!("\"{s}\""),
-        gates::DefaultValue::None => "None".to_string(),
-    }
+    format!("{} | {modes}", crate::ir::print::gate_call_text(spec))
 }
 
 /// Markdown for a gate: signature, convention, parameters, where it runs.

@@ -8,7 +8,7 @@ use super::values::{Bind, Val};
 use super::Lowerer;
 use crate::diag::Diagnostic;
 use crate::ir::expr::visit_leaves;
-use crate::ir::print::format_f64;
+use crate::ir::print::gate_call_text;
 use crate::ir::program::*;
 use crate::sema::gates::{self, GateSpec, ModeCount, OpKind, ParamKind};
 use crate::sema::{functions, suggest};
@@ -524,30 +524,5 @@ fn only_constant_names(e: &ast::Expr) -> bool {
 
 /// "name(p1, p2=default, ...)" for notes.
 fn signature(spec: &GateSpec) -> String {
-    let ps: Vec<String> = spec
-        .params
-        .iter()
-        .map(|p| match p.default {
-            None => p.name.to_string(),
-            Some(d) => format!("{}={}", p.name, default_text(d)),
-        })
-        .collect();
-    format!("signature: `{}({})`", spec.name, ps.join(", "))
-}
-
-/// A gate-table default as `.cv` source writes it.
-fn default_text(d: gates::DefaultValue) -> String {
-    match d {
-        gates::DefaultValue::Real(x) => format_f64(x),
-        gates::DefaultValue::Int(i) => i.to_string(),
-        gates::DefaultValue::Bool(b) => {
-            if b {
-                "True".into()
-            } else {
-                "False".into()
-            }
-        }
-        gates::DefaultValue::Str(s) => format!("\"{s}\""),
-        gates::DefaultValue::None => "None".into(),
-    }
+    format!("signature: `{}`", gate_call_text(spec))
 }
