@@ -282,6 +282,9 @@ fn check_source_at(
         }
         let type_span = header_span("type").unwrap_or(first_span);
         diags.extend(program_lints(&low.program, &low.unused, type_span));
+        if dialect == Dialect::Xbb {
+            diags.extend(crate::ir::portability::sf_lints(&low.program));
+        }
         if low.program.name.is_empty() {
             diags.push(
                 Diagnostic::warning("W0010", "the program has no `name` line")

@@ -4,7 +4,7 @@
 //! and no import may run from a stage up to a later one, nor may files import each other in a
 //! circle. Unit-test modules (`#[cfg(test)] mod`) are not part of the library and may reach
 //! across it (a test oracle). The stages, in order (docs/architecture.md): `source` and `diag` (foundations) <
-//! `syntax` < `sema` < `ir` < `driver` < `sim` < `exec` < `rl` < `report` < `lsp` < the binary
+//! `syntax` < `sema` < `ir` < `driver` < `sim` < `exec` < `rl` < `report` < `sweep` < `lsp` < the binary
 //! (`main.rs`, `cli/`).
 
 use std::collections::{BTreeMap, BTreeSet};
@@ -36,6 +36,8 @@ fn stage_rank(file: &str) -> usize {
         &["exec"],
         &["rl"],
         &["report"],
+        // grids of training runs, merged with the report's statistics and figures
+        &["sweep"],
         // the language server: a front end to the driver, like the binary
         &["lsp"],
         &["main", "cli"],

@@ -1104,7 +1104,12 @@ fn first_kernel_beamsplitter_phase_gradient_matches_finite_differences() {
         let prog = checked
             .program
             .unwrap_or_else(|| panic!("{what}: {:?}", checked.diagnostics));
-        let mut c = Circuit::compile(&prog, &CompileOptions::default()).expect("compile");
+        // The trailing loss stays on the density matrix (not a moment map): the mixed path.
+        let opts = CompileOptions {
+            moment_maps: false,
+            ..CompileOptions::default()
+        };
+        let mut c = Circuit::compile(&prog, &opts).expect("compile");
         assert_eq!(c.is_mixed(), what.starts_with("mixed"), "{what}");
         let params = [0.7, 0.45, 0.2];
         c.bind_params(&params).expect("bind");
@@ -1117,4 +1122,254 @@ fn first_kernel_beamsplitter_phase_gradient_matches_finite_differences() {
         }
         assert_jacobian_matches_fd(&mut c, &params, &[], &jac, what);
     }
+}
+
+/// `D(alpha) S(z)|0>` at cutoff `c`: the exact D and S matrices at cutoff 120 (their elements
+/// are exact, `cvc::sim::gates`), multiplied there and only then truncated to `c`.
+fn displaced_squeezed_truncated_once(args: [f64; 4], c: usize) -> Vec<num_complex::Complex64> {
+    use cvc::sim::gates::{dgate, sgate};
+    let big = 120;
+    let zero = num_complex::Complex64::new(0.0, 0.0);
+    let (mut d, mut s) = (vec![zero; big * big], vec![zero; big * big]);
+    dgate::matrix(args[0], args[1], big, &mut d);
+    sgate::matrix(args[2], args[3], big, &mut s);
+    (0..c)
+        .map(|m| (0..big).map(|k| d[m * big + k] * s[k * big]).sum())
+        .collect()
+}
+
+/// `DisplacedSqueezed(1.0, 0.3, 0.5, 0.2) | 0` at cutoff 8 is the exact state truncated once:
+/// var_p 2.627593 and trace 0.998175 (an independent exact engine, and Strawberry Fields 0.23,
+/// which agrees), and the amplitudes of `D S|0>` formed at cutoff 120 and then truncated.
+#[test]
+fn displaced_squeezed_is_the_exact_state_truncated_once() {
+    use cvc::exec::build::{mean, num, var, ProgramBuilder};
+    use cvc::ir::program::ObservableKind::*;
+    let args = [1.0, 0.3, 0.5, 0.2];
+    let mut b = ProgramBuilder::new("ds", 1, 8);
+    b.op(
+        "DisplacedSqueezed",
+        args.iter().map(|&v| num(v)).collect(),
+        &[0],
+    );
+    b.output("y", vec![var(P(0)), mean(Norm)]);
+    let mut c = Circuit::compile(&b.build(), &CompileOptions::default()).unwrap();
+    c.bind_params(&[]).unwrap();
+    let mut o = vec![0.0; 2];
+    c.eval(&[], &mut o).unwrap();
+    assert!((o[0] - 2.627593).abs() < 1e-6, "var_p {}", o[0]);
+    assert!((o[1] - 0.998175).abs() < 1e-6, "trace {}", o[1]);
+    let want = displaced_squeezed_truncated_once(args, 8);
+    for (n, (a, w)) in c.final_state().iter().zip(&want).enumerate() {
+        assert!((a - w).norm() < 1e-10, "amplitude {n}: {a} vs {w}");
+    }
+    // The reference simulator prepares the same state.
+    let mut k = vec![num_complex::Complex64::new(0.0, 0.0); 8];
+    cvc::sim::Prep::DisplacedSqueezed {
+        r_d: args[0],
+        phi_d: args[1],
+        r_s: args[2],
+        phi_s: args[3],
+    }
+    .ket(8, &mut k)
+    .unwrap();
+    for (n, (a, w)) in k.iter().zip(&want).enumerate() {
+        assert!((a - w).norm() < 1e-10, "sim amplitude {n}: {a} vs {w}");
+    }
+}
+
+/// The derivatives of DisplacedSqueezed with respect to its four real parameters (the
+/// forward mode of its recurrence), pure and mixed, against central finite differences.
+#[test]
+fn displaced_squeezed_gradients_match_finite_differences() {
+    use cvc::exec::build::{mean, param, var, ProgramBuilder};
+    use cvc::ir::program::{Arg, ObservableKind::*, ParamInit};
+    let mut b = ProgramBuilder::new("ds", 2, 9);
+    b.param("th", 5, ParamInit::Zeros);
+    let p = |i: usize| Arg::Expr(param(0, i));
+    b.op("DisplacedSqueezed", (0..4).map(p).collect(), &[0]);
+    b.op("BSgate", vec![p(4), cvc::exec::build::num(0.2)], &[0, 1]);
+    b.output(
+        "y",
+        vec![mean(X(0)), mean(P(0)), var(P(0)), mean(N(1)), mean(Norm)],
+    );
+    let prog = b.build();
+    let params = [0.7, -0.4, 0.35, 1.1, 0.3];
+    for mixed in [false, true] {
+        let opts = CompileOptions {
+            mixed,
+            ..CompileOptions::default()
+        };
+        let (mut c, _, jac, _) = jacobian_at(&prog, &opts, &params, &[], false);
+        assert_jacobian_matches_fd(&mut c, &params, &[], &jac, "DisplacedSqueezed");
+    }
+}
+
+/// A preparation's photon-number moments from its ket: (trace, var_x) with hbar = 2.
+fn trace_and_var_x(k: &[num_complex::Complex64]) -> (f64, f64) {
+    let c = k.len();
+    let tr: f64 = k.iter().map(|z| z.norm_sqr()).sum();
+    // x = a + a^+: <x> and <x^2> on the truncated ket.
+    let mut ex = num_complex::Complex64::new(0.0, 0.0);
+    let mut ex2 = num_complex::Complex64::new(0.0, 0.0);
+    for n in 0..c {
+        if n + 1 < c {
+            ex += 2.0 * k[n].conj() * k[n + 1] * ((n + 1) as f64).sqrt();
+        }
+        if n + 2 < c {
+            ex2 += 2.0 * k[n].conj() * k[n + 2] * (((n + 1) * (n + 2)) as f64).sqrt();
+        }
+        ex2 += k[n].norm_sqr() * (2 * n + 1) as f64;
+    }
+    (tr, ex2.re / tr - (ex.re / tr).powi(2))
+}
+
+/// Catstate's normalisation does not cancel: an odd cat of tiny alpha is |1> (trace 1, var_x
+/// 3, exactly), at alpha = 1e-5 it matches the analytic odd-cat variance
+/// `1 + 2 a^2 coth(a^2) + 2 a^2`, and at moderate alpha it is the normalised direct sum of the
+/// two coherent states' amplitudes. Run through the executor (`cvc run`'s path).
+#[test]
+fn catstate_is_stable_for_small_alpha_and_exact_phases() {
+    use cvc::exec::build::{mean, num, var, ProgramBuilder};
+    use cvc::ir::program::ObservableKind::*;
+    let run = |a: f64, phi: f64, p: f64, c: usize| {
+        let mut b = ProgramBuilder::new("cat", 1, c);
+        b.op("Catstate", vec![num(a), num(phi), num(p)], &[0]);
+        b.output("y", vec![mean(Norm), var(X(0))]);
+        let mut circ = Circuit::compile(&b.build(), &CompileOptions::default()).unwrap();
+        circ.bind_params(&[]).unwrap();
+        let mut o = vec![0.0; 2];
+        circ.eval(&[], &mut o).unwrap();
+        (o, circ.final_state().to_vec())
+    };
+    let (o, k) = run(3.785776915790096e-07, 0.0, 1.0, 10);
+    assert!((o[0] - 1.0).abs() < 1e-12, "trace {}", o[0]);
+    assert!((o[1] - 3.0).abs() < 1e-12, "var_x {}", o[1]);
+    assert_eq!(
+        k[0],
+        num_complex::Complex64::new(0.0, 0.0),
+        "no vacuum amplitude"
+    );
+    let a: f64 = 1e-5;
+    let (o, _) = run(a, 0.0, 1.0, 10);
+    let a2 = a * a;
+    assert!((o[0] - 1.0).abs() < 1e-14, "trace {}", o[0]);
+    let want = 1.0 + 2.0 * a2 / a2.tanh() + 2.0 * a2;
+    assert!((o[1] - want).abs() < 1e-12, "var_x {} vs {want}", o[1]);
+    // Moderate alpha, a generic and an integer parity: the direct sum of |alpha> and
+    // e^{i pi p}|-alpha> (coherent amplitudes e^{-|a|^2/2} a^n / sqrt(n!)), normalised at
+    // cutoff 60 where both coherent states are complete to rounding.
+    for (a, phi, p) in [(1.3, 0.4, 0.3), (0.9, -1.1, 1.0), (1.7, 2.0, 0.0)] {
+        let c = 12;
+        let (_, k) = run(a, phi, p, c);
+        let alpha = num_complex::Complex64::from_polar(a, phi);
+        let ph = num_complex::Complex64::from_polar(1.0, std::f64::consts::PI * p);
+        let big = 60;
+        let mut direct = Vec::with_capacity(big);
+        let mut pow = num_complex::Complex64::new((-0.5 * a * a).exp(), 0.0);
+        for n in 0..big {
+            if n > 0 {
+                pow = pow * alpha / (n as f64).sqrt();
+            }
+            let sign = if n % 2 == 0 { 1.0 } else { -1.0 };
+            direct.push(pow + ph * pow * sign);
+        }
+        let norm: f64 = direct.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt();
+        for n in 0..c {
+            let w = direct[n] / norm;
+            assert!(
+                (k[n] - w).norm() < 1e-13,
+                "cat({a}, {phi}, {p}) amplitude {n}"
+            );
+        }
+        let (tr, _) = trace_and_var_x(&k);
+        assert!(tr < 1.0 && tr > 0.99, "truncated trace {tr}");
+    }
+}
+
+/// ThermalLossChannel in the executor equals the reference density-matrix simulator's
+/// (`sim::dm::thermal_loss`), keeps the trace where truncation loses nothing, moves the mean
+/// photon number to `T n + (1 - T) nbar`, and refuses params (not differentiable).
+#[test]
+fn thermal_loss_channel_runs_and_matches_the_reference_simulator() {
+    use cvc::exec::build::{mean, num, param, ProgramBuilder};
+    use cvc::ir::program::{Arg, ObservableKind::*, ParamInit};
+    use cvc::sim::dm::{run_dm, SimOp};
+    let (t, nbar, c) = (0.6, 0.3, 14);
+    let mut b = ProgramBuilder::new("tl", 2, c);
+    b.op("Dgate", vec![num(0.5), num(0.3)], &[0]);
+    b.op("BSgate", vec![num(0.4), num(0.1)], &[0, 1]);
+    b.op("ThermalLossChannel", vec![num(t), num(nbar)], &[0]);
+    b.output("y", vec![mean(Norm), mean(N(0)), mean(N(1))]);
+    // On the density matrix (a trailing channel is otherwise a map on the moments, which
+    // tests/noise.rs compares with this path).
+    let on_rho = CompileOptions {
+        moment_maps: false,
+        ..CompileOptions::default()
+    };
+    let mut circ = Circuit::compile(&b.build(), &on_rho).unwrap();
+    circ.bind_params(&[]).unwrap();
+    let mut o = vec![0.0; 3];
+    circ.eval(&[], &mut o).unwrap();
+    let op = |name: &str, params: Vec<f64>, modes: Vec<usize>| SimOp {
+        name: name.to_string(),
+        params,
+        array: None,
+        modes,
+    };
+    let ops = [
+        op("Dgate", vec![0.5, 0.3], vec![0]),
+        op("BSgate", vec![0.4, 0.1], vec![0, 1]),
+    ];
+    let before = run_dm(&ops, 2, c).unwrap();
+    let mut all = ops.to_vec();
+    all.push(op("ThermalLossChannel", vec![t, nbar], vec![0]));
+    let after = run_dm(&all, 2, c).unwrap();
+    let rho = circ.final_state();
+    assert_eq!(rho.len(), after.data.len());
+    let diff = rho
+        .iter()
+        .zip(&after.data)
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, f64::max);
+    assert!(diff < 1e-13, "executor vs reference: {diff}");
+    // Mean photon numbers from the reference state before the channel.
+    let n_of = |dm: &cvc::sim::DensityMatrix, mode: usize| {
+        let dim = dm.dim();
+        let s = if mode == 0 { c } else { 1 };
+        (0..dim)
+            .map(|i| ((i / s) % c) as f64 * dm.data[i * dim + i].re)
+            .sum::<f64>()
+    };
+    let n0 = n_of(&before, 0);
+    assert!((o[0] - 1.0).abs() < 1e-9, "trace {}", o[0]);
+    assert!(
+        (o[1] - (t * n0 + (1.0 - t) * nbar)).abs() < 1e-8,
+        "n0 {}",
+        o[1]
+    );
+    assert!((o[2] - n_of(&before, 1)).abs() < 1e-12);
+    // The same channel as a map on the pure state's moments gives the same outputs, up to what
+    // the truncated density matrix loses to the cutoff (4e-12 of trace here; the map, acting
+    // on the moments, loses nothing).
+    let mut mapped = Circuit::compile(&b.build(), &CompileOptions::default()).unwrap();
+    mapped.bind_params(&[]).unwrap();
+    let mut om = vec![0.0; 3];
+    mapped.eval(&[], &mut om).unwrap();
+    for (a, b) in o.iter().zip(&om) {
+        assert!((a - b).abs() < 1e-9, "density matrix {a} vs moment map {b}");
+    }
+    // Params reaching it are refused with a reason.
+    let mut b = ProgramBuilder::new("tl", 1, 6);
+    b.param("th", 1, ParamInit::Zeros);
+    b.op(
+        "ThermalLossChannel",
+        vec![Arg::Expr(param(0, 0)), num(0.1)],
+        &[0],
+    );
+    b.output("y", vec![mean(N(0))]);
+    let err = Circuit::compile(&b.build(), &CompileOptions::default())
+        .err()
+        .expect("refused");
+    assert!(err.to_string().contains("derivatives"), "{err}");
 }

@@ -222,3 +222,117 @@ fn rendering_many_diagnostics_shows_the_first_and_counts_the_rest() {
         &shown[shown.len().saturating_sub(300)..]
     );
 }
+
+#[test]
+fn a_cubic_gate_workspace_is_refused_by_check_and_run_at_the_same_default_limit() {
+    // One mode at cutoff 1000: a 16 kB state, but gate tables of about 2/3 * 1000^3
+    // amplitudes, twice (21 GB).
+    let src = "name big\nversion 1.0\ntarget fock (cutoff_dim=1000)\nDgate(0.1, 0) | 0\noutput n = mean(N(0))\n";
+    let m = messages(src, "E0270");
+    assert_eq!(m.len(), 1, "{m:?}");
+    assert!(
+        m[0].contains("gate workspaces") && m[0].contains("1.0 GiB"),
+        "{m:?}"
+    );
+    let file = temp_file("cubic.cv", src);
+    let path = file.to_str().expect("utf-8 path");
+    for cmd in ["check", "run", "grad"] {
+        let (code, err) = cvc(&[cmd, path]);
+        assert_eq!(code, 1, "{cmd}: {err}");
+        assert!(
+            err.contains("E0270") && err.contains("--max-bytes"),
+            "{cmd}: {err}"
+        );
+    }
+    // The executor's own guard (past the front end's) says the same in bytes.
+    let mut p = check_source(
+        "big.cv",
+        src,
+        &Options {
+            max_state_bytes: u64::MAX,
+            ..Options::default()
+        },
+    )
+    .program
+    .expect("checks with no limit");
+    p.cutoff = Some(1000);
+    let e = cvc::exec::run::run_program(&p, &cvc::exec::run::RunOptions::default())
+        .expect_err("refused by the executor");
+    assert!(e.to_string().contains("gate workspaces"), "{e}");
+}
+
+#[test]
+fn a_shot_count_past_the_memory_limit_is_refused_before_drawing() {
+    let src = "name s\nversion 1.0\ntarget fock (cutoff_dim=4)\nDgate(0.1, 0) | 0\noutput x = mean(X(0))\n";
+    let file = temp_file("shots.cv", src);
+    let path = file.to_str().expect("utf-8 path");
+    let (code, err) = cvc(&["run", path, "--shots", "100000000000"]);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("800000000000 bytes") && err.contains("--max-bytes"),
+        "{err}"
+    );
+}
+
+#[test]
+fn constant_gate_arguments_outside_their_domain_are_e0233() {
+    let head = "name d\nversion 1.0\ntarget fock (cutoff_dim=5)\n";
+    let cases = [
+        ("LossChannel(2.0) | 0", "`T` must be in [0, 1], got 2"),
+        ("LossChannel(-1) | 0", "`T` must be in [0, 1], got -1"),
+        ("Thermal(-1) | 0", "`n` must be >= 0, got -1"),
+        (
+            "Fock(5) | 0",
+            "an integer in 0..5 (below the cutoff 5), got 5",
+        ),
+        ("Fock(-1) | 0", "got -1"),
+        ("Fock(2.5) | 0", "got 2.5"),
+        (
+            "float array U[2, 2] =\n    1, 1\n    0, 1\nInterferometer(U) | [0, 1]",
+            "must be unitary",
+        ),
+        (
+            "float array U[2, 2] =\n    0, 1\n    1, 0\nInterferometer(U) | [0, 1, 2]",
+            "is 2 x 2, but the operation acts on 3 modes",
+        ),
+    ];
+    for (line, expected) in cases {
+        let m = messages(&format!("{head}{line}\n"), "E0233");
+        assert_eq!(m.len(), 1, "{line}: {m:?}");
+        assert!(m[0].contains(expected), "{line}: {m:?}");
+    }
+    // Inside the domain: no E0233 (a permutation is unitary; T = 0 and 1 are the ends).
+    for line in [
+        "LossChannel(1) | 0",
+        "LossChannel(0.0) | 0",
+        "Thermal(0.5) | 0",
+        "Fock(4) | 0",
+        "float array U[2, 2] =\n    0, 1\n    1, 0\nInterferometer(U) | [0, 1]",
+    ] {
+        assert!(
+            messages(&format!("{head}{line}\n"), "E0233").is_empty(),
+            "{line}"
+        );
+    }
+    // An array where a number belongs is a type error at check time, not debug text at run.
+    let m = messages(
+        &format!("{head}float array A[2] =\n    1, 2\nRgate(A) | 0\n"),
+        "E0224",
+    );
+    assert_eq!(m, vec!["expected a number, found `array`".to_string()]);
+}
+
+#[test]
+fn a_non_finite_output_at_run_time_is_an_error_naming_it() {
+    let src =
+        "name o\nversion 1.0\ntarget fock (cutoff_dim=4)\ninput s\noutput ratio = mean(X(0)) / s\n";
+    let file = temp_file("nan_output.cv", src);
+    let path = file.to_str().expect("utf-8 path");
+    for cmd in ["run", "grad"] {
+        let (code, err) = cvc(&[cmd, path, "--input", "s=0"]);
+        assert_eq!(code, 1, "{cmd}: {err}");
+        assert!(err.contains("output `ratio`[0] is NaN"), "{cmd}: {err}");
+    }
+    let (code, err) = cvc(&["run", path, "--input", "s=2"]);
+    assert_eq!(code, 0, "{err}");
+}

@@ -313,19 +313,10 @@ fn one_op_program(g: &gates::GateSpec) -> String {
     )
 }
 
-/// Ops the table marks simulated that the executor does not run as written: known gaps of the
-/// executor, listed here so the flag test below still pins every other row. The test fails
-/// when a listed gap is closed, so the list cannot go stale: delete the entry then.
-const KNOWN_EXECUTOR_GAPS: &[(&str, &str)] = &[
-    // The reference density-matrix runner has it; the executor's catalogue does not.
-    ("ThermalLossChannel", "not in the executor's gate catalogue"),
-    // `Fock()` / `Fock | 0` is SF's `Fock(n=0)`; the executor wants the argument written.
-    ("Fock", "needs a non-negative integer photon number"),
-];
-
 /// The `simulated` flag says what the executor does: every op marked simulated runs (through
 /// the `cvc run` path) and keeps the state's norm up to truncation, and every other op the
-/// front end accepts is refused by the executor as unsupported.
+/// front end accepts is refused by the executor as unsupported. No exceptions: a row and the
+/// executor that disagree about any operation fail here.
 #[test]
 fn simulated_flag_matches_what_the_executor_runs() {
     use cvc::exec::run::{run_program, RunError, RunOptions};
@@ -334,7 +325,7 @@ fn simulated_flag_matches_what_the_executor_runs() {
         cutoff: Some(CUTOFF),
         ..RunOptions::default()
     };
-    let (mut ran, mut refused, mut gaps, mut wrong) = (0, 0, 0, Vec::new());
+    let (mut ran, mut refused, mut wrong) = (0, 0, Vec::new());
     for g in gates::all().iter().filter(|g| g.shorthand_for.is_none()) {
         let src = one_op_program(g);
         let checked = cvc::check_source("one_op.xbb", &src, &cvc::Options::default());
@@ -347,18 +338,13 @@ fn simulated_flag_matches_what_the_executor_runs() {
             }
             continue;
         };
-        let gap = KNOWN_EXECUTOR_GAPS.iter().find(|(name, _)| *name == g.name);
-        match (run_program(&program, &opts), g.simulated, gap) {
-            (Err(e), true, Some((_, why))) if e.to_string().contains(why) => gaps += 1,
-            (_, _, Some((name, why))) => wrong.push(format!(
-                "{name}: listed as a known gap ({why}), no longer one"
-            )),
+        match (run_program(&program, &opts), g.simulated) {
             // Below the cutoff, arguments of 0.1 and the defaults lose under 1% of the norm.
-            (Ok(r), true, None) if r.norm > 0.99 && r.norm < 1.0 + 1e-9 => ran += 1,
-            (Ok(r), true, None) => wrong.push(format!("{}: norm {} after one op", g.name, r.norm)),
-            (Ok(_), false, None) => wrong.push(format!("{}: runs, not marked simulated", g.name)),
-            (Err(RunError::Exec(ExecError::Unsupported { .. })), false, None) => refused += 1,
-            (Err(e), _, None) => wrong.push(format!(
+            (Ok(r), true) if r.norm > 0.99 && r.norm < 1.0 + 1e-9 => ran += 1,
+            (Ok(r), true) => wrong.push(format!("{}: norm {} after one op", g.name, r.norm)),
+            (Ok(_), false) => wrong.push(format!("{}: runs, not marked simulated", g.name)),
+            (Err(RunError::Exec(ExecError::Unsupported { .. })), false) => refused += 1,
+            (Err(e), _) => wrong.push(format!(
                 "{} (simulated: {}): {e}\n{src}",
                 g.name, g.simulated
             )),
@@ -366,8 +352,7 @@ fn simulated_flag_matches_what_the_executor_runs() {
     }
     assert!(wrong.is_empty(), "{}", wrong.join("\n"));
     let simulated = gates::all().iter().filter(|g| g.simulated).count();
-    assert_eq!(ran + gaps, simulated, "every op marked simulated ran");
-    assert_eq!(gaps, KNOWN_EXECUTOR_GAPS.len(), "every listed gap was seen");
+    assert_eq!(ran, simulated, "every op marked simulated ran");
     assert!(refused > 0, "no unsimulated op reached the executor");
 }
 

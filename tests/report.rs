@@ -358,6 +358,7 @@ fn op(name: &str, args: Vec<Arg>, modes: Vec<usize>, groups: Vec<Group>) -> Op {
         has_parens: true,
         span: Span::default(),
         groups,
+        inserted: None,
     }
 }
 

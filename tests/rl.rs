@@ -564,7 +564,7 @@ fn tmpdir(name: &str) -> PathBuf {
 fn jobs(n: usize) -> RunOptions {
     RunOptions {
         jobs: n,
-        interrupt_after: None,
+        ..RunOptions::default()
     }
 }
 
@@ -692,6 +692,7 @@ fn resumed_runs_equal_an_uninterrupted_run() {
     let kill = RunOptions {
         jobs: 0,
         interrupt_after: Some(17),
+        ..RunOptions::default()
     };
     match train::train(&cfg, &killed, &kill, &NoProgress) {
         Err(TrainError::Interrupted(17)) => {}
@@ -833,6 +834,7 @@ fn every_n_transitions_mode_runs_and_resumes() {
     let kill = RunOptions {
         jobs: 1,
         interrupt_after: Some(13),
+        ..RunOptions::default()
     };
     assert!(train::train(&cfg, &b, &kill, &NoProgress).is_err());
     train::resume(&cfg, &b, &RunOptions::default(), &NoProgress).expect("resume");
@@ -939,6 +941,7 @@ fn photonic_run_is_repeatable_across_jobs_and_resume() {
     let kill = RunOptions {
         jobs: 0,
         interrupt_after: Some(3),
+        ..RunOptions::default()
     };
     assert!(matches!(
         train::train(&cfg, &k, &kill, &NoProgress),
@@ -1162,6 +1165,7 @@ fn gaussian_agent_on_pendulum_is_repeatable_and_resumable() {
         let opts = RunOptions {
             jobs: 2,
             interrupt_after: Some(episodes / 2),
+            ..RunOptions::default()
         };
         let e = train::train(&cfg, &c, &opts, &NoProgress).expect_err("interrupted");
         assert!(matches!(e, TrainError::Interrupted(_)), "{e}");
@@ -1203,6 +1207,7 @@ fn num_envs_results_are_independent_of_jobs_and_resume() {
     let opts = RunOptions {
         jobs: 2,
         interrupt_after: Some(8),
+        ..RunOptions::default()
     };
     train::train(&cfg, &c, &opts, &NoProgress).expect_err("interrupted");
     train::resume(&cfg, &c, &jobs(1), &NoProgress).expect("resume");

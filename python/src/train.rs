@@ -119,6 +119,7 @@ pub fn train(
     let opts = trainer::RunOptions {
         jobs,
         interrupt_after,
+        max_bytes: trainer::DEFAULT_MAX_BYTES,
     };
     let (tx, rx) = channel();
     // Borrowed by the GIL-free wait below, which needs a `Sync` handle.

@@ -139,7 +139,9 @@ def test_state_agrees_with_mode_statistics(single):
 
 
 def test_density_matrix(circuits):
-    c = cvc.Circuit.load(circuits / "lossy_beamsplitter.cv")
+    # Trailing loss is a map on the pure state's moments; mixed=True keeps a density matrix.
+    assert not cvc.Circuit.load(circuits / "lossy_beamsplitter.cv").mixed
+    c = cvc.Circuit.load(circuits / "lossy_beamsplitter.cv", mixed=True)
     assert c.mixed and c.input_size == 0
     rho = c.state()
     d = c.cutoff**2

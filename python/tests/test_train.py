@@ -129,7 +129,7 @@ def test_load_run_and_policy(cli, reference):
 def test_bad_settings(tmp_path):
     with pytest.raises(cvc.TrainError, match="unknown field"):
         cvc.train(out=tmp_path / "a", agents=1, episodes=1, no_such_key=3)
-    with pytest.raises(cvc.TrainError, match="agents must be >= 1"):
+    with pytest.raises(cvc.TrainError, match=r"agents must be in 1\.\.="):
         cvc.train(out=tmp_path / "b", agents=0)
     cvc.train(out=tmp_path / "c", agents=1, episodes=1)
     with pytest.raises(cvc.TrainError, match="already holds a training run"):

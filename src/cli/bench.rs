@@ -29,6 +29,7 @@ pub fn bench_command(a: BenchArgs) -> anyhow::Result<()> {
         samples: a.samples,
         seed: a.init_seed,
         max_bytes: a.circuit.max_bytes,
+        operators: a.circuit.operators.into(),
         ..BenchOptions::default()
     };
     match bench_program(&program, &opts) {

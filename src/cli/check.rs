@@ -1,7 +1,7 @@
 //! `cvc check`: every error and lint of each file in one run (ariadne reports or JSON lines),
 //! a one-line summary per clean file, and the exit code (0 clean, 1 errors, 2 denied warnings).
 
-use super::{options, DialectArg, Format};
+use super::{options, DialectArg, Format, NoiseArgs};
 use cvc::diag::render;
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -30,6 +30,9 @@ pub struct CheckArgs {
     /// Seed of the ChaCha8 generator that draws params from their `~ init` (--simulate).
     #[arg(long, default_value_t = 0)]
     pub init_seed: u64,
+    /// With any of these, also list the channels the noise model inserts (human format).
+    #[command(flatten)]
+    pub noise: NoiseArgs,
 }
 
 /// `cvc check`: returns the exit code.
@@ -56,6 +59,9 @@ pub fn check_command(a: &CheckArgs) -> i32 {
                 format!(" ({nw} warning{})", if nw == 1 { "" } else { "s" })
             };
             println!("{}: ok{w}: {s}", f.display());
+            if let Some(p) = &c.program {
+                print_noise(&a.noise, p, &c.sources);
+            }
         }
     }
     if errors {
@@ -79,5 +85,51 @@ fn print_diags(c: &cvc::Checked, format: Format, color: bool) {
             "{}",
             render::render_all(&c.diagnostics, &c.sources, color, render::MAX_RENDERED)
         ),
+    }
+}
+
+/// One line per channel the noise flags insert into `program`: the channel, and the op it
+/// follows with its source line (`cvc lower` with the same flags lists the whole program).
+fn print_noise(
+    noise: &NoiseArgs,
+    program: &cvc::ir::program::Program,
+    sources: &cvc::source::SourceMap,
+) {
+    let mut model = cvc::ir::noise::NoiseModel::default();
+    noise.apply(&mut model);
+    if model.is_noiseless() {
+        return;
+    }
+    let noisy = noise.apply_or_exit(program.clone());
+    let inserted: Vec<_> = noisy.ops.iter().filter(|o| o.inserted.is_some()).collect();
+    println!("  noise: {} channel(s) inserted", inserted.len());
+    for op in inserted {
+        let Some(ins) = op.inserted else { continue };
+        let args: Vec<String> = op
+            .args
+            .iter()
+            .map(|a| match a {
+                cvc::ir::program::Arg::Value(cvc::ir::program::Value::Float(x)) => format!("{x}"),
+                _ => "?".into(),
+            })
+            .collect();
+        let after = match ins.after {
+            Some(i) => {
+                let o = &noisy.ops[i];
+                let line = sources
+                    .get(o.span.file)
+                    .map(|f| format!("{}:{}", f.name, f.line_col(o.span.start as usize).0))
+                    .unwrap_or_default();
+                format!("after op {i} {} ({line})", o.name)
+            }
+            None => "at the start".into(),
+        };
+        println!(
+            "    {}({}) | {:?}  {}: {after}",
+            op.name,
+            args.join(", "),
+            op.modes,
+            ins.cause.label()
+        );
     }
 }

@@ -6,7 +6,7 @@ use cvc::report::draw;
 use std::io::IsTerminal;
 use std::path::PathBuf;
 
-#[derive(Args, Debug)]
+#[derive(Args)]
 pub struct DrawArgs {
     /// The circuit file (.cv or .xbb).
     pub file: PathBuf,
@@ -16,6 +16,8 @@ pub struct DrawArgs {
     /// Write here instead of standard output.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    #[command(flatten)]
+    pub noise: super::NoiseArgs,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -31,7 +33,8 @@ pub enum DrawFormat {
 pub fn draw_command(args: &DrawArgs) -> i32 {
     let checked = cvc::check(&args.file, &cvc::Options::default());
     let color = render::use_color(std::io::stderr().is_terminal());
-    let prog = match &checked.program {
+    let noisy = checked.program.map(|p| args.noise.apply_or_exit(p));
+    let prog = match &noisy {
         Some(p) => p,
         None => {
             for d in checked.diagnostics.iter().filter(|d| d.is_error()) {

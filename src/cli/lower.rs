@@ -1,6 +1,6 @@
 //! `cvc lower`: the flat IR of a circuit on stdout (text or JSON), its diagnostics on stderr.
 
-use super::{options, DialectArg, Format};
+use super::{options, DialectArg, Format, NoiseArgs};
 use cvc::diag::render;
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -15,6 +15,8 @@ pub struct LowerArgs {
     pub dialect: Option<DialectArg>,
     #[arg(long, default_value_t = cvc::sema::lints::DEFAULT_MAX_STATE_BYTES)]
     pub max_state_bytes: u64,
+    #[command(flatten)]
+    pub noise: NoiseArgs,
 }
 
 /// `cvc lower`: exit 1 when the file does not compile.
@@ -26,8 +28,9 @@ pub fn lower_command(a: &LowerArgs) -> anyhow::Result<()> {
         "{}",
         render::render_all(&c.diagnostics, &c.sources, color, render::MAX_RENDERED)
     );
-    match &c.program {
+    match c.program {
         Some(p) => {
+            let p = &a.noise.apply_or_exit(p);
             match a.format {
                 Format::Json => println!(
                     "{}",

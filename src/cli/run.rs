@@ -46,14 +46,22 @@ pub fn run_command(a: RunArgs, grad: bool) -> anyhow::Result<()> {
         max_bytes: Some(a.circuit.max_bytes),
         shots: a.shots,
         shot_seed: a.shot_seed,
+        operators: a.circuit.operators.into(),
         ..RunOptions::default()
     };
     for s in &a.inputs {
-        opts.inputs
-            .push(parse_assignment(s).unwrap_or_else(|e| fail(&e)));
+        let (n, v) = parse_assignment(s).unwrap_or_else(|e| fail(&e));
+        // A second value for one input would silently win over the first.
+        if opts.inputs.iter().any(|(m, _)| *m == n) {
+            fail(&format!("--input {n}: given more than once"));
+        }
+        opts.inputs.push((n, v));
     }
     for s in &a.binds {
         let (n, v) = parse_assignment(s).unwrap_or_else(|e| fail(&e));
+        if opts.binds.iter().any(|(m, _)| *m == n) {
+            fail(&format!("--bind {n}: given more than once"));
+        }
         match v.as_slice() {
             [x] => opts.binds.push((n, *x)),
             _ => fail(&format!("--bind {s}: expected one value")),

@@ -37,6 +37,10 @@ pub struct TrainArgs {
     /// Hide the progress bars.
     #[arg(long)]
     pub no_progress: bool,
+    /// Refuse settings whose transition buffers (summed over the agents training at once)
+    /// exceed this many bytes. Results do not depend on it.
+    #[arg(long, default_value_t = train::DEFAULT_MAX_BYTES)]
+    pub max_bytes: usize,
     /// Name of the run (the default run directory and the report's title).
     #[arg(long)]
     pub label: Option<String>,
@@ -57,6 +61,9 @@ pub struct TrainArgs {
     /// Fock cutoff for the circuit (overrides its `cutoff_dim`; 0 keeps the file's).
     #[arg(long)]
     pub cutoff: Option<usize>,
+    /// The circuit's operators: sf (Strawberry Fields' decompositions, the default) or exact.
+    #[arg(long, value_name = "sf|exact")]
+    pub operators: Option<String>,
     /// Independent agents, each with its own seed (derived from --seed).
     #[arg(long)]
     pub agents: Option<usize>,
@@ -66,6 +73,9 @@ pub struct TrainArgs {
     /// Run seed: with it every agent's run is bit-for-bit repeatable.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Seed agent i as agent first_agent + i of --seed's stream (one agent of a larger run).
+    #[arg(long)]
+    pub first_agent: Option<usize>,
     /// Episode time limit in steps (0: the environment's own).
     #[arg(long)]
     pub horizon: Option<usize>,
@@ -140,6 +150,12 @@ pub struct TrainArgs {
     /// Agent filter of summary.json's `kept` flag (`paper`: CartPole only).
     #[arg(long, value_enum)]
     pub filter: Option<FilterArg>,
+    /// The noise model's channels (`[noise]` in the config).
+    #[command(flatten)]
+    pub noise: super::NoiseArgs,
+    /// Homodyne shots per output estimate in the policy (0: exact expectations).
+    #[arg(long)]
+    pub shots: Option<usize>,
 }
 
 impl TrainArgs {
@@ -155,9 +171,11 @@ impl TrainArgs {
             mean,
             env,
             cutoff,
+            operators,
             agents,
             episodes,
             seed,
+            first_agent,
             horizon,
             obs,
             num_envs,
@@ -191,6 +209,10 @@ impl TrainArgs {
         if let Some(c) = &self.circuit {
             cfg.circuit = c.display().to_string();
         }
+        self.noise.apply(&mut cfg.noise);
+        if let Some(n) = self.shots {
+            cfg.noise.shots = n;
+        }
         cfg.normalize();
     }
 
@@ -206,6 +228,13 @@ impl TrainArgs {
             cfg.label = cvc::rl::config::default_label(&cfg.env);
         }
         cfg.validate()?;
+        cfg.noise.validate().map_err(|e| e.to_string())?;
+        if cfg.noise.shots > 0 {
+            return Err(format!(
+                "--shots {}: shot-limited training is not implemented yet (0: exact expectations)",
+                cfg.noise.shots
+            ));
+        }
         Ok(cfg)
     }
 }
@@ -238,6 +267,7 @@ pub fn train_command(args: TrainArgs) -> anyhow::Result<()> {
     let opts = train::RunOptions {
         jobs: args.jobs,
         interrupt_after: None,
+        max_bytes: args.max_bytes,
     };
     let summary = match &args.resume {
         Some(_) => train::resume(&cfg, &run, &opts, &bars)?,

@@ -27,6 +27,8 @@ pub struct BenchOptions {
     /// Minimum wall time of one sample: a sample repeats the call until it lasts this long, so
     /// the clock's resolution and overhead do not dominate small circuits.
     pub min_sample_us: f64,
+    /// `--operators sf|exact` ([`crate::exec::Operators`]).
+    pub operators: crate::exec::Operators,
 }
 
 impl Default for BenchOptions {
@@ -38,6 +40,7 @@ impl Default for BenchOptions {
             seed: 0,
             max_bytes: 1 << 30,
             min_sample_us: 200.0,
+            operators: crate::exec::Operators::Sf,
         }
     }
 }
@@ -130,6 +133,7 @@ pub fn bench_program(program: &Program, opts: &BenchOptions) -> Result<BenchRepo
     let copts = CompileOptions {
         cutoff: opts.cutoff,
         max_bytes: opts.max_bytes,
+        operators: opts.operators,
         ..CompileOptions::default()
     };
     let mut circ = Circuit::compile(program, &copts)?;

@@ -94,6 +94,7 @@ impl ProgramBuilder {
             has_parens: true,
             span: Span::default(),
             groups: Vec::new(),
+            inserted: None,
         });
         self
     }

@@ -1,6 +1,7 @@
 //! `Program -> Circuit` as a sequence of named passes over a `Plan`:
 //! `start -> expand -> add_outputs -> fuse -> layout -> schedule -> signature -> prefix ->
-//! closed_forms -> share_inputs -> prepare -> allocate`. Each pass reads what the earlier ones
+//! closed_forms -> share_inputs -> prepare -> allocate`, after the trailing loss channels are
+//! split off as moment maps ([`crate::exec::moments::peel`]). Each pass reads what the earlier ones
 //! fixed and adds its own part; the last one sizes every buffer, so nothing allocates later.
 
 use crate::exec::circuit::{
@@ -8,15 +9,17 @@ use crate::exec::circuit::{
     Status, Workspace,
 };
 use crate::exec::closed::{ClosedPlan, Source};
-use crate::exec::decompose::{def, expand, factor_parts, gaussian_steps, Part};
+use crate::exec::decompose::{def, expand, factor_parts, gaussian_steps, primitive, Part};
+use crate::exec::exact::{self, Operators};
 use crate::exec::fuse::plan_fusion;
 use crate::exec::gates::{self, ClosedForm, Form};
 use crate::exec::init_state::{basis, constant_preparation, product_state, ModeInit};
-use crate::exec::instance::{real_core, GateInst, KShape, KernelInst, PrepKind, Tables};
+use crate::exec::instance::{real_core, GateInst, JointMap, KShape, KernelInst, PrepKind, Tables};
 use crate::exec::kernel::{
-    dense_prepared_len, dense_scratch_len, sector_real_prepared_len, Geometry, SectorOffsets,
-    SectorTable,
+    dense_prepared_len, dense_scratch_len, joint_scratch_len, sector_real_prepared_len, Geometry,
+    SectorOffsets, SectorTable,
 };
+use crate::exec::moments::{self, MomentMaps};
 use crate::exec::observe::Observables;
 use crate::exec::ExecError;
 use crate::ir::program::{ObservableKind, Program};
@@ -39,6 +42,13 @@ pub struct CompileOptions {
     /// through its derivative matrix and a weights pass instead (the same numbers to
     /// rounding, slower: for tests comparing the two).
     pub closed_forms: bool,
+    /// SF's decompositions (the default) or the exact operators ([`Operators`]).
+    pub operators: Operators,
+    /// Split the trailing loss channels off as maps on the observables' moments
+    /// ([`crate::exec::moments`]) instead of running them on a density matrix; `false` keeps
+    /// every channel on the density matrix (the same numbers to rounding for pure loss: for
+    /// tests comparing the two).
+    pub moment_maps: bool,
 }
 
 impl Default for CompileOptions {
@@ -48,6 +58,8 @@ impl Default for CompileOptions {
             max_bytes: 1 << 30,
             mixed: false,
             closed_forms: true,
+            operators: Operators::Sf,
+            moment_maps: true,
         }
     }
 }
@@ -81,6 +93,12 @@ pub(crate) struct Plan {
     closed: Vec<ClosedPlan>,
     input_gates: Vec<usize>,
     input_builds: Vec<usize>,
+    operators: Operators,
+    /// The joint gates (exact multi-mode operators): (gate, its modes, its matrix).
+    joint_gates: Vec<(usize, Vec<usize>, Vec<C>)>,
+    joint: Vec<JointMap>,
+    /// The trailing channels split off as moment maps (see [`crate::exec::moments`]).
+    maps: MomentMaps,
 }
 
 impl Circuit {
@@ -88,7 +106,13 @@ impl Circuit {
     /// preparations after gates on the same mode, unknown gates), bad arguments, and circuits
     /// whose buffers exceed `opts.max_bytes`.
     pub fn compile(program: &Program, opts: &CompileOptions) -> Result<Circuit, ExecError> {
+        let peeled = opts.moment_maps.then(|| moments::peel(program)).flatten();
+        let (program, maps) = match &peeled {
+            Some((p, m)) => (p, m.clone()),
+            None => (program, MomentMaps::identity(program.modes.max(1))),
+        };
         let mut plan = Plan::start(program, opts)?;
+        plan.maps = maps;
         plan.expand(program)?;
         plan.add_outputs(program)?;
         plan.fuse();
@@ -104,6 +128,12 @@ impl Circuit {
 }
 
 impl Plan {
+    /// Length of the weights buffer (a dense `c x c` block and the larger sector table's data).
+    fn weights_len(&self) -> usize {
+        let c = self.dims.cutoff;
+        c * c.max(1) + self.sum.data_len.max(self.diff.data_len)
+    }
+
     /// The cutoff, the modes, the `Gaussian` steps, whether the state is a density matrix,
     /// and the state's size against the byte limit.
     fn start(program: &Program, opts: &CompileOptions) -> Result<Plan, ExecError> {
@@ -147,6 +177,10 @@ impl Plan {
         if state_len * 16 > opts.max_bytes as u128 {
             return Err(too_large("state", state_len * 16));
         }
+        let work = crate::ir::lints::gate_workspace_bytes(c);
+        if work > opts.max_bytes as u128 {
+            return Err(too_large("gate workspaces (they grow as cutoff^3)", work));
+        }
         Ok(Plan {
             dims: Dims {
                 modes,
@@ -173,6 +207,10 @@ impl Plan {
             closed: Vec::new(),
             input_gates: Vec::new(),
             input_builds: Vec::new(),
+            operators: opts.operators,
+            joint_gates: Vec::new(),
+            joint: Vec::new(),
+            maps: MomentMaps::identity(modes),
         })
     }
 
@@ -189,6 +227,7 @@ impl Plan {
             Form::Diag => c,
             Form::SectorSum => sum_len,
             Form::SectorDiff | Form::Channel => diff_len,
+            Form::Joint => 0,
         };
         for (oi, op) in program.ops.iter().enumerate() {
             let name = op.name.as_str();
@@ -205,6 +244,9 @@ impl Plan {
                     return Err(bad(format!("mode {m} out of range")));
                 }
             }
+            if self.operators == Operators::Exact {
+                exact::check(op)?;
+            }
             // State preparations with constant arguments on untouched modes set the initial
             // product state; parametrised ones (Coherent, Squeezed, DisplacedSqueezed) are
             // gates on the vacuum below.
@@ -217,6 +259,40 @@ impl Plan {
                     }
                     touched[m] = true;
                     self.init_modes[m] = init.clone();
+                }
+                continue;
+            }
+            if self.operators == Operators::Exact && exact::is_joint(op) {
+                // One constant dense matrix on all the op's modes (`exact::joint_matrix`).
+                let u = exact::joint_matrix(op, c, self.max_bytes)?;
+                let bytes = self.joint_gates.iter().map(|j| j.2.len()).sum::<usize>() + u.len();
+                if bytes as u128 * 16 > self.max_bytes as u128 {
+                    return Err(ExecError::TooLarge {
+                        what: "the exact multi-mode gates' matrices",
+                        bytes: bytes as u128 * 16,
+                        limit: self.max_bytes as u128,
+                    });
+                }
+                self.joint_gates
+                    .push((self.gates.len(), op.modes.clone(), u));
+                self.gates.push(GateInst {
+                    def: &exact::JOINT_DEF,
+                    modes: [op.modes[0], op.modes[1]],
+                    args: Vec::new(),
+                    input_dep: false,
+                    need_grad: false,
+                    param_dep: false,
+                    u: self.mats_len,
+                    len: 0,
+                    d: self.mats_len,
+                    fuse: None,
+                    by_matrix: Vec::new(),
+                    build_derivs: false,
+                    closed: None,
+                    live: Vec::new(),
+                });
+                for &m in &op.modes {
+                    touched[m] = true;
                 }
                 continue;
             }
@@ -253,7 +329,10 @@ impl Plan {
                     }
                     factor_parts(tape, name, &op.modes, Ok(factors))?
                 }
-                None => expand(tape, op)?,
+                None => match exact::exact_def(name) {
+                    Some(d) if self.operators == Operators::Exact => vec![primitive(tape, op, d)?],
+                    _ => expand(tape, op)?,
+                },
             };
             let parts = split_real_phases(tape, parts)?;
             let prep = matches!(name, "Coherent" | "Squeezed" | "DisplacedSqueezed");
@@ -287,6 +366,7 @@ impl Plan {
                     .iter()
                     .any(|&i| tape.deps(i).input || tape.deps(i).param);
                 let param_dep = ids.iter().any(|&i| tape.deps(i).param);
+                gates::check_arguments(def, tape, &ids, need_grad)?;
                 let live: Vec<bool> = ids
                     .iter()
                     .map(|&i| tape.deps(i).input || tape.deps(i).param)
@@ -295,7 +375,7 @@ impl Plan {
                 let u = self.mats_len;
                 let d = u + len;
                 self.mats_len = d + len * ids.len();
-                self.has_vgate |= def.name == "Vgate";
+                self.has_vgate |= def.name == "Vgate" && self.operators == Operators::Sf;
                 let m1 = if def.form.modes() == 2 {
                     gate_modes[1]
                 } else {
@@ -442,10 +522,46 @@ impl Plan {
                     },
                     false,
                 ),
+                Form::Joint => {
+                    let mat = self
+                        .joint_gates
+                        .iter()
+                        .position(|j| j.0 == gi)
+                        .expect("a joint gate has its matrix");
+                    let on = &self.joint_gates[mat].1;
+                    self.joint.push(JointMap {
+                        axes: on.clone(),
+                        mat,
+                    });
+                    push(
+                        KShape::Joint {
+                            map: self.joint.len() - 1,
+                        },
+                        false,
+                    );
+                    if mixed {
+                        self.joint.push(JointMap {
+                            axes: on.iter().map(|&m| modes + m).collect(),
+                            mat,
+                        });
+                        push(
+                            KShape::Joint {
+                                map: self.joint.len() - 1,
+                            },
+                            true,
+                        );
+                    }
+                }
             }
         }
         let states_len = (self.kernels.len() as u128 + 3) * self.state_len;
-        let total = states_len * 16 + self.mats_len as u128 * 16;
+        let c = self.dims.cutoff;
+        let joint_modes = self.joint_gates.iter().map(|j| j.1.len()).max();
+        let scratch = dense_scratch_len(self.dims.geom.len, c)
+            .max(joint_modes.map_or(0, |k| joint_scratch_len(c, k)));
+        let joint_len: usize = self.joint_gates.iter().map(|j| j.2.len()).sum();
+        let work_len = self.weights_len() + scratch + joint_len;
+        let total = states_len * 16 + (self.mats_len + work_len) as u128 * 16;
         if total > self.max_bytes as u128 {
             return Err(ExecError::TooLarge {
                 what: "kept states and gate matrices",
@@ -636,7 +752,7 @@ impl Plan {
                     }
                     KShape::Sector { diff: false, .. } => self.sum.data_len,
                     KShape::Sector { diff: true, .. } => self.diff.data_len,
-                    KShape::Diag { .. } => 0,
+                    KShape::Diag { .. } | KShape::Joint { .. } => 0,
                 };
                 if i >= prefix_len && bound && need > 0 {
                     n_prep += need;
@@ -689,8 +805,14 @@ impl Plan {
             .max()
             .unwrap_or(0);
         let slots: Vec<ObsSlot> = self.tape.observables().to_vec();
-        let obs = Observables::new(&slots, modes, c, mixed);
-        let weights_len = c * c.max(1) + self.sum.data_len.max(self.diff.data_len);
+        let obs = Observables::new(&slots, modes, c, mixed, &self.maps);
+        let weights_len = self.weights_len();
+        let joint_modes = self
+            .joint_gates
+            .iter()
+            .map(|j| j.1.len())
+            .max()
+            .unwrap_or(0);
         let n_nodes = self.tape.len();
         let n_states = self.kernels.len() + 1;
         let inputs = InputGates {
@@ -712,7 +834,10 @@ impl Plan {
             obs_vals: vec![0.0; slots.len()],
             obs_adj: vec![0.0; slots.len()],
             jacobian_cot: Vec::new(),
-            scratch: vec![C::new(0.0, 0.0); dense_scratch_len(len, c)],
+            scratch: vec![
+                C::new(0.0, 0.0);
+                dense_scratch_len(len, c).max(joint_scratch_len(c, joint_modes))
+            ],
         };
         Circuit {
             kernels: self.kernels,
@@ -727,6 +852,8 @@ impl Plan {
                     None
                 },
                 offsets: self.offsets.into_iter().map(|o| o.3).collect(),
+                joint: self.joint,
+                joint_mats: self.joint_gates.into_iter().map(|j| j.2).collect(),
             },
             init,
             schedules,

@@ -1,5 +1,5 @@
 //! Operations as primitive gates on the tape: the composite gates (Xgate, Zgate, Pgate,
-//! CXgate, CZgate, Fouriergate, Interferometer, GaussianTransform, DisplacedSqueezed) and the
+//! CXgate, CZgate, Fouriergate, Interferometer, GaussianTransform) and the
 //! `Gaussian` preparation decomposed as Strawberry Fields 0.23 does, with their primitive
 //! arguments as tape expressions of the composite's, so gradients flow through them.
 
@@ -356,26 +356,6 @@ pub(crate) fn expand(tape: &mut Tape, op: &crate::ir::program::Op) -> Result<Vec
             let f = crate::sim::gates::gaussian_transform::decompose(&s, modes.len(), vacuum, tol);
             factor_parts(tape, name, &modes, f)
         }
-        "DisplacedSqueezed" => {
-            // D(r_d, phi_d) S(r_s, phi_s) |0>: the squeezing first.
-            let names = ["r_d", "phi_d", "r_s", "phi_s"];
-            let mut a: Vec<Option<&Arg>> = op.args.iter().map(Some).collect();
-            a.resize(4, None);
-            for (kw, val) in &op.kwargs {
-                if let Some(i) = names.iter().position(|n| n == kw) {
-                    a[i] = Some(val);
-                }
-            }
-            let mut ids = Vec::new();
-            for (i, x) in a.iter().enumerate() {
-                ids.push(arg_node(tape, name, *x, Some(0.0), names[i])?);
-            }
-            need_modes(1)?;
-            Ok(vec![
-                (def("Squeezed")?, vec![ids[2], ids[3]], modes.clone()),
-                (def("Coherent")?, vec![ids[0], ids[1]], modes),
-            ])
-        }
         _ => {
             let d = gates::lookup(name).ok_or_else(|| ExecError::Unsupported {
                 op: name.to_string(),
@@ -385,18 +365,28 @@ pub(crate) fn expand(tape: &mut Tape, op: &crate::ir::program::Op) -> Result<Vec
                     "not in the executor's gate catalogue".to_string()
                 },
             })?;
-            let args = resolve_args(d, name, &op.args, &op.kwargs)?;
-            let mut ids = Vec::with_capacity(args.len());
-            for (i, a) in args.iter().enumerate() {
-                ids.push(arg_node(
-                    tape,
-                    name,
-                    a.as_ref(),
-                    d.defaults[i],
-                    d.params[i],
-                )?);
-            }
-            Ok(vec![(d, ids, modes)])
+            Ok(vec![primitive(tape, op, d)?])
         }
     }
+}
+
+/// `op` as the one catalogue gate `d`, its arguments resolved by `d`'s parameter names.
+pub(crate) fn primitive(
+    tape: &mut Tape,
+    op: &crate::ir::program::Op,
+    d: &'static GateDef,
+) -> Result<Part, ExecError> {
+    let name = op.name.as_str();
+    let args = resolve_args(d, name, &op.args, &op.kwargs)?;
+    let mut ids = Vec::with_capacity(args.len());
+    for (i, a) in args.iter().enumerate() {
+        ids.push(arg_node(
+            tape,
+            name,
+            a.as_ref(),
+            d.defaults[i],
+            d.params[i],
+        )?);
+    }
+    Ok((d, ids, op.modes.clone()))
 }

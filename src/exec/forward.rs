@@ -7,9 +7,9 @@ use crate::exec::fuse::{compose_fused, phase_product};
 use crate::exec::instance::{build_gate, KShape, PrepKind, Tables};
 use crate::exec::kernel::{
     dense_apply, dense_apply_prepared, dense_prepare, dense_prepared_len, dense_real_apply,
-    dense_real_apply_prepared, dense_real_prepare, diag_apply, sector_apply, sector_apply_real,
-    sector_apply_transposed, sector_real_prepare, sector_real_prepared_len, sector_transpose,
-    Geometry,
+    dense_real_apply_prepared, dense_real_prepare, diag_apply, joint_apply, sector_apply,
+    sector_apply_real, sector_apply_transposed, sector_real_prepare, sector_real_prepared_len,
+    sector_transpose, Geometry,
 };
 use crate::exec::observe::Observables;
 use crate::exec::ExecError;
@@ -109,7 +109,7 @@ impl Circuit {
                     };
                     sector_transpose(t, m, &mut self.prepared.data[at..at + t.data_len]);
                 }
-                (_, KShape::Diag { .. }) => {}
+                (_, KShape::Diag { .. } | KShape::Joint { .. }) => {}
             }
         }
         self.run_prefix_head();
@@ -354,7 +354,13 @@ impl Circuit {
             stat: Stat::Mean,
             kind: ObservableKind::Norm,
         });
-        let mut o = Observables::new(&slots, self.dims.modes, self.dims.cutoff, self.dims.mixed);
+        let mut o = Observables::new(
+            &slots,
+            self.dims.modes,
+            self.dims.cutoff,
+            self.dims.mixed,
+            self.obs.maps(),
+        );
         let mut v = vec![0.0; slots.len()];
         o.values(self.final_state(), &mut v);
         let stats = v
@@ -390,6 +396,11 @@ pub(crate) fn apply_kernel(
         KShape::Sector { offs, diff } => {
             let t = if diff { &tables.diff } else { &tables.sum };
             sector_apply(t, &tables.offsets[offs], m, conj, inp, out, ks)
+        }
+        KShape::Joint { map } => {
+            let j = &tables.joint[map];
+            let u = &tables.joint_mats[j.mat];
+            joint_apply(geom, &j.axes, u, conj, false, inp, out, ks)
         }
     }
 }

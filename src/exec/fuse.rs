@@ -17,8 +17,10 @@ pub(crate) fn plan_fusion(
     c: usize,
 ) -> (Vec<bool>, Vec<Option<usize>>) {
     let n = gates.len();
-    let touches =
-        |g: &GateInst, m: usize| g.modes[0] == m || (g.def.form.modes() == 2 && g.modes[1] == m);
+    // A joint gate (on any number of modes) is a barrier on every mode.
+    let touches = |g: &GateInst, m: usize| {
+        g.def.form == Form::Joint || g.modes[0] == m || (g.def.form.modes() == 2 && g.modes[1] == m)
+    };
     let bound_dense = |g: &GateInst| g.def.form == Form::Dense && !g.input_dep;
     let mut into: Vec<Option<(usize, bool)>> = vec![None; n];
     for i in 0..n {

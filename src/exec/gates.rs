@@ -21,6 +21,9 @@ pub enum Form {
     /// One-mode channel on a density matrix: the superoperator on (ket axis, bra axis),
     /// conserving `n_ket - n_bra` (so a `SectorDiff` table).
     Channel,
+    /// A constant dense `c^k x c^k` matrix on `k` modes, stored with its kernel
+    /// (`exec::exact::JOINT_DEF`).
+    Joint,
 }
 
 /// `generator(args, c, u, up, down, ext)`: for [`ClosedForm::Generator`], the two bands of
@@ -129,12 +132,16 @@ impl Form {
             Form::Diag => ctx.c,
             Form::SectorSum => ctx.sum.data_len,
             Form::SectorDiff | Form::Channel => ctx.diff.data_len,
+            // The matrix lives with its kernel (`instance::JointMap`).
+            Form::Joint => 0,
         }
     }
 
+    /// The modes in `GateInst::modes` (a joint gate: its first two; all of them are in its
+    /// kernel's `instance::JointMap`).
     pub fn modes(&self) -> usize {
         match self {
-            Form::SectorSum | Form::SectorDiff => 2,
+            Form::SectorSum | Form::SectorDiff | Form::Joint => 2,
             _ => 1,
         }
     }
@@ -266,6 +273,84 @@ fn b_loss(a: &[f64], x: &Ctx, u: &mut [C], mut d: Option<&mut [C]>) {
     }
 }
 
+/// DisplacedSqueezed(r_d, phi_d, r_s, phi_s) on a vacuum mode: the exact amplitudes of
+/// `D S|0>` ([`g::displaced_squeezed`]) as the first column of a dense matrix (the mode is
+/// in the vacuum, so no other column is ever used; they are zero), and their derivatives.
+fn b_displaced_squeezed(a: &[f64], x: &Ctx, u: &mut [C], mut d: Option<&mut [C]>) {
+    u.fill(C::new(0.0, 0.0));
+    if let Some(d) = d.as_deref_mut() {
+        d.fill(C::new(0.0, 0.0));
+    }
+    g::displaced_squeezed::column([a[0], a[1], a[2], a[3]], x.c, u, d);
+}
+
+/// ThermalLossChannel(T, nbar): the superoperator of [`crate::sim::dm::thermal_loss`] (a
+/// beamsplitter with a thermal environment mode, traced out) on (ket, bra) of one mode,
+/// stored in the `SectorDiff` layout like LossChannel's. Not differentiable: the compiler
+/// refuses live arguments ([`check_arguments`]), so no derivative is ever asked for.
+fn b_thermal_loss(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
+    let c = x.c;
+    match crate::sim::dm::thermal_loss_superoperator(a[0], a[1], c) {
+        Ok(s) => {
+            u.fill(C::new(0.0, 0.0));
+            for m in 0..c {
+                for mp in 0..c {
+                    for n in 0..c {
+                        for np in 0..c {
+                            if let Some(i) = x.diff.index((m, mp), (n, np)) {
+                                u[i] = C::new(s[((m * c + mp) * c + n) * c + np], 0.0);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        // A free parameter bound out of range: the state becomes NaN, never a panic.
+        Err(_) => u.fill(C::new(f64::NAN, 0.0)),
+    }
+    if let Some(d) = d {
+        d.fill(C::new(0.0, 0.0));
+    }
+}
+
+/// Compile-time checks of one gate instance's arguments (`ids`, tape nodes; `live`: some
+/// depends on a param or input): ThermalLossChannel is not differentiable, and its constant
+/// arguments must lie in range (`0 <= T <= 1`, `nbar >= 0`).
+pub(crate) fn check_arguments(
+    def: &GateDef,
+    tape: &crate::ir::tape::Tape,
+    ids: &[crate::ir::tape::NodeId],
+    live: bool,
+) -> Result<(), crate::exec::ExecError> {
+    use crate::ir::tape::Node;
+    if def.name != "ThermalLossChannel" {
+        return Ok(());
+    }
+    if live {
+        return Err(crate::exec::ExecError::Unsupported {
+            op: def.name.to_string(),
+            why: "its derivatives are not implemented: give it constant arguments (not params \
+                  or inputs)"
+                .to_string(),
+        });
+    }
+    let value = |i: usize| match tape.node(ids[i]) {
+        Node::Const(b) => Some(f64::from_bits(b)),
+        _ => None,
+    };
+    let bad = |why: String| crate::exec::ExecError::BadArgument {
+        op: def.name.to_string(),
+        why,
+    };
+    if let Some(t) = value(0).filter(|t| !(0.0..=1.0).contains(t)) {
+        return Err(bad(format!("T must be in [0, 1], got {t}")));
+    }
+    if let Some(n) = value(1).filter(|n| n.is_nan() || *n < 0.0) {
+        return Err(bad(format!("nbar must be >= 0, got {n}")));
+    }
+    Ok(())
+}
+
 /// CKgate(kappa) = exp(i kappa n0 n1): diagonal, stored on the diagonals of the n0 + n1
 /// sector blocks (so the two-mode sector kernel applies it).
 fn b_ckgate(a: &[f64], x: &Ctx, u: &mut [C], mut d: Option<&mut [C]>) {
@@ -345,6 +430,17 @@ pub static GATES: &[GateDef] = &[
         real_phase: None,
         preparation: true,
         closed: SGATE_CLOSED,
+    },
+    GateDef {
+        name: "DisplacedSqueezed",
+        form: Form::Dense,
+        params: &["r_d", "phi_d", "r_s", "phi_s"],
+        defaults: &[Some(0.0); 4],
+        active: &[0, 2],
+        build: b_displaced_squeezed,
+        real_phase: None,
+        preparation: true,
+        closed: &[],
     },
     GateDef {
         name: "Rgate",
@@ -438,6 +534,17 @@ pub static GATES: &[GateDef] = &[
         defaults: &[None; 8],
         active: &[],
         build: b_passive2,
+        real_phase: None,
+        preparation: false,
+        closed: &[],
+    },
+    GateDef {
+        name: "ThermalLossChannel",
+        form: Form::Channel,
+        params: &["T", "nbar"],
+        defaults: &[None, None],
+        active: &[],
+        build: b_thermal_loss,
         real_phase: None,
         preparation: false,
         closed: &[],

@@ -55,7 +55,13 @@ pub(crate) fn constant_preparation(
     Ok(Some(match op.name.as_str() {
         "Vacuum" | "Vac" => ModeInit::Ket(basis(0, c)),
         "Fock" => {
-            let n = match op.args.first() {
+            // SF's `Fock(n=0)`: `Fock | 0` is the vacuum.
+            let given = op
+                .args
+                .first()
+                .or_else(|| op.kwargs.iter().find(|(k, _)| k == "n").map(|(_, v)| v));
+            let n = match given {
+                None => 0,
                 Some(Arg::Value(Value::Int(n))) if *n >= 0 => *n as usize,
                 Some(Arg::Value(Value::Float(f))) if *f >= 0.0 && f.fract() == 0.0 => *f as usize,
                 _ => return Err(bad("needs a non-negative integer photon number".to_string())),

@@ -67,6 +67,18 @@ pub(crate) enum KShape {
         offs: usize,
         diff: bool,
     },
+    /// `Tables::joint[map]`: a dense matrix on several axes.
+    Joint {
+        map: usize,
+    },
+}
+
+/// A joint gate's kernel: the axes it acts on (first the most significant digit) and its
+/// matrix, `Tables::joint_mats[mat]`.
+#[derive(Clone, Debug)]
+pub(crate) struct JointMap {
+    pub axes: Vec<usize>,
+    pub mat: usize,
 }
 
 /// One linear map of the forward pass: gate `gate`'s matrix (or its conjugate) on some axes.
@@ -84,6 +96,9 @@ pub(crate) struct Tables {
     pub sim_diff: simg::SectorTable,
     pub vgate: Option<simg::vgate::VgateBasis>,
     pub offsets: Vec<SectorOffsets>,
+    /// The joint gates' kernels and matrices (exact multi-mode operators).
+    pub joint: Vec<JointMap>,
+    pub joint_mats: Vec<Vec<C>>,
 }
 
 impl Tables {

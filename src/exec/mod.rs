@@ -46,12 +46,14 @@ pub mod circuit;
 pub mod closed;
 pub mod compile;
 pub mod decompose;
+pub mod exact;
 pub mod forward;
 pub mod fuse;
 pub mod gates;
 pub mod init_state;
 pub mod instance;
 pub mod kernel;
+pub mod moments;
 pub mod norm_lint;
 pub mod observe;
 pub mod run;
@@ -59,6 +61,7 @@ pub mod shots;
 
 pub use circuit::{Circuit, ModeStats, OutputInfo};
 pub use compile::CompileOptions;
+pub use exact::Operators;
 
 use crate::ir::tape::TapeError;
 

@@ -10,8 +10,13 @@
 //! reduced density matrix `R_k[n][m] = rho_k[m][n]` of mode `k`, computed once per mode. The
 //! cotangent of `L = Re sum B∘R_k` (B Hermitian) is `g = 2 B_k psi` for a ket and
 //! `G = B_k ⊗ 1` for a density matrix (with `dL = Re <G, d rho>`).
+//!
+//! Trailing loss channels split off at compile time ([`crate::exec::moments`]) act here: each
+//! term's expectation is mapped affinely before the slots read it, and the cotangents are
+//! pulled back through the transposed map before they seed the state.
 
 use crate::exec::kernel::{dense_apply_banded, dense_weights_banded, Geometry};
+use crate::exec::moments::{MomentMaps, TermMap};
 use crate::ir::program::{ObservableKind, Stat};
 use crate::ir::tape::ObsSlot;
 use num_complex::Complex64 as C;
@@ -92,28 +97,49 @@ pub struct Observables {
     /// of that mode's operators).
     used_modes: Vec<bool>,
     band: Vec<usize>,
-    /// Workspaces: per mode `R_k`, per term expectation and adjoint, per mode accumulated B.
+    /// Per term, the moment map of the trailing channels on its mode (identity without).
+    term_maps: Vec<TermMap>,
+    maps: MomentMaps,
+    /// Workspaces: per mode `R_k`, per term expectation and adjoint (of the state's moments,
+    /// `e`, and of the mapped ones, `em`), per mode accumulated B.
     r: Vec<Vec<C>>,
     e: Vec<f64>,
     e_adj: Vec<f64>,
+    em: Vec<f64>,
+    em_adj: Vec<f64>,
+    /// Per mode, `Tr rho` (from `R_k`), which the maps' offsets multiply (the state is not
+    /// normalised), and the cotangent of the identity those offsets put on the mode.
+    norms: Vec<f64>,
+    norm_adj: Vec<f64>,
     b: Vec<Vec<C>>,
     scratch: Vec<C>,
 }
 
 impl Observables {
-    pub fn new(slots: &[ObsSlot], modes: usize, c: usize, mixed: bool) -> Observables {
+    /// The observables `slots` of a `modes`-mode state at cutoff `c`, read through `maps`.
+    pub fn new(
+        slots: &[ObsSlot],
+        modes: usize,
+        c: usize,
+        mixed: bool,
+        maps: &MomentMaps,
+    ) -> Observables {
         let axes = if mixed { 2 * modes } else { modes };
         let geom = Geometry::new(c, axes);
         let mut terms = Vec::new();
         let mut compiled = Vec::new();
+        let mut term_maps = Vec::new();
         let mut used = vec![false; modes];
         for s in slots {
             let m = mode_of(s.kind).min(modes.saturating_sub(1));
+            let map = maps.of(m);
             used[m] = true;
             terms.push((m, operator(s.kind, false, c)));
             let mean = terms.len() - 1;
+            term_maps.push(TermMap::new(s.kind, false, &map, mean));
             let var = if s.stat == Stat::Var {
                 terms.push((m, operator(s.kind, true, c)));
+                term_maps.push(TermMap::new(s.kind, true, &map, mean));
                 Some(terms.len() - 1)
             } else {
                 None
@@ -137,6 +163,12 @@ impl Observables {
             r: vec![vec![C::new(0.0, 0.0); c * c]; modes],
             e: vec![0.0; n_terms],
             e_adj: vec![0.0; n_terms],
+            em: vec![0.0; n_terms],
+            em_adj: vec![0.0; n_terms],
+            norms: vec![0.0; modes],
+            norm_adj: vec![0.0; modes],
+            term_maps,
+            maps: maps.clone(),
             b: vec![vec![C::new(0.0, 0.0); c * c]; modes],
         }
     }
@@ -183,18 +215,36 @@ impl Observables {
                 .map(|(x, y)| x.re * y.re - x.im * y.im)
                 .sum();
         }
-        for (o, &(mean, var)) in out.iter_mut().zip(&self.slots) {
-            *o = match var {
-                None => self.e[mean],
-                Some(sq) => self.e[sq] - self.e[mean] * self.e[mean],
+        let c = self.geom.c;
+        for (k, nk) in self.norms.iter_mut().enumerate() {
+            *nk = if self.used_modes[k] {
+                (0..c).map(|n| self.r[k][n * c + n].re).sum()
+            } else {
+                0.0
             };
         }
+        for (t, tm) in self.term_maps.iter().enumerate() {
+            let cross = tm.partner.map_or(0.0, |(p, k)| k * self.e[p]);
+            let norm = self.norms[self.terms[t].0];
+            self.em[t] = tm.scale * self.e[t] + cross + tm.offset * norm;
+        }
+        for (o, &(mean, var)) in out.iter_mut().zip(&self.slots) {
+            *o = match var {
+                None => self.em[mean],
+                Some(sq) => self.em[sq] - self.em[mean] * self.em[mean],
+            };
+        }
+    }
+
+    /// The moment maps the observables are read through.
+    pub fn maps(&self) -> &MomentMaps {
+        &self.maps
     }
 
     /// Cotangent of `sum_s adj[s] * slot_s` with respect to the state (written into `g`);
     /// `values` must have been called on the same state. Returns false when all adjoints are 0.
     pub fn seed(&mut self, state: &[C], adj: &[f64], g: &mut [C]) -> bool {
-        self.e_adj.fill(0.0);
+        self.em_adj.fill(0.0);
         let mut any = false;
         for (&a, &(mean, var)) in adj.iter().zip(&self.slots) {
             if a == 0.0 {
@@ -202,12 +252,23 @@ impl Observables {
             }
             any = true;
             match var {
-                None => self.e_adj[mean] += a,
+                None => self.em_adj[mean] += a,
                 Some(sq) => {
-                    self.e_adj[sq] += a;
-                    self.e_adj[mean] -= 2.0 * self.e[mean] * a;
+                    self.em_adj[sq] += a;
+                    self.em_adj[mean] -= 2.0 * self.em[mean] * a;
                 }
             }
+        }
+        // Pull back through the (affine) moment maps: e_adj = J^T em_adj.
+        self.e_adj.fill(0.0);
+        self.norm_adj.fill(0.0);
+        for (t, tm) in self.term_maps.iter().enumerate() {
+            let w = self.em_adj[t];
+            self.e_adj[t] += tm.scale * w;
+            if let Some((p, k)) = tm.partner {
+                self.e_adj[p] += k * w;
+            }
+            self.norm_adj[self.terms[t].0] += tm.offset * w;
         }
         g.fill(C::new(0.0, 0.0));
         if !any {
@@ -225,6 +286,13 @@ impl Observables {
             }
         }
         let c = self.geom.c;
+        for (b, &w) in self.b.iter_mut().zip(&self.norm_adj) {
+            if w != 0.0 {
+                for n in 0..c {
+                    b[n * c + n] += w;
+                }
+            }
+        }
         for k in 0..self.modes {
             if !self.used_modes[k] {
                 continue;

@@ -17,6 +17,14 @@ pub enum RunError {
     Usage(String),
     #[error("params file: {0}")]
     Params(#[from] ParamsError),
+    /// An output without a finite value (a division by zero in its expression, an overflow):
+    /// never printed as NaN or null.
+    #[error("output `{output}`[{index}] is {value}: its expression has no finite value here")]
+    NonFinite {
+        output: String,
+        index: usize,
+        value: f64,
+    },
 }
 
 /// One output's Jacobian: per param name, the rows `d out[i] / d param[..]`.
@@ -42,6 +50,8 @@ pub struct RunOptions {
     pub shots: Option<usize>,
     /// Seed of the ChaCha8 generator the shots are drawn from.
     pub shot_seed: u64,
+    /// `--operators sf|exact` ([`crate::exec::Operators`]).
+    pub operators: crate::exec::Operators,
 }
 
 /// The result of one run.
@@ -60,10 +70,22 @@ pub struct RunReport {
 pub fn run_program(program: &Program, opts: &RunOptions) -> Result<RunReport, RunError> {
     let mut copts = CompileOptions {
         cutoff: opts.cutoff,
+        operators: opts.operators,
         ..CompileOptions::default()
     };
     if let Some(b) = opts.max_bytes {
         copts.max_bytes = b;
+    }
+    if let Some(shots) = opts.shots {
+        // Each estimate holds its draws (8 bytes each) before reducing them.
+        let bytes = shots as u128 * 8;
+        if bytes > copts.max_bytes as u128 {
+            return Err(RunError::Usage(format!(
+                "--shots {shots}: the draws of one estimate would take {bytes} bytes, over the \
+                 limit of {} bytes; use fewer shots or raise the limit with --max-bytes",
+                copts.max_bytes
+            )));
+        }
     }
     let mut c = Circuit::compile(program, &copts)?;
 
@@ -139,6 +161,15 @@ pub fn run_program(program: &Program, opts: &RunOptions) -> Result<RunReport, Ru
         .iter()
         .map(|o| (o.name.clone(), out[o.offset..o.offset + o.len].to_vec()))
         .collect();
+    for (name, values) in &outputs {
+        if let Some((index, &value)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(RunError::NonFinite {
+                output: name.clone(),
+                index,
+                value,
+            });
+        }
+    }
     let jacobian = opts.grad.then(|| {
         c.outputs()
             .iter()

@@ -11,6 +11,7 @@
 //! gets its own N shots (a chip measures one quadrature per run).
 
 use super::circuit::{Circuit, ModeStats};
+use super::moments::ModeMap;
 use super::ExecError;
 use crate::ir::program::{ObservableKind, Stat};
 use crate::ir::tape::{Leaves, ObsSlot};
@@ -118,6 +119,12 @@ impl<'a> ShotSampler<'a> {
                     .collect()
             }
         };
+        let map = self.circuit.obs.maps().of(mode);
+        let draws = if map.active {
+            through_trailing_channels(draws, phi.is_some(), &map, rng)?
+        } else {
+            draws
+        };
         let n = draws.len() as f64;
         let mean = draws.iter().sum::<f64>() / n;
         let var = draws.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1.0);
@@ -140,6 +147,42 @@ impl<'a> ShotSampler<'a> {
             Stat::Var => var,
         })
     }
+}
+
+/// Outcomes of the pure state's mode turned into outcomes after the mode's trailing channels
+/// (see [`crate::exec::moments`]): a homodyne outcome `x -> sqrt(T) x + sqrt(b) z`, `z` a
+/// standard normal (Box-Muller) and `b = (1 - T)(2 n_th + 1)` composed over the channels; a
+/// photon count thinned binomially with the survival probability (pure loss only).
+fn through_trailing_channels<R: Rng + ?Sized>(
+    draws: Vec<f64>,
+    quadrature: bool,
+    map: &ModeMap,
+    rng: &mut R,
+) -> Result<Vec<f64>, ExecError> {
+    if quadrature {
+        let sd = map.sq_offset.max(0.0).sqrt();
+        return Ok(draws
+            .into_iter()
+            .map(|x| {
+                // 1 - u in (0, 1]: the logarithm stays finite.
+                let (u1, u2) = (1.0 - rng.random::<f64>(), rng.random::<f64>());
+                let z = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
+                map.quad_scale * x + sd * z
+            })
+            .collect());
+    }
+    if !map.pure {
+        return Err(shot_error(
+            "photon counting after a trailing ThermalLossChannel is not sampled from moments; \
+             compile with moment maps off (CompileOptions::moment_maps)"
+                .into(),
+        ));
+    }
+    let p = map.survival();
+    Ok(draws
+        .into_iter()
+        .map(|n| (0..n as usize).filter(|_| rng.random::<f64>() < p).count() as f64)
+        .collect())
 }
 
 impl Circuit {

@@ -142,36 +142,71 @@ pub fn program_lints(
     out
 }
 
-/// Refuses a state that would not fit: cutoff^modes complex amplitudes of 16 bytes each.
+/// Bytes of the gate workspaces the executor allocates for any circuit at cutoff `c`, whatever
+/// its modes: the two-mode sector tables' data (`sum_n size_n^2 = (c-1)c(2c-1)/3 + c^2`
+/// entries, block sizes 1..c..1 over the photon-number sectors) held twice (the weights buffer,
+/// with a dense `c^2` block more, and the sector scratch), of 16-byte amplitudes. They grow as
+/// the cube of the cutoff: 10 GB each at cutoff 1000.
+pub fn gate_workspace_bytes(c: usize) -> u128 {
+    let c = c.max(1) as u128;
+    let sector = (c - 1) * c * (2 * c - 1) / 3 + c * c;
+    (2 * sector + c * c) * 16
+}
+
+fn human_bytes(b: f64) -> String {
+    if b >= (1u64 << 30) as f64 {
+        format!("{:.1} GiB", b / (1u64 << 30) as f64)
+    } else {
+        format!("{:.1} MiB", b / (1u64 << 20) as f64)
+    }
+}
+
+/// The flags that set the memory limit, for the help of E0270.
+const LIMIT_FLAGS: &str = "`--max-state-bytes` (check, lower) or `--max-bytes` (run, grad)";
+
+/// Refuses a state that would not fit (cutoff^modes complex amplitudes of 16 bytes each), and
+/// gate workspaces that would not (they grow as cutoff^3, see [`gate_workspace_bytes`]).
 pub fn memory_guard(prog: &Program, limit: u64, span: Span) -> Option<Diagnostic> {
     let cutoff = prog.cutoff? as f64;
     let bytes = cutoff.powi(prog.modes.min(i32::MAX as usize) as i32) * 16.0;
     if bytes > limit as f64 {
-        let human = |b: f64| {
-            if b >= (1u64 << 30) as f64 {
-                format!("{:.1} GiB", b / (1u64 << 30) as f64)
-            } else {
-                format!("{:.1} MiB", b / (1u64 << 20) as f64)
-            }
-        };
         Some(
             Diagnostic::error(
                 "E0270",
                 format!(
                     "the state would need {} ({} modes at cutoff {}), over the limit of {}",
-                    human(bytes),
+                    human_bytes(bytes),
                     prog.modes,
                     prog.cutoff.unwrap_or(0),
-                    human(limit as f64)
+                    human_bytes(limit as f64)
                 ),
             )
             .with_primary(span, "cutoff set here")
-            .with_help(
-                "lower `cutoff_dim`, use fewer modes, or raise the limit with `--max-state-bytes`",
-            )
+            .with_help(format!(
+                "lower `cutoff_dim`, use fewer modes, or raise the limit with {LIMIT_FLAGS}"
+            ))
             .with_note("a pure state holds cutoff^modes complex amplitudes of 16 bytes"),
         )
     } else {
-        None
+        let work = gate_workspace_bytes(prog.cutoff.unwrap_or(1));
+        (work > u128::from(limit)).then(|| {
+            Diagnostic::error(
+                "E0270",
+                format!(
+                    "the gate workspaces would need {} at cutoff {}, over the limit of {}",
+                    human_bytes(work as f64),
+                    prog.cutoff.unwrap_or(0),
+                    human_bytes(limit as f64)
+                ),
+            )
+            .with_primary(span, "cutoff set here")
+            .with_help(format!(
+                "lower `cutoff_dim`, or raise the limit with {LIMIT_FLAGS}"
+            ))
+            .with_note(
+                "the two-mode gate tables hold about 2/3 cutoff^3 complex amplitudes of 16 \
+                 bytes, twice, whatever the number of modes",
+            )
+        })
     }
 }

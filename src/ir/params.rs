@@ -1,5 +1,6 @@
 //! Parameter initialisation: the flat parameter vector of a `Program` drawn from every param's
-//! `~ init`, or read from a params JSON (`{"NAME": [values]}` or a training checkpoint).
+//! `~ init`, or read from a params JSON (`{"NAME": [values]}` or a training checkpoint), and
+//! the one named-parameter type training writes ([`NamedParams`]).
 
 use crate::ir::program::{ParamInit, Program};
 use rand::{RngExt, SeedableRng};
@@ -10,6 +11,27 @@ use serde_json::Value as J;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{0}")]
 pub struct ParamsError(pub String);
+
+/// Parameter values by param name (row-major within a param): the `"params"` object of a
+/// params file `{"params": {"NAME": [values]}}`, and the `params` field training writes into
+/// every checkpoint, so `cvc run --params`, `cvc grad --params` and `cvc eval` read one form.
+pub type NamedParams = std::collections::BTreeMap<String, Vec<f64>>;
+
+/// Names the flat parameter vector `flat` by `program`'s params (`None` when its length is not
+/// the program's parameter count).
+pub fn named_params(program: &Program, flat: &[f64]) -> Option<NamedParams> {
+    if flat.len() != program.param_count() {
+        return None;
+    }
+    let mut out = NamedParams::new();
+    let mut at = 0;
+    for p in &program.params {
+        let n: usize = p.shape.iter().product();
+        out.insert(p.name.clone(), flat[at..at + n].to_vec());
+        at += n;
+    }
+    Some(out)
+}
 
 /// A standard normal sample (Box-Muller; `1 - u` keeps the log argument in (0, 1]).
 fn std_normal(rng: &mut ChaCha8Rng) -> f64 {
@@ -42,16 +64,51 @@ pub fn init_params_with(program: &Program, rng: &mut ChaCha8Rng) -> Vec<f64> {
     out
 }
 
-/// Reads a params JSON (`{"NAME": [values]}`, a scalar as a number, or a checkpoint whose
-/// `"params"` field has that shape) into the flat parameter vector.
+/// Reads a params JSON (`{"NAME": [values]}`, a scalar as a number, `{"params": {...}}`, or a
+/// training checkpoint, whose `state.params` has that shape) into the flat parameter vector.
+/// A key that names no param of the program is an error (a misspelt name would otherwise
+/// leave its param at a value the user did not mean).
 pub fn params_from_json(program: &Program, text: &str) -> Result<Vec<f64>, ParamsError> {
     let v: J = serde_json::from_str(text).map_err(|e| ParamsError(e.to_string()))?;
-    let obj = match v.get("params") {
-        Some(J::Object(o)) => o,
-        _ => v
-            .as_object()
-            .ok_or_else(|| ParamsError("expected a JSON object".to_string()))?,
+    let is_checkpoint = v.get("format").and_then(J::as_str) == Some("cvc-ppo-checkpoint");
+    let obj = match (is_checkpoint, v.get("state").and_then(|s| s.get("params"))) {
+        (true, Some(J::Object(o))) if !o.is_empty() => o,
+        (true, _) => {
+            return Err(ParamsError(
+                "the checkpoint holds no named circuit parameters (an MLP policy, or written \
+                 before checkpoints recorded them)"
+                    .to_string(),
+            ))
+        }
+        (false, _) => match v.get("params") {
+            Some(J::Object(o)) => o,
+            _ => v
+                .as_object()
+                .ok_or_else(|| ParamsError("expected a JSON object".to_string()))?,
+        },
     };
+    let mut unknown: Vec<&str> = obj
+        .keys()
+        .map(String::as_str)
+        .filter(|k| !program.params.iter().any(|p| p.name == *k))
+        .collect();
+    if !unknown.is_empty() {
+        unknown.sort_unstable();
+        let names: Vec<&str> = program.params.iter().map(|p| p.name.as_str()).collect();
+        return Err(ParamsError(format!(
+            "no param named {} in the program (its params: {})",
+            unknown
+                .iter()
+                .map(|k| format!("`{k}`"))
+                .collect::<Vec<_>>()
+                .join(", "),
+            if names.is_empty() {
+                "none".to_string()
+            } else {
+                names.join(", ")
+            }
+        )));
+    }
     let mut out = Vec::with_capacity(program.param_count());
     for p in &program.params {
         let n: usize = p.shape.iter().product();

@@ -176,6 +176,12 @@ pub fn program_json(prog: &Program) -> serde_json::Value {
                 o.insert("kwargs".into(), serde_json::Value::Object(kw));
             }
             o.insert("modes".into(), json!(op.modes));
+            if let Some(ins) = &op.inserted {
+                o.insert(
+                    "inserted".into(),
+                    json!({"cause": ins.cause.label(), "after": ins.after}),
+                );
+            }
             if !op.groups.is_empty() {
                 o.insert(
                     "groups".into(),
@@ -307,9 +313,16 @@ pub fn program_text(prog: &Program) -> String {
         } else {
             op.name.clone()
         };
+        let mark = match &op.inserted {
+            Some(ins) => match ins.after {
+                Some(a) => format!("  # inserted: {} after op {a}", ins.cause.label()),
+                None => format!("  # inserted: {}", ins.cause.label()),
+            },
+            None => String::new(),
+        };
         let _ = writeln!(
             s,
-            "{}{k:4}  {call} | [{}]",
+            "{}{k:4}  {call} | [{}]{mark}",
             "  ".repeat(op.groups.len()),
             modes.join(", ")
         );

@@ -94,6 +94,39 @@ pub struct Op {
     /// top level). Ops from the same iteration / expansion share a group `id`; the circuit
     /// drawer frames each group.
     pub groups: Vec<Group>,
+    /// Set on a channel the noise pass inserted ([`crate::ir::noise::apply`]); `None` for
+    /// every op written in the file.
+    pub inserted: Option<Inserted>,
+}
+
+/// Why the noise pass ([`crate::ir::noise::apply`]) inserted an op.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Cause {
+    /// `loss` with `loss_per = gate`.
+    GateLoss,
+    /// `loss` with `loss_per = layer`.
+    LayerLoss,
+    /// `detector_efficiency < 1`.
+    Detector,
+}
+
+impl Cause {
+    pub fn label(self) -> &'static str {
+        match self {
+            Cause::GateLoss => "loss per gate",
+            Cause::LayerLoss => "loss per layer",
+            Cause::Detector => "detector efficiency",
+        }
+    }
+}
+
+/// The mark of an op the noise pass inserted: why, and the index (in the program after the
+/// pass, as `cvc lower` numbers it) of the op it follows (`None`: a detector channel on a mode
+/// no op touched).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Inserted {
+    pub cause: Cause,
+    pub after: Option<usize>,
 }
 
 /// One unrolled loop iteration or one `def` expansion.

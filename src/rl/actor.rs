@@ -18,11 +18,12 @@ use std::path::Path;
 pub enum ActorError {
     #[error("{0}")]
     Policy(String),
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {error}", path.display())]
     Io {
         path: std::path::PathBuf,
-        #[source]
-        source: std::io::Error,
+        /// Not a `#[source]`: the message already says it, and a source would repeat it
+        /// as the "Caused by:" line of the binary's report.
+        error: std::io::Error,
     },
 }
 
@@ -96,6 +97,8 @@ pub fn build_actor(
     } else if cfg.policy == "circuit" {
         let program = circuit_program(cfg)?;
         let cutoff = (cfg.cutoff > 0).then_some(cfg.cutoff);
+        let operators = crate::exec::Operators::parse(&cfg.operators)
+            .ok_or_else(|| ActorError::Policy(format!("unknown operators `{}`", cfg.operators)))?;
         let sides = format!(
             "{}: the actor sees {obs_dim} observation values ({}, {}) and the action space {}",
             spec.id,
@@ -109,6 +112,7 @@ pub fn build_actor(
                 &head.output,
                 head.flag,
                 cutoff,
+                operators,
                 obs_dim,
                 out_len,
                 rng,
@@ -144,14 +148,26 @@ pub fn circuit_source(cfg: &Config) -> Result<String, ActorError> {
         return Ok(DEFAULT_CIRCUIT.to_string());
     }
     let p = Path::new(&cfg.circuit);
-    std::fs::read_to_string(p).map_err(|source| ActorError::Io {
+    std::fs::read_to_string(p).map_err(|error| ActorError::Io {
         path: p.to_path_buf(),
-        source,
+        error,
     })
 }
 
-/// Compiles the configured circuit to the IR (diagnostics rendered into the error).
+/// Compiles the configured circuit to the IR (diagnostics rendered into the error), with the
+/// noise model's channels inserted (`cfg.noise`).
 fn circuit_program(cfg: &Config) -> Result<Program, ActorError> {
     let text = circuit_source(cfg)?;
-    compile_source(&circuit_name(cfg), &text).map_err(ActorError::Policy)
+    let program = compile_source(&circuit_name(cfg), &text).map_err(ActorError::Policy)?;
+    if cfg.noise.shots > 0 {
+        return Err(ActorError::Policy(format!(
+            "noise.shots = {}: shot-limited training is not implemented yet (use 0, exact \
+             expectations; `cvc run --shots N` samples a circuit's outputs)",
+            cfg.noise.shots
+        )));
+    }
+    if cfg.noise.is_noiseless() {
+        return Ok(program);
+    }
+    crate::ir::noise::apply(&program, &cfg.noise).map_err(|e| ActorError::Policy(e.to_string()))
 }

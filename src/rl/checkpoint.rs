@@ -15,11 +15,12 @@ pub const VERSION: u32 = 1;
 /// Why a checkpoint could not be written or read.
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Io {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        /// Not a `#[source]`: the message already says it, and a source would repeat it
+        /// as the "Caused by:" line of the binary's report.
+        error: std::io::Error,
     },
     #[error("{path}: not a valid checkpoint ({reason}); it may be truncated or corrupt")]
     Corrupt { path: PathBuf, reason: String },
@@ -74,6 +75,16 @@ pub struct AgentState {
     pub skipped_updates: u64,
     pub cpu_s: f64,
     pub wall_s: f64,
+    /// FNV-1a 64 (hex) of the circuit source the agent trained (empty for an MLP policy, and
+    /// in checkpoints written before it was recorded): `--resume` and `eval` refuse a circuit
+    /// whose hash differs.
+    #[serde(default)]
+    pub circuit_hash: String,
+    /// The actor's parameters by the circuit's param names (row-major values), the parameter
+    /// file `cvc run --params` / `cvc grad --params` read (see [`crate::ir::params`]); empty
+    /// for an MLP policy.
+    #[serde(default)]
+    pub params: crate::ir::params::NamedParams,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -96,9 +107,9 @@ pub fn fnv1a64(bytes: &[u8]) -> u64 {
 }
 
 fn io_err(path: &Path) -> impl Fn(std::io::Error) -> CheckpointError + '_ {
-    move |source| CheckpointError::Io {
+    move |error| CheckpointError::Io {
         path: path.to_path_buf(),
-        source,
+        error,
     }
 }
 

@@ -54,21 +54,24 @@ pub struct CircuitPolicy {
 }
 
 impl CircuitPolicy {
-    /// Compiles `program` (at `cutoff`, or the file's own when `None`), checks that its inputs
+    /// Compiles `program` (at `cutoff`, or the file's own when `None`; with `operators`), checks that its inputs
     /// take `obs_dim` values and that output `logits` has `num_actions` elements (`flag` is
     /// the command-line flag that picks that output, for the message), and binds parameters
     /// drawn from each param's `~ init` with `rng`.
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         program: &Program,
         logits: &str,
         flag: &str,
         cutoff: Option<usize>,
+        operators: crate::exec::Operators,
         obs_dim: usize,
         num_actions: usize,
         rng: &mut ChaCha8Rng,
     ) -> Result<Self, String> {
         let opts = CompileOptions {
             cutoff,
+            operators,
             ..CompileOptions::default()
         };
         let circuit = Circuit::compile(program, &opts).map_err(|e| e.to_string())?;

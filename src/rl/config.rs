@@ -53,9 +53,19 @@ pub struct Config {
     pub env: String,
     /// Fock cutoff override for the circuit (0: the file's `cutoff_dim`).
     pub cutoff: usize,
+    /// The circuit's operators: `sf` (Strawberry Fields' decompositions) or `exact`
+    /// ([`crate::exec::Operators`]). Left out of `config.toml` when `sf`.
+    #[serde(skip_serializing_if = "is_sf")]
+    pub operators: String,
     pub agents: usize,
     pub episodes: usize,
     pub seed: u64,
+    /// Place of the run's first agent in the seed stream of `seed`: agent i is seeded
+    /// `agent_seed(seed, first_agent + i)`, so a one-agent run with `first_agent = k` is agent
+    /// k of a larger run bit for bit (a sweep trains one agent per trial this way). Left out of
+    /// `config.toml` when 0.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub first_agent: usize,
     /// Episode time limit in steps (0: the environment's own, e.g. 200 for CartPole-v0).
     pub horizon: usize,
     /// Observation components the actor sees, as indices into the environment's observation
@@ -95,6 +105,9 @@ pub struct Config {
     /// Checkpoint every K episodes (and always at the end).
     pub checkpoint_every: usize,
     pub filter: Filter,
+    /// The hardware noise model applied to the circuit when it is compiled, and the shots per
+    /// output estimate (`[noise]`; default: none, exact expectations). See docs/noise.md.
+    pub noise: crate::ir::noise::NoiseModel,
 }
 
 impl Default for Config {
@@ -107,9 +120,11 @@ impl Default for Config {
             mean: "mean".into(),
             env: PAPER_ENV.into(),
             cutoff: 0,
+            operators: "sf".into(),
             agents: 20,
             episodes: 1000,
             seed: 0,
+            first_agent: 0,
             horizon: 0,
             obs: String::new(),
             num_envs: 1,
@@ -134,6 +149,7 @@ impl Default for Config {
             update_every: 0,
             checkpoint_every: 50,
             filter: Filter::None,
+            noise: crate::ir::noise::NoiseModel::default(),
         }
     }
 }
@@ -229,66 +245,121 @@ impl Config {
         }
     }
 
-    /// Reject settings the trainer cannot run with.
+    /// Reject settings the trainer cannot run with or that have no meaning, every one of
+    /// them (TOML and flags alike) before anything is written; each message names the
+    /// setting, its valid range and the value given.
     pub fn validate(&self) -> Result<(), String> {
-        let mut bad = Vec::new();
-        if self.agents == 0 {
-            bad.push("agents must be >= 1");
-        }
-        if self.num_envs == 0 {
-            bad.push("num_envs must be >= 1");
-        }
-        if self.num_envs > MAX_NUM_ENVS {
-            bad.push("num_envs must be <= 1024");
-        }
-        if self.filter == Filter::Paper && self.env != PAPER_ENV {
-            bad.push(
-                "filter = \"paper\" is the paper's protocol for its task (return 100 at \
-                 episode 500 on CartPole-v0); use filter = \"none\" for other environments",
-            );
-        }
-        if self.minibatch == 0 {
-            bad.push("minibatch must be >= 1");
-        }
-        if self.critic_hidden == 0 {
-            bad.push("critic_hidden must be >= 1");
-        }
-        if self.memory_size == 0 {
-            bad.push("memory_size must be >= 1");
-        }
-        if self.update_every > self.memory_size {
-            bad.push("update_every must not exceed memory_size");
-        }
-        if self.update_every == 0 && self.horizon > self.memory_size {
-            bad.push("horizon must not exceed memory_size when updating per episode");
-        }
-        if !self.log_std_init.is_finite() {
-            bad.push("log_std_init must be finite");
-        }
-        if !(self.tau.is_finite() && self.tau > 0.0) {
-            bad.push("tau must be > 0");
-        }
-        if self.seed > i64::MAX as u64 {
-            bad.push("seed must be < 2^63 (it is stored in TOML)");
-        }
-        if self.checkpoint_every == 0 {
-            bad.push("checkpoint_every must be >= 1");
-        }
+        let mut bad: Vec<String> = Vec::new();
+        let mut need = |ok: bool, msg: String| {
+            if !ok {
+                bad.push(msg);
+            }
+        };
+        need(
+            (1..=MAX_AGENTS).contains(&self.agents),
+            format!("agents must be in 1..={MAX_AGENTS} (got {})", self.agents),
+        );
+        need(
+            self.first_agent.checked_add(self.agents).is_some(),
+            format!(
+                "first_agent + agents must fit in 64 bits (got {} + {})",
+                self.first_agent, self.agents
+            ),
+        );
+        need(
+            crate::exec::Operators::parse(&self.operators).is_some(),
+            format!(
+                "operators must be \"sf\" or \"exact\" (got \"{}\")",
+                self.operators
+            ),
+        );
+        need(
+            self.episodes >= 1,
+            "episodes must be >= 1 (got 0: a run without episodes has no results)".into(),
+        );
+        need(
+            (1..=MAX_NUM_ENVS).contains(&self.num_envs),
+            format!(
+                "num_envs must be in 1..={MAX_NUM_ENVS} (got {})",
+                self.num_envs
+            ),
+        );
+        need(
+            !(self.filter == Filter::Paper && self.env != PAPER_ENV),
+            "filter = \"paper\" is the paper's protocol for its task (return 100 at episode 500 \
+             on CartPole-v0); use filter = \"none\" for other environments"
+                .into(),
+        );
         for (name, v) in [
-            ("actor_lr", self.actor_lr),
-            ("critic_lr", self.critic_lr),
-            ("adam_beta1", self.adam_beta1),
-            ("adam_beta2", self.adam_beta2),
-            ("adam_eps", self.adam_eps),
-            ("clip_eps", self.clip_eps),
-            ("beta", self.beta),
-            ("c2", self.c2),
-            ("alpha", self.alpha),
-            ("gamma", self.gamma),
-            ("lam", self.lam),
+            ("epochs", self.epochs),
+            ("minibatch", self.minibatch),
+            ("critic_hidden", self.critic_hidden),
+            ("memory_size", self.memory_size),
+            ("checkpoint_every", self.checkpoint_every),
         ] {
-            if !v.is_finite() || v < 0.0 {
-                return Err(format!("{name} must be a finite number >= 0 (got {v})"));
+            need(v >= 1, format!("{name} must be >= 1 (got {v})"));
+        }
+        need(
+            self.update_every <= self.memory_size,
+            format!(
+                "update_every must be in 0..=memory_size ({}) (got {})",
+                self.memory_size, self.update_every
+            ),
+        );
+        need(
+            !(self.update_every == 0 && self.horizon > self.memory_size),
+            format!(
+                "horizon must not exceed memory_size ({}) when updating per episode (got {})",
+                self.memory_size, self.horizon
+            ),
+        );
+        need(
+            self.seed <= i64::MAX as u64,
+            format!(
+                "seed must be in 0..2^63 (it is stored in TOML) (got {})",
+                self.seed
+            ),
+        );
+        need(
+            self.log_std_init.is_finite(),
+            format!(
+                "log_std_init must be a finite number (got {})",
+                self.log_std_init
+            ),
+        );
+        // Real-valued settings: (name, value, low, low inclusive, high, high inclusive).
+        let inf = f64::INFINITY;
+        for (name, v, lo, lo_in, hi, hi_in) in [
+            ("tau", self.tau, 0.0, false, inf, false),
+            ("actor_lr", self.actor_lr, 0.0, false, inf, false),
+            ("critic_lr", self.critic_lr, 0.0, false, inf, false),
+            // Adam's moment decays: beta = 1 never forgets the first step and divides by
+            // 1 - beta^t = 0 in the bias correction.
+            ("adam_beta1", self.adam_beta1, 0.0, true, 1.0, false),
+            ("adam_beta2", self.adam_beta2, 0.0, true, 1.0, false),
+            ("adam_eps", self.adam_eps, 0.0, false, inf, false),
+            // The ratio is clipped to [1 - eps, 1 + eps]: eps = 0 never moves the policy.
+            ("clip_eps", self.clip_eps, 0.0, false, inf, false),
+            ("beta", self.beta, 0.0, true, inf, false),
+            ("c2", self.c2, 0.0, true, inf, false),
+            ("alpha", self.alpha, 0.0, true, inf, false),
+            // A discount and GAE's lambda weigh future terms: both in [0, 1].
+            ("gamma", self.gamma, 0.0, true, 1.0, true),
+            ("lam", self.lam, 0.0, true, 1.0, true),
+        ] {
+            let above = if lo_in { v >= lo } else { v > lo };
+            let below = if hi_in { v <= hi } else { v < hi };
+            if !(v.is_finite() && above && below) {
+                let range = match (hi == inf, lo_in) {
+                    (true, true) => format!("a finite number >= {lo}"),
+                    (true, false) => format!("a finite number > {lo}"),
+                    (false, _) => format!(
+                        "in {}{lo}, {hi}{}",
+                        if lo_in { '[' } else { '(' },
+                        if hi_in { ']' } else { ')' }
+                    ),
+                };
+                need(false, format!("{name} must be {range} (got {v})"));
             }
         }
         if bad.is_empty() {
@@ -297,6 +368,17 @@ impl Config {
             Err(bad.join("; "))
         }
     }
+}
+
+/// The most agents one run trains (each gets its own directory and summary entry).
+pub const MAX_AGENTS: usize = 10_000;
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
+}
+
+fn is_sf(s: &str) -> bool {
+    s == "sf"
 }
 
 /// The most environment copies per agent (`num_envs`), so buffers sized by it stay bounded.

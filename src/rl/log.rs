@@ -69,22 +69,39 @@ impl CsvLog {
         Ok(CsvLog { file })
     }
 
-    /// Keep the header and the first `rows` data rows (those covered by the checkpoint we
-    /// resume from), then append after them.
-    pub fn resume(path: &Path, rows: usize) -> std::io::Result<Self> {
+    /// Keep the header and the rows covered by the checkpoint we resume from (one per return
+    /// in `returns`), then append after them. Each kept row must be the one training wrote
+    /// for its episode (its number, the checkpoint's return for it bit for bit, every field
+    /// present), so a garbled row is refused rather than carried into the resumed run.
+    pub fn resume(path: &Path, returns: &[f64]) -> std::io::Result<Self> {
+        let rows = returns.len();
         let f = std::fs::File::open(path)?;
-        let mut kept = Vec::with_capacity(rows + 1);
+        let mut kept = Vec::with_capacity(rows.min(1 << 16) + 1);
         for line in std::io::BufReader::new(f).lines().take(rows + 1) {
             kept.push(line?);
         }
+        let invalid = |why: String| std::io::Error::new(std::io::ErrorKind::InvalidData, why);
         if kept.first().map(String::as_str) != Some(CSV_HEADER) || kept.len() < rows + 1 {
-            return Err(std::io::Error::new(
-                std::io::ErrorKind::InvalidData,
-                format!(
-                    "{}: expected the header and {rows} rows covered by the checkpoint",
-                    path.display()
-                ),
-            ));
+            return Err(invalid(format!(
+                "expected the header and {rows} rows covered by the checkpoint"
+            )));
+        }
+        let fields = CSV_HEADER.split(',').count();
+        for (i, line) in kept.iter().enumerate().skip(1) {
+            let cols: Vec<&str> = line.split(',').collect();
+            let episode_ok = cols.first().and_then(|c| c.parse::<usize>().ok()) == Some(i);
+            let return_ok = cols
+                .get(1)
+                .and_then(|c| c.parse::<f64>().ok())
+                .is_some_and(|r| r.to_bits() == returns[i - 1].to_bits());
+            if cols.len() != fields || !episode_ok || !return_ok {
+                return Err(invalid(format!(
+                    "line {}: not the row training wrote for episode {i} (expected {fields} \
+                     fields starting `{i},{}`); the log is corrupt",
+                    i + 1,
+                    returns[i - 1]
+                )));
+            }
         }
         let mut file = std::io::BufWriter::new(std::fs::File::create(path)?);
         for l in &kept {

@@ -1,10 +1,12 @@
 //! Run orchestration: per-agent training loops (rayon, one task per agent, so results never
 //! depend on --jobs; each agent steps its environment copies in lockstep rounds), the run
-//! directory, checkpoints and resume, progress reporting, `eval`.
+//! directory (taken under an exclusive lock, trained from its own `circuit.cv`), checkpoints
+//! and resume, progress reporting, `eval`.
 
-use super::actor::{build_actor, circuit_source, ActorError};
+use super::actor::{build_actor, circuit_name, circuit_source, ActorError};
 use super::adam::Adam;
 use super::checkpoint::{self, AgentState, ChaChaState, CheckpointError};
+use super::circuit_policy::compile_source;
 use super::config::{Config, Filter};
 use super::dist::ActionDist;
 use super::env::EnvError;
@@ -14,6 +16,8 @@ use super::policy::PolicyModel;
 use super::ppo::{Algorithm, Buffer, Models, Ppo, UpdateStats};
 use super::seed::agent_seed;
 use super::vec_env::VecEnv;
+use crate::ir::params::{named_params, params_from_json};
+use crate::ir::program::Program;
 use rand_chacha::rand_core::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -27,16 +31,20 @@ pub enum TrainError {
     Config(String),
     #[error("{0}")]
     Policy(String),
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Io {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        /// Not a `#[source]`: the message already says it, and a source would repeat it
+        /// as the "Caused by:" line of the binary's report.
+        error: std::io::Error,
     },
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
     #[error("{0}")]
     Resume(String),
+    /// A buffer sized by the settings would exceed the memory limit.
+    #[error("{0}")]
+    Memory(String),
     #[error("run interrupted after episode {0}")]
     Interrupted(usize),
     /// The environment could not be made.
@@ -44,12 +52,13 @@ pub enum TrainError {
     Env(#[from] EnvError),
     /// The environment failed during a run (e.g. a bridged process died): the checkpoint
     /// written before it is intact, so `--resume` continues from there.
-    #[error("agent {agent}, episode {episode}: {source}")]
+    #[error("agent {agent}, episode {episode}: {error}")]
     EnvStep {
         agent: usize,
         episode: usize,
-        #[source]
-        source: EnvError,
+        /// Not a `#[source]`: the message already says it, and a source would repeat it
+        /// as the "Caused by:" line of the binary's report.
+        error: EnvError,
     },
 }
 
@@ -57,15 +66,15 @@ impl From<ActorError> for TrainError {
     fn from(e: ActorError) -> Self {
         match e {
             ActorError::Policy(m) => TrainError::Policy(m),
-            ActorError::Io { path, source } => TrainError::Io { path, source },
+            ActorError::Io { path, error } => TrainError::Io { path, error },
         }
     }
 }
 
 fn io(path: &Path) -> impl Fn(std::io::Error) -> TrainError + '_ {
-    move |source| TrainError::Io {
+    move |error| TrainError::Io {
         path: path.to_path_buf(),
-        source,
+        error,
     }
 }
 
@@ -149,7 +158,13 @@ pub struct RunOptions {
     /// (at the start of a round), without the final checkpoint or summary (returns
     /// `TrainError::Interrupted`).
     pub interrupt_after: Option<usize>,
+    /// Refuse settings whose per-agent transition buffers, summed over the agents training at
+    /// once, would exceed this many bytes (`--max-bytes`; 0 = the default, 1 GiB).
+    pub max_bytes: usize,
 }
+
+/// The default of [`RunOptions::max_bytes`] (the same as `cvc check` / `cvc run`'s).
+pub const DEFAULT_MAX_BYTES: usize = 1 << 30;
 
 /// CPU seconds consumed by the calling thread (each agent runs on one rayon thread).
 pub fn thread_cpu_s() -> f64 {
@@ -213,6 +228,129 @@ struct Agent {
     wall0: f64,
 }
 
+/// Transitions held before an update: `update_every`, or one round of episodes (`horizon`
+/// steps of every copy); both bounded by memory_size (an update is forced when the buffer
+/// reaches it).
+fn buffer_capacity(cfg: &Config, horizon: Option<usize>) -> usize {
+    let horizon = horizon.unwrap_or(cfg.memory_size);
+    if cfg.update_every > 0 {
+        cfg.update_every
+    } else {
+        horizon.saturating_mul(cfg.num_envs).min(cfg.memory_size)
+    }
+}
+
+/// Refuses settings whose transition buffers (per agent: observation, next observation,
+/// action and distribution record as f64, reward f64, two flags, a u32 stream id) summed over
+/// the agents that train at once exceed `opts.max_bytes`, before anything is allocated.
+fn check_memory(
+    cfg: &Config,
+    envs: &VecEnv,
+    action_len: usize,
+    record_len: usize,
+    opts: &RunOptions,
+) -> Result<(), TrainError> {
+    let limit = if opts.max_bytes == 0 {
+        DEFAULT_MAX_BYTES
+    } else {
+        opts.max_bytes
+    } as u128;
+    let cap = buffer_capacity(cfg, envs.spec().max_episode_steps) as u128;
+    let per_transition = (2 * envs.obs_dim() + action_len + record_len + 1) as u128 * 8 + 6;
+    let threads = match opts.jobs {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        j => j,
+    };
+    let live = cfg.agents.min(threads) as u128;
+    let bytes = cap * per_transition * live;
+    if bytes > limit {
+        return Err(TrainError::Memory(format!(
+            "the transition buffers would take {bytes} bytes ({cap} transitions of \
+             {per_transition} bytes x {live} agents training at once; set by horizon, \
+             memory_size, update_every and num_envs), over the limit of {limit} bytes; lower \
+             those settings or raise the limit with --max-bytes"
+        )));
+    }
+    Ok(())
+}
+
+/// Exclusive hold on a run directory (an advisory lock on `RUN/.lock`), released when dropped:
+/// two trainings into one directory cannot both proceed.
+pub struct RunLock {
+    _file: std::fs::File,
+}
+
+/// Takes `run`'s lock, refusing when another training holds it.
+pub fn lock_run(run: &Path) -> Result<RunLock, TrainError> {
+    let path = run.join(".lock");
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .map_err(io(&path))?;
+    match file.try_lock() {
+        Ok(()) => Ok(RunLock { _file: file }),
+        Err(std::fs::TryLockError::WouldBlock) => Err(TrainError::Resume(format!(
+            "{}: another training is using this run directory (it holds {})",
+            run.display(),
+            path.display()
+        ))),
+        Err(std::fs::TryLockError::Error(e)) => Err(io(&path)(e)),
+    }
+}
+
+/// What every agent of a run is built from: the config with its circuit read from the run's
+/// own `circuit.cv` (so editing or moving the original changes nothing), that source's hash,
+/// and its program (to name the parameters in checkpoints).
+struct RunCircuit {
+    built: Config,
+    hash: String,
+    program: Option<Program>,
+}
+
+/// FNV-1a 64 of a circuit's source text, hex (the hash checkpoints record).
+pub fn circuit_hash(text: &str) -> String {
+    format!("{:016x}", checkpoint::fnv1a64(text.as_bytes()))
+}
+
+fn run_circuit(cfg: &Config, run: Option<&Path>) -> Result<RunCircuit, TrainError> {
+    let mut built = cfg.clone();
+    if cfg.policy != "circuit" {
+        return Ok(RunCircuit {
+            built,
+            hash: String::new(),
+            program: None,
+        });
+    }
+    if let Some(copy) = run.map(|r| r.join("circuit.cv")).filter(|c| c.is_file()) {
+        built.circuit = copy.display().to_string();
+    }
+    let text = circuit_source(&built)?;
+    // A circuit that does not compile is reported when the agents build their actors.
+    let program = compile_source(&circuit_name(&built), &text).ok();
+    Ok(RunCircuit {
+        hash: circuit_hash(&text),
+        built,
+        program,
+    })
+}
+
+/// Refuses a checkpoint trained on another circuit than `rc`'s.
+fn check_circuit_hash(st: &AgentState, rc: &RunCircuit, ckpt: &Path) -> Result<(), TrainError> {
+    if !st.circuit_hash.is_empty() && st.circuit_hash != rc.hash {
+        return Err(TrainError::Resume(format!(
+            "{}: trained on a circuit with hash {}, but {} now hashes to {}; the circuit \
+             changed since (restore it, or start a new run)",
+            ckpt.display(),
+            st.circuit_hash,
+            circuit_name(&rc.built),
+            rc.hash
+        )));
+    }
+    Ok(())
+}
+
 /// The learning algorithm `cfg` names (PPO, the only one so far).
 fn build_algorithm(cfg: &Config) -> Box<dyn Algorithm> {
     Box::new(Ppo::new(cfg.ppo()))
@@ -220,7 +358,7 @@ fn build_algorithm(cfg: &Config) -> Box<dyn Algorithm> {
 
 impl Agent {
     fn fresh(cfg: &Config, agent: usize) -> Result<Self, TrainError> {
-        let seed = agent_seed(cfg.seed, agent);
+        let seed = agent_seed(cfg.seed, cfg.first_agent + agent);
         let envs = VecEnv::new(cfg, seed, cfg.num_envs)?;
         let od = envs.obs_dim();
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -240,14 +378,7 @@ impl Agent {
             cfg.adam_beta2,
             cfg.adam_eps,
         );
-        // Transitions held before an update: `update_every`, or one round of episodes; both
-        // bounded by memory_size (an update is forced when the buffer reaches it).
-        let horizon = envs.spec().max_episode_steps.unwrap_or(cfg.memory_size);
-        let cap = if cfg.update_every > 0 {
-            cfg.update_every
-        } else {
-            horizon.saturating_mul(cfg.num_envs).min(cfg.memory_size)
-        };
+        let cap = buffer_capacity(cfg, envs.spec().max_episode_steps);
         let buffer = Buffer::new(od, dist.action_len(), dist.record_len(), cap);
         Ok(Agent {
             state_agent: agent,
@@ -262,7 +393,8 @@ impl Agent {
             rng,
             envs,
             buffer,
-            returns: Vec::with_capacity(cfg.episodes),
+            // Grows with the episodes actually played; the reserve is only a hint.
+            returns: Vec::with_capacity(cfg.episodes.min(1 << 16)),
             skipped: 0,
             cpu0: 0.0,
             wall0: 0.0,
@@ -345,7 +477,7 @@ impl Agent {
         Ok(a)
     }
 
-    fn snapshot(&self, cfg: &Config, cpu_s: f64, wall_s: f64) -> AgentState {
+    fn snapshot(&self, cfg: &Config, rc: &RunCircuit, cpu_s: f64, wall_s: f64) -> AgentState {
         let mut env_rngs = self.envs.rng_words();
         let rest = env_rngs.split_off(1.min(env_rngs.len()));
         AgentState {
@@ -367,6 +499,12 @@ impl Agent {
             skipped_updates: self.skipped,
             cpu_s,
             wall_s,
+            circuit_hash: rc.hash.clone(),
+            params: rc
+                .program
+                .as_ref()
+                .and_then(|p| named_params(p, self.actor.params()))
+                .unwrap_or_default(),
         }
     }
 
@@ -466,10 +604,10 @@ fn play_round(
         cfg.memory_size
     };
     let episode = a.episode;
-    let env_err = |source| TrainError::EnvStep {
+    let env_err = |error| TrainError::EnvStep {
         agent: i,
         episode: episode + 1,
-        source,
+        error,
     };
     for j in 0..m {
         a.envs
@@ -533,6 +671,7 @@ fn play_round(
 /// Train one agent to `cfg.episodes`, starting fresh or from its checkpoint.
 fn run_agent(
     cfg: &Config,
+    rc: &RunCircuit,
     run: &Path,
     i: usize,
     resume: bool,
@@ -560,11 +699,12 @@ fn run_agent(
                 cfg.episodes
             )));
         }
-        let a = Agent::from_state(cfg, st, &ckpt)?;
-        (a, CsvLog::resume(&csv_path, rows).map_err(io(&csv_path))?)
+        check_circuit_hash(&st, rc, &ckpt)?;
+        let csv = CsvLog::resume(&csv_path, &st.returns).map_err(io(&csv_path))?;
+        (Agent::from_state(&rc.built, st, &ckpt)?, csv)
     } else {
         (
-            Agent::fresh(cfg, i)?,
+            Agent::fresh(&rc.built, i)?,
             CsvLog::create(&csv_path).map_err(io(&csv_path))?,
         )
     };
@@ -585,7 +725,7 @@ fn run_agent(
         }
         if progress.stop_requested() {
             let (cpu_s, wall_s) = elapsed(&a);
-            checkpoint::save(&ckpt, &a.snapshot(cfg, cpu_s, wall_s))?;
+            checkpoint::save(&ckpt, &a.snapshot(cfg, rc, cpu_s, wall_s))?;
             return Err(TrainError::Interrupted(a.episode));
         }
         let m = a.envs.len().min(cfg.episodes - a.episode);
@@ -621,7 +761,7 @@ fn run_agent(
         progress.episode(i, a.episode, ma, rate);
         let k = cfg.checkpoint_every;
         if a.episode / k > before / k || a.episode == cfg.episodes {
-            checkpoint::save(&ckpt, &a.snapshot(cfg, cpu_s, wall_s))?;
+            checkpoint::save(&ckpt, &a.snapshot(cfg, rc, cpu_s, wall_s))?;
         }
     }
     progress.finish(i);
@@ -654,6 +794,19 @@ pub fn fresh_run_dir(label: &str) -> PathBuf {
         .unwrap_or_else(|| base.join(label))
 }
 
+/// Builds one environment and actor (where the circuit/environment contract is checked) and
+/// estimates the buffers' memory, so bad settings fail before any file is created.
+fn preflight(cfg: &Config, opts: &RunOptions) -> Result<(), TrainError> {
+    let envs = VecEnv::new(cfg, 0, 1)?;
+    let (_, dist) = build_actor(
+        cfg,
+        envs.spec(),
+        envs.view(),
+        &mut ChaCha8Rng::seed_from_u64(0),
+    )?;
+    check_memory(cfg, &envs, dist.action_len(), dist.record_len(), opts)
+}
+
 /// Start a fresh run of `cfg` in `run` (config.toml, agent dirs, summary.json).
 pub fn train(
     cfg: &Config,
@@ -662,34 +815,46 @@ pub fn train(
     progress: &dyn Progress,
 ) -> Result<Summary, TrainError> {
     cfg.validate().map_err(TrainError::Config)?;
-    // Fail early (before creating files) if the environment or the actor cannot be built:
-    // this is where the circuit/environment contract is checked.
-    let envs = VecEnv::new(cfg, 0, 1)?;
-    build_actor(
-        cfg,
-        envs.spec(),
-        envs.view(),
-        &mut ChaCha8Rng::seed_from_u64(0),
-    )?;
-    drop(envs);
-    if run.join("config.toml").exists() {
+    preflight(cfg, opts)?;
+    let already = || {
         // Never overwrite an earlier run's results.
-        return Err(TrainError::Resume(format!(
+        TrainError::Resume(format!(
             "{}: already holds a training run; continue it with `--resume {}` or choose another --out",
             run.display(),
             run.display()
-        )));
+        ))
+    };
+    if run.join("config.toml").exists() {
+        return Err(already());
     }
-    std::fs::create_dir_all(run).map_err(io(run))?;
     let toml = cfg.to_toml().map_err(TrainError::Config)?;
+    std::fs::create_dir_all(run).map_err(io(run))?;
+    let _lock = lock_run(run)?;
+    // `create_new` makes taking the directory atomic: of two trainings racing for it, one
+    // creates config.toml and the other is refused.
     let cpath = run.join("config.toml");
-    std::fs::write(&cpath, toml).map_err(io(&cpath))?;
+    let mut file = match std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&cpath)
+    {
+        Ok(f) => f,
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => return Err(already()),
+        Err(e) => return Err(io(&cpath)(e)),
+    };
+    {
+        use std::io::Write;
+        file.write_all(toml.as_bytes()).map_err(io(&cpath))?;
+        file.sync_all().map_err(io(&cpath))?;
+    }
     if cfg.policy == "circuit" {
-        // The run keeps the exact circuit it trained (the embedded default included).
+        // The run keeps the exact circuit it trained (the embedded default included), and
+        // trains (and later resumes and evaluates) from that copy.
         let dst = run.join("circuit.cv");
         std::fs::write(&dst, circuit_source(cfg)?).map_err(io(&dst))?;
     }
-    run_all(cfg, run, false, opts, progress)
+    let rc = run_circuit(cfg, Some(run))?;
+    run_all(cfg, &rc, run, false, opts, progress)
 }
 
 /// Load `run/config.toml` (the resolved config of an earlier run, older forms mapped).
@@ -716,11 +881,16 @@ pub fn resume(
             run.join("config.toml").display()
         )));
     }
-    // Refuse to shrink before touching anything in the run directory.
+    let _lock = lock_run(run)?;
+    let rc = run_circuit(cfg, Some(run))?;
+    // Refuse to shrink, or to continue on another circuit, before touching anything in the
+    // run directory.
     for i in 0..cfg.agents {
         let ckpt = agent_dir(run, i).join("checkpoint.json");
         if ckpt.exists() {
-            let done = checkpoint::load(&ckpt)?.episode;
+            let st = checkpoint::load(&ckpt)?;
+            check_circuit_hash(&st, &rc, &ckpt)?;
+            let done = st.episode;
             if done > cfg.episodes {
                 return Err(TrainError::Resume(format!(
                     "{}: already has {done} episodes, more than the {} requested",
@@ -732,11 +902,12 @@ pub fn resume(
     }
     let cpath = run.join("config.toml");
     std::fs::write(&cpath, cfg.to_toml().map_err(TrainError::Config)?).map_err(io(&cpath))?;
-    run_all(cfg, run, true, opts, progress)
+    run_all(cfg, &rc, run, true, opts, progress)
 }
 
 fn run_all(
     cfg: &Config,
+    rc: &RunCircuit,
     run: &Path,
     resume: bool,
     opts: &RunOptions,
@@ -750,7 +921,7 @@ fn run_all(
     let results: Vec<Result<AgentSummary, TrainError>> = pool.install(|| {
         (0..cfg.agents)
             .into_par_iter()
-            .map(|i| run_agent(cfg, run, i, resume, opts, progress))
+            .map(|i| run_agent(cfg, rc, run, i, resume, opts, progress))
             .collect()
     });
     let agents_summary = results.into_iter().collect::<Result<Vec<_>, _>>()?;
@@ -790,26 +961,45 @@ pub fn eval(
     let st = checkpoint::load(ckpt)?;
     let mut cfg = st.config.clone();
     cfg.normalize();
+    // A checkpoint at RUN/agent_NNN/checkpoint.json replays on RUN/circuit.cv, the circuit
+    // the run trained; one moved elsewhere falls back to the configured file.
+    let run = ckpt
+        .parent()
+        .and_then(Path::parent)
+        .filter(|r| !r.as_os_str().is_empty());
+    let rc = run_circuit(&cfg, run)?;
+    check_circuit_hash(&st, &rc, ckpt)?;
+    let cfg = rc.built.clone();
     let mut envs = VecEnv::new(&cfg, seed, 1)?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let (mut actor, mut dist) = build_actor(&cfg, envs.spec(), envs.view(), &mut rng)?;
-    if st.actor_params.len() != actor.num_params() || st.dist_params.len() != dist.params().len() {
+    // The circuit's parameters come from the checkpoint's named `params` (the file
+    // `cvc run --params` reads) where it has them.
+    let actor_params = match &rc.program {
+        Some(p) if !st.params.is_empty() => {
+            let text = std::fs::read_to_string(ckpt).map_err(io(ckpt))?;
+            params_from_json(p, &text)
+                .map_err(|e| TrainError::Resume(format!("{}: {e}", ckpt.display())))?
+        }
+        _ => st.actor_params.clone(),
+    };
+    if actor_params.len() != actor.num_params() || st.dist_params.len() != dist.params().len() {
         return Err(TrainError::Resume(format!(
             "{}: parameter count does not match its policy",
             ckpt.display()
         )));
     }
-    actor.set_params(&st.actor_params);
+    actor.set_params(&actor_params);
     dist.set_params(&st.dist_params);
     let mut obs = vec![0.0; envs.obs_dim()];
     let mut z = vec![0.0; dist.input_len()];
     let mut action = vec![0.0; dist.action_len()];
-    let mut returns = Vec::with_capacity(episodes);
+    let mut returns = Vec::with_capacity(episodes.min(1 << 16));
     for e in 0..episodes {
-        let env_err = |source| TrainError::EnvStep {
+        let env_err = |error| TrainError::EnvStep {
             agent: 0,
             episode: e + 1,
-            source,
+            error,
         };
         envs.reset(0, &mut obs).map_err(env_err)?;
         let mut ret = 0.0;

@@ -54,6 +54,105 @@ pub struct ParamSpec {
     pub kind: ParamKind,
     /// `None`: required.
     pub default: Option<DefaultValue>,
+    /// The values an argument may take beyond its kind (checked for constants by lowering,
+    /// E0233, and for values known only at run time by the executor, in the same words).
+    pub domain: Domain,
+}
+
+/// The values a parameter's argument must take, beyond its kind.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Domain {
+    /// Any value of its kind.
+    Any,
+    /// A real number in `[lo, hi]` (`hi = inf`: `>= lo`).
+    Interval(f64, f64),
+    /// A photon number: an integer in `0..cutoff`.
+    PhotonNumber,
+    /// A unitary square matrix, one row per mode the operation acts on.
+    Unitary,
+}
+
+/// How far `U^dagger U` may be from the identity (max abs entry) for `Domain::Unitary`.
+pub const UNITARY_TOLERANCE: f64 = 1e-6;
+
+impl Domain {
+    /// Why the real value `x` of parameter `name` is outside the domain (`None`: inside).
+    /// `cutoff` bounds photon numbers where it is known.
+    pub fn check_real(&self, name: &str, x: f64, cutoff: Option<usize>) -> Option<String> {
+        match *self {
+            Domain::Any | Domain::Unitary => None,
+            Domain::Interval(lo, hi) => {
+                let inside = x >= lo && x <= hi;
+                (!inside).then(|| {
+                    if hi == f64::INFINITY {
+                        format!("`{name}` must be >= {lo}, got {x}")
+                    } else {
+                        format!("`{name}` must be in [{lo}, {hi}], got {x}")
+                    }
+                })
+            }
+            Domain::PhotonNumber => {
+                let below = cutoff.is_none_or(|c| x < c as f64);
+                let ok = x >= 0.0 && x.fract() == 0.0 && below;
+                (!ok).then(|| match cutoff {
+                    Some(c) => format!(
+                        "`{name}` must be a photon number, an integer in 0..{c} (below the \
+                         cutoff {c}), got {x}"
+                    ),
+                    None => format!("`{name}` must be a photon number (an integer >= 0), got {x}"),
+                })
+            }
+        }
+    }
+
+    /// Why the matrix (`shape`, row-major `data`) of parameter `name` of an operation on
+    /// `modes` modes is outside the domain (`None`: inside).
+    pub fn check_matrix(
+        &self,
+        name: &str,
+        shape: &[usize],
+        data: &[num_complex::Complex64],
+        modes: usize,
+    ) -> Option<String> {
+        if *self != Domain::Unitary {
+            return None;
+        }
+        let n = match shape {
+            [r, c] if r == c => *r,
+            _ => {
+                let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
+                return Some(format!(
+                    "`{name}` must be a square matrix, got shape [{}]",
+                    dims.join(", ")
+                ));
+            }
+        };
+        if n != modes {
+            return Some(format!(
+                "`{name}` is {n} x {n}, but the operation acts on {modes} mode{}: it needs \
+                 one row per mode",
+                if modes == 1 { "" } else { "s" }
+            ));
+        }
+        // max |(U^dagger U - 1)_ij|
+        let mut worst: f64 = 0.0;
+        for i in 0..n {
+            for j in 0..n {
+                let mut dot = num_complex::Complex64::new(0.0, 0.0);
+                for k in 0..n {
+                    dot += data[k * n + i].conj() * data[k * n + j];
+                }
+                let target = if i == j { 1.0 } else { 0.0 };
+                worst = worst.max((dot - target).norm());
+            }
+        }
+        (worst.is_nan() || worst > UNITARY_TOLERANCE).then(|| {
+            format!(
+                "`{name}` must be unitary: U^dagger U differs from the identity by {worst:.3e} \
+                 (tolerance {UNITARY_TOLERANCE:e})"
+            )
+        })
+    }
 }
 
 /// Backends of Strawberry Fields 0.23 that support an operation.
@@ -147,6 +246,7 @@ const fn p(name: &'static str, kind: ParamKind) -> ParamSpec {
         name,
         kind,
         default: None,
+        domain: Domain::Any,
     }
 }
 
@@ -155,7 +255,14 @@ const fn pd(name: &'static str, kind: ParamKind, default: DefaultValue) -> Param
         name,
         kind,
         default: Some(default),
+        domain: Domain::Any,
     }
+}
+
+/// `spec` restricted to `domain`.
+const fn within(mut spec: ParamSpec, domain: Domain) -> ParamSpec {
+    spec.domain = domain;
+    spec
 }
 
 /// Backend set from the four flags, in the order fock, gaussian, bosonic, tf.
@@ -364,13 +471,17 @@ static TABLE: &[GateSpec] = &[
     prep(
         "Thermal",
         Exactly(1),
-        &[pd("n", Real, D::Real(0.0))],
+        // A mean photon number: nbar >= 0.
+        &[within(
+            pd("n", Real, D::Real(0.0)),
+            Domain::Interval(0.0, f64::INFINITY),
+        )],
         ALL_BACKENDS,
     ),
     prep(
         "Fock",
         Exactly(1),
-        &[pd("n", Int, D::Int(0))],
+        &[within(pd("n", Int, D::Int(0)), Domain::PhotonNumber)],
         be(true, false, true, true),
     ),
     // Cat state with alpha = a e^{i phi} and parity angle theta = p pi; `representation`,
@@ -440,7 +551,8 @@ static TABLE: &[GateSpec] = &[
             "LossChannel",
             OpKind::Channel,
             Exactly(1),
-            &[p("T", Real)],
+            // A transmissivity: the fraction of energy kept, in [0, 1].
+            &[within(p("T", Real), Domain::Interval(0.0, 1.0))],
             ALL_BACKENDS,
         )
     },
@@ -549,7 +661,7 @@ static TABLE: &[GateSpec] = &[
             OpKind::Decomposition,
             AtLeast(1),
             &[
-                p("U", Array),
+                within(p("U", Array), Domain::Unitary),
                 pd("mesh", Str, D::Str("rectangular")),
                 pd("drop_identity", Bool, D::Bool(true)),
                 pd("tol", Real, D::Real(1e-6)),

@@ -10,8 +10,10 @@ use crate::syntax::ast::{
 };
 use crate::syntax::Dialect;
 
-/// Default memory limit for one state vector: 4 GiB.
-pub const DEFAULT_MAX_STATE_BYTES: u64 = 4 << 30;
+/// Default memory limit: 1 GiB, the same for `cvc check` (one state, the gate workspaces) and
+/// `cvc run` (every buffer of the compiled circuit), so a file `check` accepts at the default
+/// is not refused by `run` for the cutoff alone.
+pub const DEFAULT_MAX_STATE_BYTES: u64 = 1 << 30;
 
 fn exprs_of(s: &Stmt, out: &mut Vec<AExpr>) {
     match &s.kind {
@@ -130,8 +132,9 @@ pub fn ast_lints(file: &File, src: &SourceFile, dialect: Dialect) -> Vec<Diagnos
             }
         });
     }
-    if dialect == Dialect::Cv {
-        out.extend(portability(file, &exprs, text));
+    match dialect {
+        Dialect::Cv => out.extend(portability(file, &exprs, text)),
+        Dialect::Xbb => out.extend(crate::sema::portability::xbb_syntax_lints(file)),
     }
     out
 }

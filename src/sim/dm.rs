@@ -303,9 +303,7 @@ pub fn projector(v: &[C]) -> Vec<C> {
 /// Thermal state of mean photon number `nbar`: `diag(nbar^n / (1+nbar)^(n+1))` (truncated).
 pub fn thermal_rho(nbar: f64, cutoff: usize) -> Result<Vec<C>, SimError> {
     if nbar.is_nan() || nbar < 0.0 {
-        return Err(SimError::BadOp(format!(
-            "Thermal: nbar must be >= 0, got {nbar}"
-        )));
+        return Err(SimError::BadOp(format!("nbar must be >= 0, got {nbar}")));
     }
     let mut r = vec![ZERO; cutoff * cutoff];
     for n in 0..cutoff {
@@ -323,23 +321,74 @@ pub fn thermal_rho(nbar: f64, cutoff: usize) -> Result<Vec<C>, SimError> {
     Ok(r)
 }
 
-/// Cat state `N (|alpha> + e^{i pi p} |-alpha>)`, `alpha = a e^{i phi}`,
-/// `N = 1/sqrt(2 (1 + cos(pi p) e^{-2|alpha|^2}))` (SF 0.23 Catstate(a, phi, p)).
+/// `(cos(pi x), sin(pi x))`, exact at multiples of 1/2 (so `Catstate(.., p = 1)` gets the
+/// phase exactly -1, not `-1 + 1.2e-16 i`, which would leave a spurious vacuum amplitude).
+fn cos_sin_pi(x: f64) -> (f64, f64) {
+    let h = 2.0 * x;
+    if h.fract() == 0.0 && h.abs() < 9.0e15 {
+        return match (h as i64).rem_euclid(4) {
+            0 => (1.0, 0.0),
+            1 => (0.0, 1.0),
+            2 => (-1.0, 0.0),
+            _ => (0.0, -1.0),
+        };
+    }
+    let (s, c) = (std::f64::consts::PI * x).sin_cos();
+    (c, s)
+}
+
+/// Cat state `N (|alpha> + e^{i pi p} |-alpha>)`, `alpha = a e^{i phi}` (SF 0.23
+/// Catstate(a, phi, p)), `<n|cat> = N e^{-a^2/2} alpha^n / sqrt(n!) (1 + e^{i pi p} (-1)^n)`
+/// with `N^{-2} = 2 (1 + cos(pi p) e^{-2 a^2})`. The normalisation is evaluated without
+/// cancellation: `1 + cos(pi p) e^{-2a^2} = 2 cos^2(pi p / 2) + cos(pi p) expm1(-2 a^2)`
+/// (`expm1` keeps `1 - e^{-2a^2} = 2a^2 - ...` accurate at small `a`, where the odd cat
+/// tends to |1>), and the phases are exact at integer and half-integer `p`.
 pub fn cat_ket(a: f64, phi: f64, p: f64, cutoff: usize) -> Vec<C> {
     let alpha = C::from_polar(a, phi);
-    let g = (-0.5 * a * a).exp();
-    let norm = 1.0 / (2.0 * (1.0 + (std::f64::consts::PI * p).cos() * g.powi(4))).sqrt();
-    let ph = C::from_polar(1.0, std::f64::consts::PI * p);
+    let (cos_p, sin_p) = cos_sin_pi(p);
+    let (cos_half, _) = cos_sin_pi(0.5 * p);
+    let a2 = a * a;
+    let s = 2.0 * cos_half * cos_half + cos_p * (-2.0 * a2).exp_m1();
+    let norm = 1.0 / (2.0 * s).sqrt();
+    let ph = C::new(cos_p, sin_p);
+    let (plus, minus) = (C::new(1.0, 0.0) + ph, C::new(1.0, 0.0) - ph);
+    let g = (-0.5 * a2).exp() * norm;
     let mut out = vec![ZERO; cutoff];
     let mut pow = C::new(1.0, 0.0); // alpha^n / sqrt(n!)
     for (n, o) in out.iter_mut().enumerate() {
         if n > 0 {
             pow = pow * alpha / (n as f64).sqrt();
         }
-        let sign = if n % 2 == 0 { 1.0 } else { -1.0 };
-        *o = (pow + ph * pow * sign) * (g * norm);
+        *o = pow * if n % 2 == 0 { plus } else { minus } * g;
     }
     out
+}
+
+/// The superoperator of ThermalLossChannel(T, nbar) on one mode at `cutoff` (the map
+/// [`thermal_loss`] applies): `S[((m c + m') c + n) c + n'] = sum_{j,k} K_jk[m, n]
+/// K_jk[m', n']` (real Kraus operators), nonzero only where `m - m' = n - n'`.
+pub fn thermal_loss_superoperator(t: f64, nbar: f64, cutoff: usize) -> Result<Vec<f64>, SimError> {
+    let c = cutoff;
+    let mut one = DensityMatrix {
+        modes: 1,
+        cutoff: c,
+        data: vec![ZERO; c * c],
+    };
+    let mut s = vec![0.0; c * c * c * c];
+    // Column (n, n') of the map is its image of |n><n'|.
+    for n in 0..c {
+        for np in 0..c {
+            one.data.fill(ZERO);
+            one.data[n * c + np] = C::new(1.0, 0.0);
+            thermal_loss(&mut one, 0, t, nbar)?;
+            for m in 0..c {
+                for mp in 0..c {
+                    s[((m * c + mp) * c + n) * c + np] = one.data[m * c + mp].re;
+                }
+            }
+        }
+    }
+    Ok(s)
 }
 
 /// One resolved operation with optional array argument (Interferometer's U, a Ket's or

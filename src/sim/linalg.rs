@@ -98,6 +98,81 @@ pub fn sym_eigen(n: usize, a: &[f64]) -> (Vec<f64>, Vec<f64>) {
     (vals, v)
 }
 
+/// Eigenvalues of the real symmetric tridiagonal matrix with diagonal `diag` (length `n`) and
+/// off-diagonal `off` (`off[i]` couples `i` and `i + 1`, length `n - 1`), and the first `rows`
+/// rows of its eigenvector matrix (`vecs[r * n + k]`: component `r` of eigenvector `k`), by
+/// the implicit QL method with Wilkinson shifts: each plane rotation updates only the kept
+/// rows, so the cost is `O(n^2 rows)` rather than the `O(n^3)` of [`sym_eigen`]. Panics
+/// after 60 iterations on one eigenvalue (never seen: QL converges cubically).
+pub fn tridiag_eigen(diag: &[f64], off: &[f64], rows: usize) -> (Vec<f64>, Vec<f64>) {
+    let n = diag.len();
+    assert!(rows <= n && (n == 0 || off.len() == n - 1));
+    let mut d = diag.to_vec();
+    let mut e = off.to_vec();
+    e.push(0.0);
+    let mut z = vec![0.0; rows * n];
+    for r in 0..rows {
+        z[r * n + r] = 1.0;
+    }
+    for l in 0..n {
+        let mut iter = 0;
+        loop {
+            // The first negligible off-diagonal element at or after l splits the matrix.
+            let mut m = l;
+            while m + 1 < n {
+                let dd = d[m].abs() + d[m + 1].abs();
+                if e[m].abs() <= f64::EPSILON * dd {
+                    break;
+                }
+                m += 1;
+            }
+            if m == l {
+                break;
+            }
+            iter += 1;
+            assert!(iter <= 60, "tridiag_eigen: no convergence");
+            // Wilkinson shift from the leading 2x2 block, then rotations from m up to l.
+            let mut g = (d[l + 1] - d[l]) / (2.0 * e[l]);
+            let mut r = g.hypot(1.0);
+            g = d[m] - d[l] + e[l] / (g + r.copysign(g));
+            let (mut s, mut c, mut p) = (1.0, 1.0, 0.0);
+            let mut deflated = false;
+            for i in (l..m).rev() {
+                let f = s * e[i];
+                let b = c * e[i];
+                r = f.hypot(g);
+                e[i + 1] = r;
+                if r == 0.0 {
+                    d[i + 1] -= p;
+                    e[m] = 0.0;
+                    deflated = true;
+                    break;
+                }
+                s = f / r;
+                c = g / r;
+                g = d[i + 1] - p;
+                r = (d[i] - g) * s + 2.0 * c * b;
+                p = s * r;
+                d[i + 1] = g + p;
+                g = c * r - b;
+                for row in 0..rows {
+                    let zi = z[row * n + i];
+                    let zi1 = z[row * n + i + 1];
+                    z[row * n + i + 1] = s * zi + c * zi1;
+                    z[row * n + i] = c * zi - s * zi1;
+                }
+            }
+            if deflated {
+                continue;
+            }
+            d[l] -= p;
+            e[l] = g;
+            e[m] = 0.0;
+        }
+    }
+    (d, z)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -141,6 +216,37 @@ mod tests {
             for j in 0..n {
                 let r: f64 = (0..n).map(|k| v[i * n + k] * vals[k] * v[j * n + k]).sum();
                 assert!((r - a[i * n + j]).abs() < 1e-12, "{i} {j} {r}");
+            }
+        }
+    }
+
+    #[test]
+    fn tridiagonal_ql_agrees_with_jacobi() {
+        let n = 30;
+        let diag: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
+        let off: Vec<f64> = (1..n).map(|i| (i as f64).sqrt()).collect();
+        let mut a = vec![0.0; n * n];
+        for i in 0..n {
+            a[i * n + i] = diag[i];
+            if i + 1 < n {
+                a[i * n + i + 1] = off[i];
+                a[(i + 1) * n + i] = off[i];
+            }
+        }
+        let rows = 5;
+        let (vals, vecs) = tridiag_eigen(&diag, &off, rows);
+        let (jv, jvecs) = sym_eigen(n, &a);
+        // Each QL pair (value, first rows of its vector) matches the Jacobi pair of the same
+        // value, up to the vector's sign.
+        for k in 0..n {
+            let j = (0..n)
+                .min_by(|&x, &y| (jv[x] - vals[k]).abs().total_cmp(&(jv[y] - vals[k]).abs()))
+                .unwrap();
+            assert!((jv[j] - vals[k]).abs() < 1e-12, "eigenvalue {k}");
+            let dot: f64 = (0..rows).map(|r| vecs[r * n + k] * jvecs[r * n + j]).sum();
+            let sign = if dot < 0.0 { -1.0 } else { 1.0 };
+            for r in 0..rows {
+                assert!((vecs[r * n + k] - sign * jvecs[r * n + j]).abs() < 1e-10);
             }
         }
     }

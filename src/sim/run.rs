@@ -544,13 +544,8 @@ impl Prep {
                 r_s,
                 phi_s,
             } => {
-                let mut s = vec![ZERO; c];
-                sgate::matrix(r_s, phi_s, c, &mut m);
-                col0(&m, &mut s);
-                dgate::matrix(r_d, phi_d, c, &mut m);
-                for (i, o) in out.iter_mut().enumerate() {
-                    *o = (0..c).map(|k| m[i * c + k] * s[k]).sum();
-                }
+                // The exact amplitudes, truncated once (not D applied to the truncated S|0>).
+                super::gates::displaced_squeezed::ket(r_d, phi_d, r_s, phi_s, out);
             }
             Prep::Fock { n } => {
                 if n >= c {

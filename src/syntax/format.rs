@@ -397,6 +397,9 @@ fn render_tokens(toks: &[Token]) -> String {
     let first = toks.first().map(|t| t.text).unwrap_or("");
     let for_line = first == "for";
     let header_opts = matches!(first, "target" | "type");
+    // `name` and `version` take one word each (`my-prog`, `1.0.0`) that the lexer splits into
+    // several tokens: keep them as written, spaced only where the source had a space.
+    let header_word = matches!(first, "name" | "version");
     let mut s = String::new();
     let mut depth = 0i32;
     let mut prev_unary = false;
@@ -405,6 +408,7 @@ fn render_tokens(toks: &[Token]) -> String {
         if i > 0 {
             let prev = &toks[i - 1];
             let space = match (prev.tok, t.tok) {
+                _ if header_word && i > 1 => prev.end != t.start,
                 (_, Tok::Comma | Tok::RParen | Tok::RBracket) => false,
                 (Tok::LParen | Tok::LBracket, _) => false,
                 (Tok::Colon, _) | (_, Tok::Colon) => false,
@@ -490,6 +494,13 @@ mod tests {
             fmt("Dgate(1e-07 , -0.43e-4+0.912j)|0\n"),
             "Dgate(1e-07, -0.43e-4+0.912j) | 0\n"
         );
+    }
+
+    #[test]
+    fn header_words_keep_their_spelling() {
+        let src = "name my-prog\nversion 1.0.0\ntarget fock (cutoff_dim=4)\n\nVac | 0\n";
+        let got = format_source(FileId(0), src, Dialect::Xbb).unwrap();
+        assert_eq!(got, src);
     }
 
     #[test]

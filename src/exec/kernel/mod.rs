@@ -13,7 +13,7 @@
 //! (one weight pass serves every real parameter of the gate).
 //!
 //! The kernel families, one file each: [`dense`] (complex and real-core GEMMs, banded maps),
-//! [`diag`] (phase products), [`sector`] (two-axis block maps) and [`groups`] (the row-pair
+//! [`diag`] (phase products), [`sector`] (two-axis block maps), [`joint`] (a dense map on several axes) and [`groups`] (the row-pair
 //! dot products of the closed-form derivatives), over the layouts of [`layout`]; the lane
 //! arithmetic and the run-time AVX2 dispatch they share with the simulator's GEMMs are in
 //! [`crate::sim::simd`].
@@ -21,6 +21,7 @@
 pub mod dense;
 pub mod diag;
 pub mod groups;
+pub mod joint;
 pub mod layout;
 pub mod sector;
 #[cfg(test)]
@@ -33,6 +34,7 @@ pub use dense::{
 };
 pub use diag::{diag_apply, diag_scale, diag_weights};
 pub use groups::{group_weights, Group, SectorAxes};
+pub use joint::{joint_apply, joint_scratch_len};
 pub use layout::{Geometry, SectorOffsets, SectorTable};
 pub use sector::{
     sector_adjoint, sector_apply, sector_apply_real, sector_apply_transposed, sector_real_prepare,

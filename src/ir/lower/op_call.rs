@@ -68,6 +68,7 @@ impl Lowerer<'_> {
         call.check_backend();
         let Some(positional) = positional else { return };
         let Some(keywords) = keywords else { return };
+        call.check_domains(args.unwrap_or(&[]), &positional, &keywords, mode_list.len());
         let modes: Vec<usize> = mode_list.iter().map(|(m, _)| *m).collect();
         self.track_measurements(spec, name, &modes, s.span);
         for a in positional.iter().chain(keywords.iter().map(|(_, a)| a)) {
@@ -83,6 +84,7 @@ impl Lowerer<'_> {
             has_parens: args.is_some(),
             span: s.span,
             groups: self.open_groups.clone(),
+            inserted: None,
         });
     }
 
@@ -212,6 +214,16 @@ impl Lowerer<'_> {
             first_use.insert(m, span);
         }
         ok.then_some(out)
+    }
+}
+
+impl Lowerer<'_> {
+    /// A `type tdm` program (its gate arguments may be per-time-bin arrays).
+    fn is_tdm(&self) -> bool {
+        self.program
+            .program_type
+            .as_ref()
+            .is_some_and(|t| t.name == "tdm")
     }
 }
 
@@ -412,6 +424,13 @@ impl OpCall<'_, '_, '_> {
             (Some(ParamKind::Real), other @ Val::Complex(_)) => {
                 return bad(self, "a real number", other)
             }
+            // A time-domain program gives one value per time bin as an array; elsewhere an
+            // array where a number belongs would reach the executor as a matrix.
+            (Some(ParamKind::Real | ParamKind::Complex | ParamKind::Int), other @ Val::Arr(_))
+                if !self.walker.is_tdm() =>
+            {
+                return bad(self, "a number", other)
+            }
             (Some(ParamKind::Bool), other @ (Val::Str(_) | Val::Arr(_))) => {
                 return bad(self, "`True` or `False`", other)
             }
@@ -442,6 +461,57 @@ impl OpCall<'_, '_, '_> {
             .with_help(format!("write `{clean}` without quotes")),
         );
         Some(v)
+    }
+
+    /// E0233 for every constant argument outside its parameter's domain (the gate table's
+    /// `ParamSpec::domain`): `LossChannel(T)` with T outside [0, 1], `Thermal(n)` with n < 0,
+    /// `Fock(n)` that is not a photon number below the cutoff, an `Interferometer` matrix that
+    /// is not unitary or not one row per mode. Symbolic arguments are checked by the executor
+    /// when their values are known, in the same words.
+    fn check_domains(
+        &mut self,
+        written: &[OpArg],
+        positional: &[Arg],
+        keywords: &[(String, Arg)],
+        modes: usize,
+    ) {
+        let cutoff = self.walker.program.cutoff;
+        let mut bound: Vec<(usize, &Arg, Span)> = Vec::new();
+        for (i, a) in positional.iter().enumerate() {
+            if let Some(OpArg::Positional(e)) = written.get(i) {
+                bound.push((i, a, e.span));
+            }
+        }
+        for (k, a) in keywords {
+            let index = self.spec.params.iter().position(|p| p.name == k);
+            let span = written.iter().find_map(|w| match w {
+                OpArg::Keyword(name, e) if name.name == *k => Some(e.span),
+                _ => None,
+            });
+            if let (Some(i), Some(span)) = (index, span) {
+                bound.push((i, a, span));
+            }
+        }
+        for (i, a, span) in bound {
+            let Some(p) = self.spec.params.get(i) else {
+                continue;
+            };
+            let why = match a {
+                Arg::Value(Value::Int(n)) => p.domain.check_real(p.name, *n as f64, cutoff),
+                Arg::Value(Value::Float(x)) => p.domain.check_real(p.name, *x, cutoff),
+                Arg::Value(Value::Array(m)) => {
+                    p.domain.check_matrix(p.name, &m.shape, &m.data, modes)
+                }
+                _ => None,
+            };
+            if let Some(why) = why {
+                self.walker.push(
+                    Diagnostic::error("E0233", format!("{}: {why}", self.name.name))
+                        .with_primary(span, "outside the parameter's domain")
+                        .with_note(signature(self.spec)),
+                );
+            }
+        }
     }
 
     /// E0226 unless the operation acts on `found` modes; true when it does.

@@ -20,6 +20,8 @@ pub mod bsgate;
 pub mod ckgate;
 pub mod composite;
 pub mod dgate;
+pub mod displaced_squeezed;
+pub mod exact;
 pub mod gaussian_transform;
 pub mod interferometer;
 pub mod kgate;
