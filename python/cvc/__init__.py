@@ -32,6 +32,7 @@ __all__ = [
     "Param",
     "Tensor",
     "ProgressEvent",
+    "ProgressBars",
     "Run",
     "Policy",
     "train",
@@ -136,8 +137,18 @@ class Circuit:
     uses without ``--params``). Results keep the batch axes.
     """
 
-    def __init__(self, native: "_cvc.Compiled", warnings: Sequence[Diagnostic], path: Optional[Path], source: Optional[str]):
+    def __init__(
+        self,
+        native: "_cvc.Compiled",
+        warnings: Sequence[Diagnostic],
+        path: Optional[Path],
+        source: Optional[str],
+        noise: Optional[Mapping[str, Any]] = None,
+    ):
         self._c = native
+        self.noise: Dict[str, Any] = dict(noise or {})
+        """The noise settings it was compiled with (``loss``, ``loss_per``,
+        ``detector_efficiency``, ``thermal_n``; only those given, ``{}`` for none)."""
         self.warnings: List[Diagnostic] = list(warnings)
         """The file's warnings (lints), as :class:`Diagnostic` data."""
         self.path: Optional[Path] = path
@@ -172,6 +183,10 @@ class Circuit:
         bind: Optional[Mapping[str, float]] = None,
         mixed: bool = False,
         max_bytes: int = 1 << 30,
+        loss: Optional[float] = None,
+        loss_per: Optional[str] = None,
+        detector_efficiency: Optional[float] = None,
+        thermal_n: Optional[float] = None,
     ) -> "Circuit":
         """Checks and compiles the file at ``path`` (and its includes).
 
@@ -179,14 +194,22 @@ class Circuit:
         the file's ``cutoff_dim`` (``cvc run --cutoff``). ``bind``: values of free
         ``{parameters}`` (``--bind``). ``mixed``: simulate a density matrix even without loss
         channels. ``max_bytes``: refuse circuits whose buffers exceed it (``--max-bytes``).
-        Raises :class:`CheckError` when the file has errors, :class:`CircuitError` when it
-        cannot be compiled as asked.
+
+        The noise model (docs/noise.md; ``cvc run --loss --loss-per --detector-efficiency
+        --thermal-n``): ``loss``, the fraction of a mode's energy lost per application
+        (``LossChannel(1 - loss)``); ``loss_per``, ``"layer"`` (the default) or ``"gate"``;
+        ``detector_efficiency``, ``LossChannel(eta)`` on every observed mode at the end;
+        ``thermal_n``, the loss bath's mean photon number (``ThermalLossChannel``). The channels
+        are inserted before compiling, so every ``run``, ``grad``, ``vjp`` and ``state`` sees
+        them. Raises :class:`CheckError` when the file has errors, :class:`CircuitError` when
+        it cannot be compiled as asked (a noise setting out of range included).
         """
         p = Path(path)
+        noise = _noise_settings(loss, loss_per, detector_efficiency, thermal_n)
         native, js, rendered = _cvc.check(
-            path=p, dialect=dialect, cutoff=cutoff, max_bytes=max_bytes, mixed=mixed
+            path=p, dialect=dialect, cutoff=cutoff, max_bytes=max_bytes, mixed=mixed, **noise
         )
-        return cls._finish(native, js, rendered, bind, p, None)
+        return cls._finish(native, js, rendered, bind, p, None, noise)
 
     @classmethod
     def from_source(
@@ -199,21 +222,32 @@ class Circuit:
         bind: Optional[Mapping[str, float]] = None,
         mixed: bool = False,
         max_bytes: int = 1 << 30,
+        loss: Optional[float] = None,
+        loss_per: Optional[str] = None,
+        detector_efficiency: Optional[float] = None,
+        thermal_n: Optional[float] = None,
     ) -> "Circuit":
         """As :meth:`load`, for source text; ``name`` names it in diagnostics (includes
         resolve relative to its directory)."""
+        noise = _noise_settings(loss, loss_per, detector_efficiency, thermal_n)
         native, js, rendered = _cvc.check(
-            source=text, name=name, dialect=dialect, cutoff=cutoff, max_bytes=max_bytes, mixed=mixed
+            source=text,
+            name=name,
+            dialect=dialect,
+            cutoff=cutoff,
+            max_bytes=max_bytes,
+            mixed=mixed,
+            **noise,
         )
-        return cls._finish(native, js, rendered, bind, None, text)
+        return cls._finish(native, js, rendered, bind, None, text, noise)
 
     @classmethod
-    def _finish(cls, native, js, rendered, bind, path, source) -> "Circuit":
+    def _finish(cls, native, js, rendered, bind, path, source, noise) -> "Circuit":
         diags = [Diagnostic._from_json(j, r) for j, r in zip(js, rendered)]
         if native is None:
             report = "".join(d.rendered for d in diags if d.is_error)
             raise CheckError(report, diags)
-        c = cls(native, diags, path, source)
+        c = cls(native, diags, path, source, noise)
         if bind:
             c.bind(**bind)
         return c
@@ -453,6 +487,21 @@ class Circuit:
         return s.reshape(lead + axes)
 
 
+NOISE_KEYS = ("loss", "loss_per", "detector_efficiency", "thermal_n")
+"""The noise model's channel settings (``[noise]`` in a config, ``--loss`` etc. on the
+command line); ``shots`` is the model's fifth key, a per-call argument of :meth:`Circuit.run`."""
+
+
+def _noise_settings(loss, loss_per, detector_efficiency, thermal_n) -> Dict[str, Any]:
+    """The noise settings that were given (not ``None``), typed as the native call takes them."""
+    given = dict(zip(NOISE_KEYS, (loss, loss_per, detector_efficiency, thermal_n)))
+    out: Dict[str, Any] = {}
+    for k, v in given.items():
+        if v is not None:
+            out[k] = str(v) if k == "loss_per" else float(v)
+    return out
+
+
 def _f64(a: ArrayLike) -> np.ndarray:
     """``a`` as a C-contiguous float64 array, the array itself when it already is one."""
     if type(a) is np.ndarray and a.dtype == np.float64 and a.flags.c_contiguous:
@@ -569,7 +618,7 @@ def train(
     resume: Optional[PathLike] = None,
     config: Optional[PathLike] = None,
     jobs: int = 0,
-    progress: Optional[Callable[[ProgressEvent], Any]] = None,
+    progress: Union[Callable[[ProgressEvent], Any], str, None] = None,
     **settings: Any,
 ) -> Dict[str, Any]:
     """Trains PPO agents exactly as ``cvc train`` does, returning ``summary.json`` as a dict.
@@ -578,11 +627,17 @@ def train(
     re-uploading circuit (or with ``policy="mlp:8"``). ``env``: the environment name.
     ``settings``: any config key (``agents``, ``episodes``, ``seed``, ``actor_lr``, ...; see
     :func:`default_config`), applied over ``config`` (a TOML file) over the defaults, exactly
-    as the command line's flags; unknown keys are refused. ``out``: the run directory (default
-    ``runs/<label>``, ``runs/<label>-2``, ...). ``resume``: continue the run in that directory
-    (only ``episodes`` and ``filter`` may change). ``jobs``: worker threads (results do not
-    depend on it). ``progress``: called with a :class:`ProgressEvent` per agent per episode, on
-    the calling thread.
+    as the command line's flags; unknown keys are refused. The noise model's settings may be
+    given flat, as the command line's ``--loss``, ``--loss-per``, ``--detector-efficiency``
+    and ``--thermal-n``: ``loss=0.05, loss_per="gate"`` sets ``noise.loss`` and
+    ``noise.loss_per`` (a :class:`Circuit` loaded with noise settings brings its own, under
+    those given here). ``label``: the run's name; by default, as ``cvc train``, ``cartpole`` on
+    CartPole and the environment id in lower case elsewhere (``pendulum-v1``), unless the
+    ``config`` file names one. ``out``: the run directory (default ``runs/<label>``,
+    ``runs/<label>-2``, ...). ``resume``: continue the run in that directory (only
+    ``episodes`` and ``filter`` may change). ``jobs``: worker threads (results do not depend on
+    it). ``progress``: called with a :class:`ProgressEvent` per agent per episode, on the
+    calling thread; ``"tqdm"`` draws one tqdm bar per agent (:class:`ProgressBars`).
 
     The trainer runs without the GIL. Ctrl-C (KeyboardInterrupt), or an exception raised by
     ``progress``, makes every agent checkpoint at its current episode and stop; the exception
@@ -590,6 +645,11 @@ def train(
     uninterrupted run.
     """
     interrupt_after = settings.pop("_interrupt_after", None)
+    noise = {k: settings.pop(k) for k in NOISE_KEYS + ("shots",) if k in settings}
+    if progress == "tqdm":
+        progress = ProgressBars()
+    elif isinstance(progress, str):
+        raise ValueError(f'progress={progress!r}: expected a callable, "tqdm" or None')
     if resume is not None:
         if config is not None:
             raise TypeError("resume takes the run's own config.toml; drop config=")
@@ -597,6 +657,10 @@ def train(
         cfg = json.loads(_cvc.run_config(run))
     else:
         cfg = default_config(config)
+    # As the command line: a label in the config file is kept, else the environment names it.
+    label_given = "label" in settings or resume is not None or (
+        cfg.get("label") != default_config(None).get("label")
+    )
     cutoff_from_circuit = None
     if isinstance(circuit, Circuit):
         if circuit.path is None:
@@ -607,12 +671,17 @@ def train(
         else:
             cfg["circuit"] = str(circuit.path)
         cutoff_from_circuit = circuit.cutoff
+        noise = {**circuit.noise, **noise}
     elif circuit is not None:
         cfg["circuit"] = os.fspath(circuit)
     if env is not None:
         cfg["env"] = env
     for k, v in settings.items():
         cfg[k] = v
+    if noise:
+        cfg["noise"] = {**cfg.get("noise", {}), **noise}
+    if not label_given:
+        cfg["label"] = _cvc.default_label(cfg["env"])
     if cutoff_from_circuit is not None and "cutoff" not in settings and resume is None:
         cfg["cutoff"] = cutoff_from_circuit
     run = Path(resume) if resume is not None else Path(out) if out is not None else _fresh_run_dir(cfg.get("label", "cartpole"))
@@ -630,6 +699,54 @@ def train(
         interrupt_after=interrupt_after,
     )
     return json.loads(text)
+
+
+class ProgressBars:
+    """A :func:`train` progress callback drawing one bar per agent with tqdm, or with any
+    class taking tqdm's arguments (``total``, ``initial``, ``desc``, ``position``, ``leave``)
+    and offering its ``update(n)``, ``set_postfix_str(s, refresh=...)`` and ``close()``.
+
+    ``train(..., progress=cvc.ProgressBars())`` (or ``progress="tqdm"``) shows, per agent, the
+    episodes done out of the run's, the speed, and the moving average of the last 20 returns
+    as ``MA20``, like ``cvc train``'s bars. ``bar``: the bar class (default ``tqdm.auto.tqdm``,
+    which draws in a terminal and as a widget in a notebook); ``kwargs`` go to every bar.
+    """
+
+    def __init__(self, bar: Optional[Callable[..., Any]] = None, **kwargs: Any):
+        if bar is None:
+            try:
+                from tqdm.auto import tqdm as bar
+            except ImportError as e:
+                raise ImportError(
+                    "cvc.ProgressBars draws with tqdm: pip install tqdm (or pass bar=...)"
+                ) from e
+        self._bar = bar
+        self._kwargs = kwargs
+        self.bars: Dict[int, Any] = {}
+        """The bar of each agent that has started, by agent index."""
+        self._done: Dict[int, int] = {}
+
+    def __call__(self, e: ProgressEvent) -> None:
+        if e.kind == "start":
+            self.bars[e.agent] = self._bar(
+                total=e.episodes,
+                initial=e.episode,
+                desc=f"agent {e.agent}",
+                position=e.agent,
+                leave=True,
+                **self._kwargs,
+            )
+            self._done[e.agent] = e.episode
+            return
+        b = self.bars.get(e.agent)
+        if b is None:
+            return
+        if e.kind == "episode":
+            b.update(e.episode - self._done[e.agent])
+            self._done[e.agent] = e.episode
+            b.set_postfix_str(f"MA20 {e.ma20:.1f}", refresh=False)
+        elif e.kind == "finish":
+            b.close()
 
 
 @dataclass

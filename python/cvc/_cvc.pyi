@@ -75,8 +75,13 @@ def check(
     max_bytes: int = ...,
     mixed: bool = False,
     max_state_bytes: int = ...,
+    loss: Optional[float] = None,
+    loss_per: Optional[str] = None,
+    detector_efficiency: Optional[float] = None,
+    thermal_n: Optional[float] = None,
 ) -> Tuple[Optional[Compiled], List[str], List[str]]:
-    """The compiled circuit (None on errors), diagnostics as JSON lines, and rendered."""
+    """The compiled circuit (None on errors), diagnostics as JSON lines, and rendered; the
+    noise settings insert the noise model's channels before compiling."""
 
 class NativePolicy:
     def __init__(self, checkpoint: PathLike[str], seed: int = 12345) -> None: ...
@@ -109,4 +114,6 @@ def train(
 
 def default_config(path: Optional[PathLike[str]] = None) -> str: ...
 def run_config(run: PathLike[str]) -> str: ...
+def default_label(env: str) -> str:
+    """The label `cvc train` gives a run on `env` when nothing names one."""
 def evaluate(checkpoint: PathLike[str], episodes: int = 10, greedy: bool = False, seed: int = 12345) -> F64: ...

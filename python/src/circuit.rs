@@ -6,6 +6,7 @@ use crate::arrays::{flat, owned};
 use crate::CircuitError;
 use cvc::diag::render;
 use cvc::exec::{Circuit, CompileOptions, ExecError};
+use cvc::ir::noise::{self, LossPer, NoiseModel};
 use cvc::ir::program::{ParamInit, Program};
 use numpy::{PyArrayDyn, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -540,13 +541,50 @@ impl Compiled {
     }
 }
 
+/// The noise model of the given settings over the defaults, its ranges checked (the message
+/// names the setting, as the command line's does).
+fn noise_model(
+    loss: Option<f64>,
+    loss_per: Option<&str>,
+    detector_efficiency: Option<f64>,
+    thermal_n: Option<f64>,
+) -> PyResult<NoiseModel> {
+    let mut m = NoiseModel::default();
+    if let Some(v) = loss {
+        m.loss = v;
+    }
+    if let Some(p) = loss_per {
+        m.loss_per = match p {
+            "gate" => LossPer::Gate,
+            "layer" => LossPer::Layer,
+            p => {
+                return Err(CircuitError::new_err(format!(
+                    "noise: loss_per = {p:?}: expected \"gate\" or \"layer\""
+                )))
+            }
+        };
+    }
+    if let Some(v) = detector_efficiency {
+        m.detector_efficiency = v;
+    }
+    if let Some(v) = thermal_n {
+        m.thermal_n = v;
+    }
+    m.validate()
+        .map_err(|e| CircuitError::new_err(e.to_string()))?;
+    Ok(m)
+}
+
 /// Checks a file (`path`) or source text (`source`, named `name` for diagnostics and
 /// includes) and, when it has no errors, compiles it. Returns the compiled circuit (or None),
 /// every diagnostic as the JSON object `cvc check --format json` prints, and each rendered as
-/// `cvc check` prints it (without colour).
+/// `cvc check` prints it (without colour). The noise settings insert the noise model's
+/// channels before compiling, as `cvc run --loss --loss-per --detector-efficiency
+/// --thermal-n` do (a setting left `None` keeps the model's default).
 #[pyfunction]
 #[pyo3(signature = (*, path=None, source=None, name=None, dialect=None, cutoff=None,
-    max_bytes=1 << 30, mixed=false, max_state_bytes=cvc::sema::lints::DEFAULT_MAX_STATE_BYTES))]
+    max_bytes=1 << 30, mixed=false, max_state_bytes=cvc::sema::lints::DEFAULT_MAX_STATE_BYTES,
+    loss=None, loss_per=None, detector_efficiency=None, thermal_n=None))]
 #[allow(clippy::too_many_arguments, clippy::type_complexity)]
 pub fn check(
     py: Python<'_>,
@@ -558,7 +596,12 @@ pub fn check(
     max_bytes: usize,
     mixed: bool,
     max_state_bytes: u64,
+    loss: Option<f64>,
+    loss_per: Option<&str>,
+    detector_efficiency: Option<f64>,
+    thermal_n: Option<f64>,
 ) -> PyResult<(Option<Compiled>, Vec<String>, Vec<String>)> {
+    let model = noise_model(loss, loss_per, detector_efficiency, thermal_n)?;
     let dialect = match dialect {
         None => None,
         Some("cv") => Some(cvc::Dialect::Cv),
@@ -597,6 +640,11 @@ pub fn check(
         .collect();
     let Some(program) = checked.program else {
         return Ok((None, json, text));
+    };
+    let program = if model.is_noiseless() {
+        program
+    } else {
+        noise::apply(&program, &model).map_err(|e| CircuitError::new_err(e.to_string()))?
     };
     let copts = CompileOptions {
         cutoff,

@@ -35,6 +35,7 @@ fn _cvc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(train::train, m)?)?;
     m.add_function(wrap_pyfunction!(train::default_config, m)?)?;
     m.add_function(wrap_pyfunction!(train::run_config, m)?)?;
+    m.add_function(wrap_pyfunction!(train::default_label, m)?)?;
     m.add_function(wrap_pyfunction!(train::evaluate, m)?)?;
     Ok(())
 }

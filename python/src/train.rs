@@ -43,6 +43,13 @@ pub fn default_config(path: Option<PathBuf>) -> PyResult<String> {
     config_json(&cfg)
 }
 
+/// The label `cvc train` gives a run on `env` when neither a flag nor the config names one
+/// (`cartpole` on CartPole, else the id in lower case: `pendulum-v1`).
+#[pyfunction]
+pub fn default_label(env: &str) -> String {
+    cvc::rl::config::default_label(env)
+}
+
 /// The stored configuration of the run in `run` (its `config.toml`), as JSON.
 #[pyfunction]
 pub fn run_config(run: PathBuf) -> PyResult<String> {

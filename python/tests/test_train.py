@@ -2,6 +2,7 @@
 Ctrl-C or a raising callback stops cleanly and the run resumes to the uninterrupted results;
 `load_run` and `Policy` read the run back."""
 
+import io
 import os
 import signal
 import threading
@@ -135,3 +136,73 @@ def test_bad_settings(tmp_path):
     with pytest.raises(cvc.TrainError, match="already holds a training run"):
         cvc.train(out=tmp_path / "c", agents=1, episodes=1)
     assert cvc.default_config()["episodes"] == 1000
+
+
+def test_default_label_names_the_environment(cli, tmp_path, monkeypatch):
+    # As `cvc train`: runs/<label> with the environment's label, written into config.toml.
+    (tmp_path / "py").mkdir()
+    (tmp_path / "cli").mkdir()
+    monkeypatch.chdir(tmp_path / "py")
+    args = dict(policy="mlp:8", env="Pendulum-v1", agents=1, episodes=2, seed=3)
+    s = cvc.train(**args)
+    assert s["label"] == "pendulum-v1"
+    cli("train", "--policy", "mlp:8", "--env", "Pendulum-v1", "--agents", 1, "--episodes", 2, "--seed", 3, "--no-progress", cwd=tmp_path / "cli")
+    py_run, cli_run = tmp_path / "py" / "runs" / "pendulum-v1", tmp_path / "cli" / "runs" / "pendulum-v1"
+    assert (py_run / "config.toml").read_text() == (cli_run / "config.toml").read_text()
+    assert rows(py_run) == rows(cli_run)
+    # a second run goes beside it, as the command line's does
+    cvc.train(**args)
+    assert (tmp_path / "py" / "runs" / "pendulum-v1-2" / "summary.json").exists()
+    # CartPole keeps the paper's label; an explicit label wins
+    assert cvc.train(out=tmp_path / "cp", agents=1, episodes=1)["label"] == "cartpole"
+    assert cvc.train(out=tmp_path / "named", label="mine", agents=1, episodes=1, **{"env": "Acrobot-v1", "policy": "mlp:4"})["label"] == "mine"
+
+
+class FakeBar:
+    """The tqdm interface ProgressBars uses, recording what it is told."""
+
+    made = []
+
+    def __init__(self, total, initial, desc, position, leave, **kw):
+        self.total, self.n, self.desc, self.position, self.kw = total, initial, desc, position, kw
+        self.postfix, self.closed = None, False
+        FakeBar.made.append(self)
+
+    def update(self, n):
+        self.n += n
+
+    def set_postfix_str(self, s, refresh=True):
+        self.postfix = s
+
+    def close(self):
+        self.closed = True
+
+
+def test_progress_bars(tmp_path):
+    FakeBar.made = []
+    bars = cvc.ProgressBars(bar=FakeBar, ncols=60)
+    s = cvc.train(out=tmp_path / "run", progress=bars, **SMALL)
+    assert sorted(b.position for b in FakeBar.made) == [0, 1]
+    for b in FakeBar.made:
+        assert (b.total, b.n, b.closed, b.kw) == (6, 6, True, {"ncols": 60})
+        ma = s["agents_summary"][b.position]["final_ma20"]
+        assert b.postfix == f"MA20 {ma:.1f}"
+    # on resume, a bar starts at the episodes already done
+    run = tmp_path / "cut"
+    with pytest.raises(cvc.TrainError):
+        cvc.train(out=run, _interrupt_after=3, **SMALL)
+    FakeBar.made = []
+    cvc.train(resume=run, progress=cvc.ProgressBars(bar=FakeBar))
+    assert [(b.n, b.total) for b in FakeBar.made] == [(6, 6), (6, 6)]
+    assert all(b.closed for b in FakeBar.made)
+    with pytest.raises(ValueError, match="progress='bars'"):
+        cvc.train(out=tmp_path / "x", progress="bars", agents=1, episodes=1)
+
+
+def test_progress_with_tqdm(tmp_path):
+    tqdm = pytest.importorskip("tqdm", reason="tqdm is not installed (pip install tqdm)")
+    out = io.StringIO()
+    bars = cvc.ProgressBars(bar=tqdm.tqdm, file=out)
+    cvc.train(out=tmp_path / "run", progress=bars, **SMALL)
+    assert sorted(bars.bars) == [0, 1] and all(b.n == 6 for b in bars.bars.values())
+    assert "agent 1" in out.getvalue() and "6/6" in out.getvalue()
