@@ -2,7 +2,7 @@
 # The learning study of docs/environments.md: per native environment, the example photonic
 # policy (circuits/*.cv) and the classical mlp:8 baseline, 10 agents of run seed 1 each, at the
 # episode budgets stated there; then the table (benches/env_table.py) and cvc report's figures.
-# Usage: bash benches/env_study.sh [OUT_DIR]   (after cargo build --release; ~12 CPU-minutes)
+# Usage: bash benches/env_study.sh [OUT_DIR]   (after cargo build --release; ~5 CPU-minutes)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 CVC=${CVC:-target/release/cvc}
