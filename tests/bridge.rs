@@ -585,3 +585,142 @@ fn a_python_without_gymnasium_gets_the_pip_command() {
         "{e}"
     );
 }
+
+/// `cvc` with `args`, `CVC_PYTHON` removed so only `--python` can name the interpreter; stdout.
+fn cvc_without_env_python(args: &[&str]) -> String {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_cvc"))
+        .args(args)
+        .env_remove("CVC_PYTHON")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "cvc {args:?} failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+fn scratch(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("cvc-bridge-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// The columns of `episodes.csv` that a run's seed fixes (everything but the timings).
+fn seeded_columns(run: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(run.join("agent_000/episodes.csv")).unwrap();
+    text.lines()
+        .map(|l| l.split(',').take(10).collect::<Vec<_>>().join(","))
+        .collect()
+}
+
+#[test]
+fn photonic_and_mlp_agents_train_through_the_bridge_as_on_the_native_port() {
+    let Some(py) = python("photonic_and_mlp_agents_train_through_the_bridge_as_on_the_native_port")
+    else {
+        return;
+    };
+    let py = py.display().to_string();
+    let circuit = concat!(env!("CARGO_MANIFEST_DIR"), "/circuits/cartpole_v1.cv");
+    for (tag, policy) in [("photonic", None), ("mlp", Some("mlp:4"))] {
+        let mut runs = Vec::new();
+        for env in ["gym:CartPole-v1", "CartPole-v1"] {
+            let out = scratch(&format!("{tag}-{}", env.replace(':', "_")));
+            let out_s = out.display().to_string();
+            let mut args = vec![
+                "train",
+                "--env",
+                env,
+                "--obs",
+                "all",
+                "--agents",
+                "1",
+                "--episodes",
+                "6",
+                "--seed",
+                "3",
+                "--no-progress",
+                "--python",
+                &py,
+                "--out",
+                &out_s,
+            ];
+            match policy {
+                Some(p) => args.extend(["--policy", p]),
+                None => args.push(circuit),
+            }
+            cvc_without_env_python(&args);
+            runs.push(seeded_columns(&out));
+            let _ = std::fs::remove_dir_all(&out);
+        }
+        assert_eq!(runs[0].len(), 7, "{tag}: a header and 6 episodes");
+        // CartPole's bridged steps equal the native port's bit for bit, so the whole training
+        // (actions, returns, losses) must too.
+        assert_eq!(
+            runs[0], runs[1],
+            "{tag}: bridged training differs from native"
+        );
+    }
+}
+
+#[test]
+fn an_mlp_agent_trains_on_a_gym_only_environment() {
+    let Some(py) = python("an_mlp_agent_trains_on_a_gym_only_environment") else {
+        return;
+    };
+    let py = py.display().to_string();
+    let out = scratch("frozenlake");
+    let out_s = out.display().to_string();
+    cvc_without_env_python(&[
+        "train",
+        "--env",
+        "gym:FrozenLake-v1",
+        "--policy",
+        "mlp:4",
+        "--agents",
+        "1",
+        "--episodes",
+        "5",
+        "--seed",
+        "2",
+        "--no-progress",
+        "--python",
+        &py,
+        "--out",
+        &out_s,
+    ]);
+    let rows = seeded_columns(&out);
+    assert_eq!(rows.len(), 6, "a header and 5 episodes");
+    for row in &rows[1..] {
+        let ret: f64 = row.split(',').nth(1).unwrap().parse().unwrap();
+        assert!(
+            ret == 0.0 || ret == 1.0,
+            "FrozenLake returns 0 or 1, got {ret}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn cvc_env_replays_gym_ids_with_the_named_interpreter() {
+    let Some(py) = python("cvc_env_replays_gym_ids_with_the_named_interpreter") else {
+        return;
+    };
+    let py = py.display().to_string();
+    let actions = "0,1,1,0,1";
+    let bridged = cvc_without_env_python(&[
+        "env",
+        "gym:CartPole-v1",
+        "--seed",
+        "42",
+        "--actions",
+        actions,
+        "--python",
+        &py,
+    ]);
+    let native =
+        cvc_without_env_python(&["env", "CartPole-v1", "--seed", "42", "--actions", actions]);
+    assert_eq!(bridged.lines().count(), 6);
+    assert_eq!(bridged, native);
+}

@@ -8,8 +8,13 @@ use std::path::PathBuf;
 /// Arguments of `cvc env`.
 #[derive(clap::Args)]
 pub struct EnvArgs {
-    /// A gymnasium id (`CartPole-v1`, `Pendulum-v1`, ...).
+    /// A gymnasium id (`CartPole-v1`, `Pendulum-v1`, ...), or gym:ID for any gymnasium
+    /// environment through the bridge.
     pub id: String,
+    /// The Python interpreter (with gymnasium) that serves gym:ID (default: $CVC_PYTHON, else
+    /// python3).
+    #[arg(long, value_name = "PATH")]
+    pub python: Option<PathBuf>,
     /// Seed of the reset (gymnasium's `reset(seed=S)`).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -40,7 +45,7 @@ pub fn env_command(a: &EnvArgs) -> anyhow::Result<()> {
         Some(text) => ActionText::File { name: &name, text },
         None => ActionText::List(a.actions.as_deref().unwrap_or("")),
     };
-    let lines = replay(&a.id, a.seed, actions)?;
+    let lines = replay(&a.id, a.seed, actions, a.python.as_deref())?;
     let mut out = String::new();
     for l in &lines {
         out.push_str(&l.to_json());

@@ -58,6 +58,10 @@ pub struct TrainArgs {
     /// MountainCarContinuous-v0, Pendulum-v1) or gym:ID for any gymnasium environment.
     #[arg(long, value_name = "ID")]
     pub env: Option<String>,
+    /// The Python interpreter (with gymnasium) that serves gym:ID environments (default:
+    /// $CVC_PYTHON, else python3).
+    #[arg(long, value_name = "PATH")]
+    pub python: Option<PathBuf>,
     /// Fock cutoff for the circuit (overrides its `cutoff_dim`; 0 keeps the file's).
     #[arg(long)]
     pub cutoff: Option<usize>,
@@ -208,6 +212,9 @@ impl TrainArgs {
         }
         if let Some(c) = &self.circuit {
             cfg.circuit = c.display().to_string();
+        }
+        if let Some(p) = &self.python {
+            cfg.python = Some(p.clone());
         }
         self.noise.apply(&mut cfg.noise);
         if let Some(n) = self.shots {

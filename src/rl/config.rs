@@ -51,6 +51,11 @@ pub struct Config {
     /// gymnasium id of a native environment (`CartPole-v0`, `Pendulum-v1`, ...) or `gym:ID`
     /// for any gymnasium environment through the bridge.
     pub env: String,
+    /// The Python interpreter that serves `gym:` environments (`--python`; `None`: `CVC_PYTHON`,
+    /// else `python3`). A property of the machine, not of the run: never written to
+    /// `config.toml`, so a resumed run names it again (or finds it in `CVC_PYTHON`).
+    #[serde(skip)]
+    pub python: Option<std::path::PathBuf>,
     /// Fock cutoff override for the circuit (0: the file's `cutoff_dim`).
     pub cutoff: usize,
     /// The circuit's operators: `sf` (Strawberry Fields' decompositions) or `exact`
@@ -119,6 +124,7 @@ impl Default for Config {
             logits: "logits".into(),
             mean: "mean".into(),
             env: PAPER_ENV.into(),
+            python: None,
             cutoff: 0,
             operators: "sf".into(),
             agents: 20,

@@ -95,7 +95,12 @@ impl VecEnv {
         let limit = (cfg.horizon > 0).then_some(cfg.horizon);
         let mut envs = Vec::with_capacity(n);
         for j in 0..n {
-            envs.push(env::make(&cfg.env, seed.wrapping_add(j as u64), limit)?);
+            envs.push(env::make_with_python(
+                &cfg.env,
+                seed.wrapping_add(j as u64),
+                limit,
+                cfg.python.as_deref(),
+            )?);
         }
         let spec = match envs.first() {
             Some(e) => e.spec().clone(),

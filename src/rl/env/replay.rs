@@ -1,7 +1,7 @@
 //! Replaying a list of actions on a freshly seeded environment (`cvc env`): parsing the action
 //! list or file against the action space, stepping, and the JSON line of each reset and step.
 
-use super::{make, Action, EnvError, Space, Step};
+use super::{make_with_python, Action, EnvError, Space, Step};
 
 /// One action as parsed from text, in the form of the action space.
 #[derive(Clone, Debug, PartialEq)]
@@ -149,13 +149,15 @@ pub enum ActionText<'a> {
 
 /// `reset(seed)` on a fresh `id`, then every action in order (stepping on past the end of an
 /// episode, as gymnasium does): the reset's line and one line per step. The actions are parsed
-/// against the environment's action space before the first step.
+/// against the environment's action space before the first step. `python` names the
+/// interpreter of a `gym:` id (`None`: `CVC_PYTHON`, else `python3`).
 pub fn replay(
     id: &str,
     seed: u64,
     actions: ActionText<'_>,
+    python: Option<&std::path::Path>,
 ) -> Result<Vec<ReplayLine>, ReplayError> {
-    let mut env = make(id, seed, None)?;
+    let mut env = make_with_python(id, seed, None, python)?;
     let space = env.spec().action.clone();
     let actions = match actions {
         ActionText::List(list) => parse_action_list(list, &space)?,
