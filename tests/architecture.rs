@@ -10,15 +10,6 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
-/// Imports that break the rule today, each as (importing file, imported file) under `src/`.
-/// They belong to branches that are splitting those modules; the test fails when one of them
-/// no longer exists, so whoever removes a debt also deletes its line here, and the list ends
-/// empty.
-const KNOWN_DEBT: &[(&str, &str)] = &[
-    // run.rs expands composites with composite.rs, which builds run.rs's `Gate`s.
-    ("sim/gates/composite.rs", "sim/run.rs"),
-];
-
 /// Rank of a stage: an import may only go to the same or a lower rank.
 fn stage_rank(file: &str) -> usize {
     let top = file
@@ -568,16 +559,8 @@ fn violations(
 #[test]
 fn imports_run_one_way_without_circles() {
     let edges = import_edges();
-    let debt: BTreeSet<(String, String)> = KNOWN_DEBT
-        .iter()
-        .map(|(a, b)| (a.to_string(), b.to_string()))
-        .collect();
-    let rest: BTreeSet<(String, String)> = edges
-        .keys()
-        .filter(|e| !debt.contains(e))
-        .cloned()
-        .collect();
-    let (upward, circles) = violations(&rest);
+    let all: BTreeSet<(String, String)> = edges.keys().cloned().collect();
+    let (upward, circles) = violations(&all);
     let mut problems: Vec<String> = upward
         .iter()
         .map(|(a, b)| {
@@ -589,7 +572,7 @@ fn imports_run_one_way_without_circles() {
         .collect();
     for comp in &circles {
         let files: Vec<&String> = comp.iter().collect();
-        let inside: Vec<String> = rest
+        let inside: Vec<String> = all
             .iter()
             .filter(|(a, b)| comp.contains(a) && comp.contains(b))
             .map(|(a, b)| format!("src/{a}:{} -> src/{b}", edges[&(a.clone(), b.clone())]))
@@ -601,24 +584,6 @@ fn imports_run_one_way_without_circles() {
         "imports against the flow:\n{}",
         problems.join("\n")
     );
-}
-
-#[test]
-fn known_debt_still_exists() {
-    let edges: BTreeSet<(String, String)> = import_edges().into_keys().collect();
-    let (upward, circles) = violations(&edges);
-    for (a, b) in KNOWN_DEBT {
-        let e = (a.to_string(), b.to_string());
-        assert!(
-            edges.contains(&e),
-            "KNOWN_DEBT ({a}, {b}): src/{a} no longer imports src/{b}: delete the entry"
-        );
-        let in_circle = circles.iter().any(|c| c.contains(*a) && c.contains(*b));
-        assert!(
-            upward.contains(&e) || in_circle,
-            "KNOWN_DEBT ({a}, {b}): no longer upward nor in a circle: delete the entry"
-        );
-    }
 }
 
 #[test]

@@ -615,7 +615,7 @@ fn abs_of_a_complex_constant_is_its_real_modulus() {
 }
 
 #[test]
-fn dialects_differ_where_the_brief_says() {
+fn xbb_and_cv_dialects_differ_in_unary_minus_int_division_and_indexing() {
     let src = "name p\nversion 1.0\nfloat x = 2.0\nRgate(-x**2) | 0\nint n = 5/2\nRgate(n) | 0\n";
     let x = lower_src("p.xbb", src);
     assert_eq!(f(&x.ops[0].args[0]), 4.0, "(-x)**2 in .xbb");

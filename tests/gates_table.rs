@@ -356,6 +356,80 @@ fn simulated_flag_matches_what_the_executor_runs() {
     assert!(refused > 0, "no unsimulated op reached the executor");
 }
 
+/// The `simulated` flag says what the reference simulator (the test oracle, `cvc::sim`) runs
+/// too: every op marked simulated has its entry there (a primitive gate, a composite's
+/// decomposition, a preparation, a channel or a decomposition of a matrix), runs on the
+/// density-matrix simulator and keeps the trace up to truncation; every other op is refused.
+/// An op added to the table as simulated without its catalogue entry fails here.
+#[test]
+fn every_simulated_op_has_a_reference_simulator_entry() {
+    use cvc::sim::dm::{run_dm, SimOp};
+    use cvc::sim::SimError;
+    use num_complex::Complex64 as C;
+    let (mut ran, mut wrong) = (0, Vec::new());
+    for g in gates::all().iter().filter(|g| g.shorthand_for.is_none()) {
+        let modes = match g.modes {
+            ModeCount::Exactly(n) | ModeCount::AtLeast(n) => n,
+        };
+        let identity = |n: usize| -> Vec<C> {
+            (0..n * n)
+                .map(|i| C::new(if i % (n + 1) == 0 { 1.0 } else { 0.0 }, 0.0))
+                .collect()
+        };
+        let (mut params, mut array) = (Vec::new(), None);
+        for p in g.params.iter().filter(|p| p.default.is_none()) {
+            match (p.kind, p.name) {
+                (ParamKind::Real | ParamKind::Complex, _) => params.push(0.1),
+                (ParamKind::Int, _) => params.push(1.0),
+                (ParamKind::Array, "U" | "T" | "A") => array = Some(identity(modes)),
+                (ParamKind::Array, "S" | "V") => array = Some(identity(2 * modes)),
+                (ParamKind::Array, "state") if g.name == "Ket" => {
+                    array = Some(
+                        (0..CUTOFF)
+                            .map(|n| C::new((n == 0) as u8 as f64, 0.0))
+                            .collect(),
+                    )
+                }
+                (ParamKind::Array, "state") if g.name == "DensityMatrix" => {
+                    array = Some(
+                        identity(CUTOFF)
+                            .iter()
+                            .enumerate()
+                            .map(|(i, z)| if i == 0 { *z } else { C::new(0.0, 0.0) })
+                            .collect(),
+                    )
+                }
+                _ => {}
+            }
+        }
+        let op = SimOp {
+            name: g.name.to_string(),
+            params,
+            array,
+            modes: (0..modes).collect(),
+        };
+        match (run_dm(&[op], modes, CUTOFF), g.simulated) {
+            (Ok(rho), true) => {
+                let trace = rho.trace();
+                if trace > 0.99 && trace < 1.0 + 1e-9 {
+                    ran += 1;
+                } else {
+                    wrong.push(format!("{}: trace {trace} after one op", g.name));
+                }
+            }
+            (Ok(_), false) => wrong.push(format!("{}: runs, not marked simulated", g.name)),
+            (Err(SimError::Unsupported(_)), false) => {}
+            (Err(e), _) => wrong.push(format!("{} (simulated: {}): {e}", g.name, g.simulated)),
+        }
+    }
+    assert!(wrong.is_empty(), "{}", wrong.join("\n"));
+    let simulated = gates::all().iter().filter(|g| g.simulated).count();
+    assert_eq!(
+        ran, simulated,
+        "every op marked simulated ran on the oracle"
+    );
+}
+
 #[test]
 fn suggest_finds_near_misses() {
     assert_eq!(gates::suggest("Sgat"), Some("Sgate"));

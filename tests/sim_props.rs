@@ -9,8 +9,8 @@ use cvc::sim::dm::{self, apply_gate};
 use cvc::sim::gates::composite;
 use cvc::sim::linalg::sym_eigen;
 use cvc::sim::observe;
-use cvc::sim::run::Structure;
 use cvc::sim::sample::HomodyneSampler;
+use cvc::sim::Structure;
 use cvc::sim::{DensityMatrix, Gate, Ket, Simulator};
 use num_complex::Complex64 as C;
 use proptest::prelude::*;
@@ -193,7 +193,7 @@ fn composite_gate_derivatives_match_finite_differences() {
             let gv = random_vec(&mut rng, c * c);
             let run = |s: f64, sim: &mut Simulator| -> Vec<Vec<C>> {
                 // states before each step, and the final one
-                let d = composite::decompose(name, s).unwrap();
+                let d = composite::decompose(name, &[s]).unwrap().unwrap();
                 let mut k = Ket::from_amps(2, c, psi.clone()).unwrap();
                 let mut v = vec![k.amps.clone()];
                 for st in d.as_slice() {
@@ -208,7 +208,7 @@ fn composite_gate_derivatives_match_finite_differences() {
             };
             // reverse pass
             let states = run(s, &mut sim);
-            let d = composite::decompose(name, s).unwrap();
+            let d = composite::decompose(name, &[s]).unwrap().unwrap();
             let mut g = gv.clone();
             let mut grad = 0.0;
             for (i, st) in d.as_slice().iter().enumerate().rev() {

@@ -6,7 +6,9 @@
 use crate::exec::gates::{self, GateDef};
 use crate::exec::ExecError;
 use crate::ir::program::{Arg, Value};
-use crate::ir::tape::{Node, NodeId, Tape};
+use crate::ir::tape::{NodeId, Tape};
+use crate::sema::gates::{DefaultValue, ParamSpec};
+use crate::sim::gates::composite;
 use crate::sim::gaussian::Step as GaussStep;
 use num_complex::Complex64 as C;
 
@@ -22,27 +24,27 @@ pub(crate) fn value_f64(op: &str, v: &Value) -> Result<f64, ExecError> {
     }
 }
 
-/// Arguments of `op` for the real parameters of `def`, in `def.params` order.
+/// Arguments of `op` for the real parameters `params` (a gate-table row's), in their order.
 fn resolve_args(
-    def: &GateDef,
+    params: &[ParamSpec],
     op_name: &str,
     args: &[Arg],
     kwargs: &[(String, Arg)],
 ) -> Result<Vec<Option<Arg>>, ExecError> {
-    if args.len() > def.params.len() {
+    if args.len() > params.len() {
         return Err(ExecError::BadArgument {
             op: op_name.to_string(),
             why: format!(
                 "takes at most {} argument(s), got {}",
-                def.params.len(),
+                params.len(),
                 args.len()
             ),
         });
     }
     let mut out: Vec<Option<Arg>> = args.iter().cloned().map(Some).collect();
-    out.resize(def.params.len(), None);
+    out.resize(params.len(), None);
     for (k, v) in kwargs {
-        match def.params.iter().position(|p| p == k) {
+        match params.iter().position(|p| p.name == k) {
             Some(i) => out[i] = Some(v.clone()),
             None => {
                 return Err(ExecError::BadArgument {
@@ -53,6 +55,15 @@ fn resolve_args(
         }
     }
     Ok(out)
+}
+
+/// A parameter's default as a number (`None`: required, or not a number).
+fn real_default(p: &ParamSpec) -> Option<f64> {
+    match p.default {
+        Some(DefaultValue::Real(x)) => Some(x),
+        Some(DefaultValue::Int(n)) => Some(n as f64),
+        _ => None,
+    }
 }
 
 pub(crate) fn array_arg(op: &crate::ir::program::Op) -> Result<Vec<C>, ExecError> {
@@ -230,102 +241,36 @@ pub(crate) fn factor_parts(
 }
 
 /// One op as primitive gates with argument nodes. Composite gates are decomposed exactly as
-/// SF 0.23's Fock backend does (see `sim::gates::composite`), with the primitive arguments as
-/// tape expressions of the composite's argument, so gradients flow through the decomposition.
+/// SF 0.23's Fock backend does, by their one decomposition ([`crate::sim::gates::composite`])
+/// built on the tape, so the primitive arguments are tape expressions of the composite's and
+/// gradients flow through the decomposition.
 pub(crate) fn expand(tape: &mut Tape, op: &crate::ir::program::Op) -> Result<Vec<Part>, ExecError> {
-    use crate::ir::program::Func as F;
-    use crate::ir::tape::Binary as B;
-    use std::f64::consts::{FRAC_PI_2, PI};
     let name = op.name.as_str();
     let modes = op.modes.clone();
-    let single = |tape: &mut Tape, default: f64| {
-        let a = op.args.first().or_else(|| op.kwargs.first().map(|k| &k.1));
-        arg_node(tape, name, a, Some(default), "p")
-    };
-    let need_modes = |n: usize| -> Result<(), ExecError> {
-        if modes.len() != n {
+    if let Some((comp, spec)) = composite::lookup(name) {
+        let want = composite::num_modes(name).unwrap_or(1);
+        if modes.len() != want {
             return Err(ExecError::BadArgument {
                 op: name.to_string(),
-                why: format!("acts on {n} mode(s), got {}", modes.len()),
+                why: format!("acts on {want} mode(s), got {}", modes.len()),
             });
         }
-        Ok(())
-    };
-    let k = |tape: &mut Tape, v: f64| tape.constant(v);
-    let mul = |tape: &mut Tape, a: NodeId, b: NodeId| tape.push(Node::Binary(B::Mul, a, b));
-    let un = |tape: &mut Tape, f: F, a: NodeId| tape.push(Node::Func1(f, a));
-    let neg = |tape: &mut Tape, a: NodeId| tape.push(Node::Neg(a));
+        let mut args = Vec::with_capacity(spec.params.len());
+        for (i, p) in spec.params.iter().enumerate() {
+            let given = op
+                .args
+                .get(i)
+                .or_else(|| op.kwargs.iter().find(|k| k.0 == p.name).map(|k| &k.1));
+            args.push(arg_node(tape, name, given, real_default(p), p.name)?);
+        }
+        let mut parts = Vec::new();
+        for f in (comp.expand)(tape, &args) {
+            let on = f.modes.iter().map(|&k| modes[k]).collect();
+            parts.push((def(f.gate)?, f.args, on));
+        }
+        return Ok(parts);
+    }
     match name {
-        "Xgate" | "Zgate" => {
-            need_modes(1)?;
-            // Dgate(x / sqrt(2 hbar), 0) resp. Dgate(p / sqrt(2 hbar), pi/2), hbar = 2.
-            let s = single(tape, 0.0)?;
-            let half = k(tape, 0.5);
-            let r = mul(tape, s, half);
-            let phi = k(tape, if name == "Xgate" { 0.0 } else { FRAC_PI_2 });
-            Ok(vec![(def("Dgate")?, vec![r, phi], modes)])
-        }
-        "Fouriergate" | "Fourier" => {
-            need_modes(1)?;
-            let t = k(tape, FRAC_PI_2);
-            Ok(vec![(def("Rgate")?, vec![t], modes)])
-        }
-        "Pgate" => {
-            need_modes(1)?;
-            // t = s/2, r = acosh(sqrt(1 + t^2)) = |asinh t|, theta = atan t,
-            // phi = -sign(t) pi/2 - theta: Sgate(r, phi) then Rgate(theta).
-            let s = single(tape, 0.0)?;
-            let half = k(tape, 0.5);
-            let t = mul(tape, s, half);
-            let ash = un(tape, F::Arcsinh, t);
-            let r = un(tape, F::Abs, ash);
-            let theta = un(tape, F::Arctan, t);
-            let sg = un(tape, F::Sign, t);
-            let mhp = k(tape, -FRAC_PI_2);
-            let a = mul(tape, sg, mhp);
-            let phi = tape.push(Node::Binary(B::Sub, a, theta));
-            Ok(vec![
-                (def("Sgate")?, vec![r, phi], modes.clone()),
-                (def("Rgate")?, vec![theta], modes),
-            ])
-        }
-        "CXgate" | "CZgate" => {
-            need_modes(2)?;
-            // r = asinh(-s/2), theta = atan2(-sech r, -tanh r) / 2:
-            // BS(theta, 0), S(r, 0) | a, S(-r, 0) | b, BS(theta + pi/2, 0);
-            // CZ = R(-pi/2) | b, CX, R(pi/2) | b.
-            let s = single(tape, 1.0)?;
-            let mh = k(tape, -0.5);
-            let x = mul(tape, s, mh);
-            let r = un(tape, F::Arcsinh, x);
-            let ch = un(tape, F::Cosh, r);
-            let one = k(tape, -1.0);
-            let msech = tape.push(Node::Binary(B::Div, one, ch));
-            let th = un(tape, F::Tanh, r);
-            let mth = neg(tape, th);
-            let at = tape.push(Node::Func2(F::Atan2, msech, mth));
-            let theta = mul(tape, at, mh);
-            let theta = neg(tape, theta); // 0.5 * atan2(..)
-            let hp = k(tape, PI / 2.0);
-            let theta2 = tape.push(Node::Binary(B::Add, theta, hp));
-            let zero = k(tape, 0.0);
-            let mr = neg(tape, r);
-            let (a, b) = (modes[0], modes[1]);
-            let mut v = Vec::new();
-            if name == "CZgate" {
-                let m = k(tape, -FRAC_PI_2);
-                v.push((def("Rgate")?, vec![m], vec![b]));
-            }
-            v.push((def("BSgate")?, vec![theta, zero], vec![a, b]));
-            v.push((def("Sgate")?, vec![r, zero], vec![a]));
-            v.push((def("Sgate")?, vec![mr, zero], vec![b]));
-            v.push((def("BSgate")?, vec![theta2, zero], vec![a, b]));
-            if name == "CZgate" {
-                let p = k(tape, FRAC_PI_2);
-                v.push((def("Rgate")?, vec![p], vec![b]));
-            }
-            Ok(v)
-        }
         "Interferometer" => {
             let u = array_arg(op)?;
             let f = crate::sim::gates::interferometer::decompose(&u, modes.len());
@@ -370,23 +315,22 @@ pub(crate) fn expand(tape: &mut Tape, op: &crate::ir::program::Op) -> Result<Vec
     }
 }
 
-/// `op` as the one catalogue gate `d`, its arguments resolved by `d`'s parameter names.
+/// `op` as the one catalogue gate `d`, its arguments resolved by the parameter names and
+/// defaults of the gate table's row.
 pub(crate) fn primitive(
     tape: &mut Tape,
     op: &crate::ir::program::Op,
     d: &'static GateDef,
 ) -> Result<Part, ExecError> {
     let name = op.name.as_str();
-    let args = resolve_args(d, name, &op.args, &op.kwargs)?;
+    let spec = crate::sema::gates::lookup(d.name).ok_or_else(|| ExecError::Unsupported {
+        op: name.to_string(),
+        why: "internal: an executor-only gate has no row in the gate table".to_string(),
+    })?;
+    let args = resolve_args(spec.params, name, &op.args, &op.kwargs)?;
     let mut ids = Vec::with_capacity(args.len());
-    for (i, a) in args.iter().enumerate() {
-        ids.push(arg_node(
-            tape,
-            name,
-            a.as_ref(),
-            d.defaults[i],
-            d.params[i],
-        )?);
+    for (a, p) in args.iter().zip(spec.params) {
+        ids.push(arg_node(tape, name, a.as_ref(), real_default(p), p.name)?);
     }
     Ok((d, ids, op.modes.clone()))
 }

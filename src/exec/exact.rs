@@ -82,8 +82,6 @@ pub(crate) fn is_joint(op: &Op) -> bool {
 pub(crate) static JOINT_DEF: GateDef = GateDef {
     name: "exact multi-mode gate",
     form: Form::Joint,
-    params: &[],
-    defaults: &[],
     active: &[],
     build: b_joint,
     real_phase: None,
@@ -216,8 +214,6 @@ static EXACT_GATES: &[GateDef] = &[
     GateDef {
         name: "Pgate",
         form: Form::Dense,
-        params: &["s"],
-        defaults: &[Some(0.0)],
         active: &[0],
         build: b_pgate_exact,
         real_phase: None,
@@ -227,8 +223,6 @@ static EXACT_GATES: &[GateDef] = &[
     GateDef {
         name: "Vgate",
         form: Form::Dense,
-        params: &["gamma"],
-        defaults: &[None],
         active: &[],
         build: b_vgate_exact,
         real_phase: None,

@@ -100,14 +100,14 @@ pub struct Ctx<'a> {
 /// derivative with respect to real argument `j` into `d[j * u.len()..]`.
 pub type Builder = fn(&[f64], &Ctx, &mut [C], Option<&mut [C]>);
 
+/// How the executor runs one operation. Its parameters (names, order, defaults, domains) are
+/// the gate table's row of the same name ([`crate::sema::gates`]); an executor-only gate
+/// (`Passive2`, a joint gate) has none and takes its arguments from a decomposition.
 #[derive(Debug)]
 pub struct GateDef {
+    /// The gate table's canonical name.
     pub name: &'static str,
     pub form: Form,
-    /// Real parameter names, in SF's order.
-    pub params: &'static [&'static str],
-    /// Defaults (None: required).
-    pub defaults: &'static [Option<f64>],
     /// Indices of the params that are magnitudes of "active" (energy-adding) gates.
     pub active: &'static [usize],
     pub build: Builder,
@@ -313,9 +313,10 @@ fn b_thermal_loss(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
     }
 }
 
-/// Compile-time checks of one gate instance's arguments (`ids`, tape nodes; `live`: some
-/// depends on a param or input): ThermalLossChannel is not differentiable, and its constant
-/// arguments must lie in range (`0 <= T <= 1`, `nbar >= 0`).
+/// Compile-time checks of one gate instance's arguments (`ids`, tape nodes in the order of
+/// the gate table's parameters; `live`: some depends on a param or input): constant arguments
+/// must lie in their parameter's domain (the gate table's, in lowering's words), and
+/// ThermalLossChannel, whose builder makes no derivative, takes no live ones.
 pub(crate) fn check_arguments(
     def: &GateDef,
     tape: &crate::ir::tape::Tape,
@@ -323,10 +324,7 @@ pub(crate) fn check_arguments(
     live: bool,
 ) -> Result<(), crate::exec::ExecError> {
     use crate::ir::tape::Node;
-    if def.name != "ThermalLossChannel" {
-        return Ok(());
-    }
-    if live {
+    if live && def.name == "ThermalLossChannel" {
         return Err(crate::exec::ExecError::Unsupported {
             op: def.name.to_string(),
             why: "its derivatives are not implemented: give it constant arguments (not params \
@@ -334,19 +332,19 @@ pub(crate) fn check_arguments(
                 .to_string(),
         });
     }
-    let value = |i: usize| match tape.node(ids[i]) {
-        Node::Const(b) => Some(f64::from_bits(b)),
-        _ => None,
+    // Executor-internal gates (Passive2) have no row, hence no domains.
+    let Some(spec) = crate::sema::gates::lookup(def.name) else {
+        return Ok(());
     };
-    let bad = |why: String| crate::exec::ExecError::BadArgument {
-        op: def.name.to_string(),
-        why,
-    };
-    if let Some(t) = value(0).filter(|t| !(0.0..=1.0).contains(t)) {
-        return Err(bad(format!("T must be in [0, 1], got {t}")));
-    }
-    if let Some(n) = value(1).filter(|n| n.is_nan() || *n < 0.0) {
-        return Err(bad(format!("nbar must be >= 0, got {n}")));
+    for (param, &id) in spec.params.iter().zip(ids) {
+        if let Node::Const(b) = tape.node(id) {
+            if let Some(why) = param.domain.check_real(param.name, f64::from_bits(b), None) {
+                return Err(crate::exec::ExecError::BadArgument {
+                    op: def.name.to_string(),
+                    why,
+                });
+            }
+        }
     }
     Ok(())
 }
@@ -372,8 +370,8 @@ fn b_ckgate(a: &[f64], x: &Ctx, u: &mut [C], mut d: Option<&mut [C]>) {
     }
 }
 
-/// A constant passive two-mode gate from its 2x2 mode matrix `W` (args: re, im of W00, W01,
-/// W10, W11), as Interferometer factors; constants only, so no derivatives are asked for.
+/// A constant passive two-mode gate from its 2x2 mode matrix `W` (eight args: re, im of W00,
+/// W01, W10, W11), as Interferometer factors; constants only, so no derivatives are asked for.
 fn b_passive2(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
     let z = |i: usize| C::new(a[2 * i], a[2 * i + 1]);
     let w = [[z(0), z(1)], [z(2), z(3)]];
@@ -383,15 +381,11 @@ fn b_passive2(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
     }
 }
 
-const PI_4: f64 = std::f64::consts::FRAC_PI_4;
-
 /// Every operation the executor runs.
 pub static GATES: &[GateDef] = &[
     GateDef {
         name: "Dgate",
         form: Form::Dense,
-        params: &["r", "phi"],
-        defaults: &[None, Some(0.0)],
         active: &[0],
         build: b_dgate,
         real_phase: Some(1.0),
@@ -401,8 +395,6 @@ pub static GATES: &[GateDef] = &[
     GateDef {
         name: "Coherent",
         form: Form::Dense,
-        params: &["r", "phi"],
-        defaults: &[Some(0.0), Some(0.0)],
         active: &[0],
         build: b_dgate,
         real_phase: None,
@@ -412,8 +404,6 @@ pub static GATES: &[GateDef] = &[
     GateDef {
         name: "Sgate",
         form: Form::Dense,
-        params: &["r", "phi"],
-        defaults: &[None, Some(0.0)],
         active: &[0],
         build: b_sgate,
         real_phase: Some(0.5),
@@ -423,8 +413,6 @@ pub static GATES: &[GateDef] = &[
     GateDef {
         name: "Squeezed",
         form: Form::Dense,
-        params: &["r", "phi"],
-        defaults: &[Some(0.0), Some(0.0)],
         active: &[0],
         build: b_sgate,
         real_phase: None,
@@ -434,8 +422,6 @@ pub static GATES: &[GateDef] = &[
     GateDef {
         name: "DisplacedSqueezed",
         form: Form::Dense,
-        params: &["r_d", "phi_d", "r_s", "phi_s"],
-        defaults: &[Some(0.0); 4],
         active: &[0, 2],
         build: b_displaced_squeezed,
         real_phase: None,
@@ -445,8 +431,6 @@ pub static GATES: &[GateDef] = &[
     GateDef {
         name: "Rgate",
         form: Form::Diag,
-        params: &["theta"],
-        defaults: &[None],
         active: &[],
         build: b_rgate,
         real_phase: None,
@@ -456,8 +440,6 @@ pub static GATES: &[GateDef] = &[
     GateDef {
         name: "Kgate",
         form: Form::Diag,
-        params: &["kappa"],
-        defaults: &[None],
         active: &[],
         build: b_kgate,
         real_phase: None,
@@ -467,8 +449,6 @@ pub static GATES: &[GateDef] = &[
     GateDef {
         name: "Vgate",
         form: Form::Dense,
-        params: &["gamma"],
-        defaults: &[None],
         active: &[],
         build: b_vgate,
         real_phase: None,
@@ -478,8 +458,6 @@ pub static GATES: &[GateDef] = &[
     GateDef {
         name: "BSgate",
         form: Form::SectorSum,
-        params: &["theta", "phi"],
-        defaults: &[Some(PI_4), Some(0.0)],
         active: &[],
         build: b_bsgate,
         real_phase: Some(-1.0),
@@ -495,8 +473,6 @@ pub static GATES: &[GateDef] = &[
     GateDef {
         name: "MZgate",
         form: Form::SectorSum,
-        params: &["phi_in", "phi_ex"],
-        defaults: &[None, None],
         active: &[],
         build: b_mzgate,
         real_phase: None,
@@ -506,8 +482,6 @@ pub static GATES: &[GateDef] = &[
     GateDef {
         name: "S2gate",
         form: Form::SectorDiff,
-        params: &["r", "phi"],
-        defaults: &[None, Some(0.0)],
         active: &[0],
         build: b_s2gate,
         real_phase: None,
@@ -517,8 +491,6 @@ pub static GATES: &[GateDef] = &[
     GateDef {
         name: "CKgate",
         form: Form::SectorSum,
-        params: &["kappa"],
-        defaults: &[None],
         active: &[],
         build: b_ckgate,
         real_phase: None,
@@ -528,10 +500,6 @@ pub static GATES: &[GateDef] = &[
     GateDef {
         name: "Passive2",
         form: Form::SectorSum,
-        params: &[
-            "w00re", "w00im", "w01re", "w01im", "w10re", "w10im", "w11re", "w11im",
-        ],
-        defaults: &[None; 8],
         active: &[],
         build: b_passive2,
         real_phase: None,
@@ -541,8 +509,6 @@ pub static GATES: &[GateDef] = &[
     GateDef {
         name: "ThermalLossChannel",
         form: Form::Channel,
-        params: &["T", "nbar"],
-        defaults: &[None, None],
         active: &[],
         build: b_thermal_loss,
         real_phase: None,
@@ -552,8 +518,6 @@ pub static GATES: &[GateDef] = &[
     GateDef {
         name: "LossChannel",
         form: Form::Channel,
-        params: &["T"],
-        defaults: &[None],
         active: &[],
         build: b_loss,
         real_phase: None,

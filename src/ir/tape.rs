@@ -607,7 +607,7 @@ impl Node {
 }
 
 /// d f(x) / dx for a one-argument function, given `y = f(x)` (reused where it saves work).
-fn func1_deriv(f: Func, x: f64, y: f64) -> f64 {
+pub fn func1_deriv(f: Func, x: f64, y: f64) -> f64 {
     match f {
         Func::Sqrt => 0.5 / y,
         Func::Exp => y,
@@ -642,7 +642,7 @@ fn binary_deriv(op: Binary, x: f64, y: f64) -> (f64, f64) {
 }
 
 /// (d f / dx, d f / dy) for a two-argument function, given `z = f(x, y)`.
-fn func2_deriv(f: Func, x: f64, y: f64, z: f64) -> (f64, f64) {
+pub fn func2_deriv(f: Func, x: f64, y: f64, z: f64) -> (f64, f64) {
     match f {
         Func::Pow => {
             // d/dx x^y = y x^(y-1); written without dividing by x so x = 0 works for y >= 1.

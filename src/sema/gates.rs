@@ -564,7 +564,11 @@ static TABLE: &[GateSpec] = &[
             "ThermalLossChannel",
             OpKind::Channel,
             Exactly(1),
-            &[p("T", Real), p("nbar", Real)],
+            // A transmissivity in [0, 1] and a bath's mean photon number, >= 0.
+            &[
+                within(p("T", Real), Domain::Interval(0.0, 1.0)),
+                within(p("nbar", Real), Domain::Interval(0.0, f64::INFINITY)),
+            ],
             be(false, true, true, false),
         )
     },

@@ -3,11 +3,12 @@
 //! whole op lists including array arguments ([`SimOp`]).
 
 use super::apply::Which;
+use super::gate::{Gate, Prep};
 use super::gates::loss;
 use super::gates::passive::{self, W2};
 use super::gates::{composite, SectorKind, SectorTable, ZERO};
 use super::gates::{gaussian_transform, interferometer};
-use super::run::{Gate, Prep, Simulator};
+use super::run::Simulator;
 use super::state::{DensityMatrix, Ket};
 use super::SimError;
 use num_complex::Complex64 as C;
@@ -47,8 +48,8 @@ pub fn apply_gate(
 }
 
 /// In-place transpose of a stored matrix (dense, diagonal or sector data).
-fn transpose_structured(m: &mut [C], s: super::run::Structure, sim: &Simulator) {
-    use super::run::Structure;
+fn transpose_structured(m: &mut [C], s: super::gate::Structure, sim: &Simulator) {
+    use super::gate::Structure;
     match s {
         Structure::Diagonal | Structure::Diag2 => {}
         Structure::Dense1 => {
@@ -528,8 +529,8 @@ pub fn apply_op(sim: &mut Simulator, dm: &mut DensityMatrix, op: &SimOp) -> Resu
     }
     if let Some(nm) = composite::num_modes(name) {
         super::run::check_modes(&op.modes, dm.modes, nm)?;
-        let s = op.params.first().copied().unwrap_or(1.0);
-        let d = composite::decompose(name, s).ok_or_else(|| SimError::Unsupported(name.into()))?;
+        let d = composite::decompose(name, &op.params)?
+            .ok_or_else(|| SimError::Unsupported(name.into()))?;
         for st in d.as_slice() {
             let modes: Vec<usize> = st.modes[..st.gate.num_modes()]
                 .iter()

@@ -10,10 +10,10 @@
 //! here they come in decreasing order (mode 0 gets the largest). Both are the same exact
 //! state; under truncation a different order may differ where the cutoff bites.
 
+use crate::sim::gate::{Gate, Prep};
 use crate::sim::gates::gaussian_transform::{self, symplectic_error};
 use crate::sim::gates::interferometer::Factor;
 use crate::sim::linalg::{matmul, sym_eigen, sym_fn, transpose};
-use crate::sim::run::{Gate, Prep};
 use crate::sim::SimError;
 use num_complex::Complex64 as C;
 

@@ -30,13 +30,17 @@
 //!   [`observe::mode_stats`], Fock probabilities, and the state gradients
 //!   [`observe::grad_expectation`] (`g = dL/dpsi^* = O psi` for a mean) /
 //!   [`observe::grad_expectation_dm`].
-//! * [`run`]: [`run::Gate`] (numeric gate), [`run::Simulator`] (owns sector tables, Vgate
+//! * [`gate`]: [`gate::Gate`] (numeric primitive gate, its [`gate::Structure`]) and
+//!   [`gate::Prep`] (pure one-mode preparation), built from the gate table's rows.
+//! * [`run`]: [`run::Simulator`] (owns sector tables, Vgate
 //!   eigenbasis, matrix and derivative buffers, workspace: `matrix`, `d_matrix`,
 //!   `apply_matrix`, `apply`), and [`run::run_ops`] for a resolved op list
 //!   ([`run::OpSpec`]: name, numeric params, modes).
 //!
 //! * [`gates::composite`]: Xgate, Zgate, Pgate, CXgate, CZgate, Fouriergate as SF 0.23
-//!   decomposes them, each step with `dparams` (chain rule to the composite's parameter);
+//!   decomposes them, written once over [`gates::composite::Arith`] so that the executor
+//!   builds the same decomposition on its tape; here each step carries `dparams` (forward-mode
+//!   derivatives to the composite's parameter);
 //!   [`gates::interferometer`]: Interferometer(U) into passive two-mode factors (SF's
 //!   Clements mesh for three or more modes); [`gates::gaussian_transform`]:
 //!   GaussianTransform(S) by SF's Bloch-Messiah decomposition.
@@ -57,6 +61,7 @@
 
 pub mod apply;
 pub mod dm;
+pub mod gate;
 pub mod gates;
 pub mod gaussian;
 pub mod kernel;
@@ -68,7 +73,8 @@ pub mod sample;
 pub mod simd;
 pub mod state;
 
-pub use run::{prepare_mode, run_ops, Gate, OpSpec, Prep, Simulator};
+pub use gate::{Gate, Prep, Structure};
+pub use run::{prepare_mode, run_ops, OpSpec, Simulator};
 pub use state::{DensityMatrix, Ket};
 
 /// Errors of the simulator (user-reachable: sizes, modes, unsupported ops).

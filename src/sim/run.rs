@@ -1,10 +1,11 @@
-//! Running a resolved op list (gate name + numeric params + modes) on a Ket: the [`Gate`]
-//! enum, the [`Simulator`] that owns every cache and buffer, and [`run_ops`].
+//! Running a resolved op list (gate name + numeric params + modes) on a Ket: the
+//! [`Simulator`] that owns every cache and buffer and applies [`Gate`]s, and [`run_ops`].
 
 use super::apply::{
     apply_1mode, apply_2mode, apply_diag, apply_diag2, contract_1mode, contract_2mode,
     contract_diag, contract_diag2, Which, Workspace,
 };
+use super::gate::{Gate, Prep, Structure};
 use super::gates::{
     bsgate, ckgate, dgate, kgate, mzgate, passive, rgate, s2gate, sgate, vgate, SectorKind,
     SectorTable, ZERO,
@@ -12,158 +13,6 @@ use super::gates::{
 use super::state::Ket;
 use super::SimError;
 use num_complex::Complex64 as C;
-
-/// A gate with numeric parameters in SF 0.23 argument order.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Gate {
-    Dgate {
-        r: f64,
-        phi: f64,
-    },
-    Sgate {
-        r: f64,
-        phi: f64,
-    },
-    Rgate {
-        phi: f64,
-    },
-    Kgate {
-        kappa: f64,
-    },
-    Vgate {
-        gamma: f64,
-    },
-    BSgate {
-        theta: f64,
-        phi: f64,
-    },
-    S2gate {
-        r: f64,
-        phi: f64,
-    },
-    MZgate {
-        phi_in: f64,
-        phi_ex: f64,
-    },
-    CKgate {
-        kappa: f64,
-    },
-    /// Any passive two-mode gate from its 2x2 mode matrix (no real parameters): the factors
-    /// of an Interferometer.
-    Passive2 {
-        w: passive::W2,
-    },
-}
-
-/// How a gate's matrix is stored (and so which `apply_*` runs it).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Structure {
-    /// `cutoff` diagonal entries.
-    Diagonal,
-    /// `cutoff x cutoff` row-major.
-    Dense1,
-    /// Sector data over a [`SectorTable`] of this kind.
-    Sectors(SectorKind),
-    /// Two-mode diagonal, `cutoff^2` entries `d[n0 * c + n1]`.
-    Diag2,
-}
-
-impl Gate {
-    /// Build from an op name (SF spelling) and its numeric parameters; SF defaults fill
-    /// omitted trailing parameters (`phi = 0`, MZgate's `phi_ex = 0`, BSgate's
-    /// `theta = pi/4`).
-    pub fn from_name(name: &str, p: &[f64]) -> Result<Gate, SimError> {
-        let get = |i: usize, default: Option<f64>| -> Result<f64, SimError> {
-            p.get(i)
-                .copied()
-                .or(default)
-                .ok_or_else(|| SimError::BadOp(format!("{name}: missing parameter {}", i + 1)))
-        };
-        let max = match name {
-            "Rgate" | "Kgate" | "Vgate" | "CKgate" => 1,
-            _ => 2,
-        };
-        if p.len() > max {
-            return Err(SimError::BadOp(format!(
-                "{name}: takes at most {max} parameters, got {}",
-                p.len()
-            )));
-        }
-        Ok(match name {
-            "Dgate" => Gate::Dgate {
-                r: get(0, None)?,
-                phi: get(1, Some(0.0))?,
-            },
-            "Sgate" => Gate::Sgate {
-                r: get(0, None)?,
-                phi: get(1, Some(0.0))?,
-            },
-            "Rgate" => Gate::Rgate { phi: get(0, None)? },
-            "Kgate" => Gate::Kgate {
-                kappa: get(0, None)?,
-            },
-            "Vgate" => Gate::Vgate {
-                gamma: get(0, None)?,
-            },
-            "BSgate" => Gate::BSgate {
-                theta: get(0, Some(std::f64::consts::FRAC_PI_4))?,
-                phi: get(1, Some(0.0))?,
-            },
-            "S2gate" => Gate::S2gate {
-                r: get(0, None)?,
-                phi: get(1, Some(0.0))?,
-            },
-            "MZgate" => Gate::MZgate {
-                phi_in: get(0, None)?,
-                phi_ex: get(1, Some(0.0))?,
-            },
-            "CKgate" => Gate::CKgate {
-                kappa: get(0, None)?,
-            },
-            _ => return Err(SimError::Unsupported(name.to_string())),
-        })
-    }
-
-    /// Number of modes the gate acts on.
-    pub fn num_modes(&self) -> usize {
-        match self {
-            Gate::BSgate { .. }
-            | Gate::S2gate { .. }
-            | Gate::MZgate { .. }
-            | Gate::CKgate { .. }
-            | Gate::Passive2 { .. } => 2,
-            _ => 1,
-        }
-    }
-
-    /// The real parameters in SF order.
-    pub fn params(&self) -> Vec<f64> {
-        match *self {
-            Gate::Dgate { r, phi } | Gate::Sgate { r, phi } | Gate::S2gate { r, phi } => {
-                vec![r, phi]
-            }
-            Gate::Rgate { phi } => vec![phi],
-            Gate::Kgate { kappa } => vec![kappa],
-            Gate::Vgate { gamma } => vec![gamma],
-            Gate::BSgate { theta, phi } => vec![theta, phi],
-            Gate::MZgate { phi_in, phi_ex } => vec![phi_in, phi_ex],
-            Gate::CKgate { kappa } => vec![kappa],
-            Gate::Passive2 { .. } => vec![],
-        }
-    }
-
-    pub fn structure(&self) -> Structure {
-        match self {
-            Gate::Rgate { .. } | Gate::Kgate { .. } => Structure::Diagonal,
-            Gate::BSgate { .. } | Gate::MZgate { .. } | Gate::Passive2 { .. } => {
-                Structure::Sectors(SectorKind::Sum)
-            }
-            Gate::CKgate { .. } => Structure::Diag2,
-            Gate::S2gate { .. } => Structure::Sectors(SectorKind::Diff),
-            _ => Structure::Dense1,
-        }
-    }
-}
 
 /// Owns the per-cutoff caches (sector tables, Vgate eigenbasis) and every buffer, so that
 /// building and applying gates allocates nothing after warm-up.
@@ -438,8 +287,7 @@ pub fn run_ops(ops: &[OpSpec], modes: usize, cutoff: usize) -> Result<Ket, SimEr
         }
         if let Some(nm) = super::gates::composite::num_modes(&op.name) {
             check_modes(&op.modes, modes, nm)?;
-            let s = op.params.first().copied().unwrap_or(1.0);
-            if let Some(d) = super::gates::composite::decompose(&op.name, s) {
+            if let Some(d) = super::gates::composite::decompose(&op.name, &op.params)? {
                 for st in d.as_slice() {
                     let m = &st.modes[..st.gate.num_modes()];
                     let mm = [op.modes[m[0]], op.modes[*m.last().unwrap_or(&0)]];
@@ -452,113 +300,6 @@ pub fn run_ops(ops: &[OpSpec], modes: usize, cutoff: usize) -> Result<Ket, SimEr
         sim.apply(&mut ket, &g, &op.modes, Which::U)?;
     }
     Ok(ket)
-}
-
-/// A pure one-mode state preparation (SF 0.23 argument order).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Prep {
-    Vacuum,
-    /// `D(r e^{i phi})|0>`.
-    Coherent {
-        r: f64,
-        phi: f64,
-    },
-    /// `S(r e^{i phi})|0>`.
-    Squeezed {
-        r: f64,
-        phi: f64,
-    },
-    /// `D(r_d e^{i phi_d}) S(r_s e^{i phi_s})|0>`.
-    DisplacedSqueezed {
-        r_d: f64,
-        phi_d: f64,
-        r_s: f64,
-        phi_s: f64,
-    },
-    /// `|n>` (n < cutoff).
-    Fock {
-        n: usize,
-    },
-}
-
-impl Prep {
-    /// From an op name and numeric parameters (SF defaults for omitted trailing ones).
-    pub fn from_name(name: &str, p: &[f64]) -> Result<Option<Prep>, SimError> {
-        let get = |i: usize| p.get(i).copied().unwrap_or(0.0);
-        Ok(Some(match name {
-            "Vacuum" | "Vac" => Prep::Vacuum,
-            "Coherent" => Prep::Coherent {
-                r: get(0),
-                phi: get(1),
-            },
-            "Squeezed" => Prep::Squeezed {
-                r: get(0),
-                phi: get(1),
-            },
-            "DisplacedSqueezed" => Prep::DisplacedSqueezed {
-                r_d: get(0),
-                phi_d: get(1),
-                r_s: get(2),
-                phi_s: get(3),
-            },
-            "Fock" => {
-                let n = get(0);
-                if n < 0.0 || n.fract() != 0.0 {
-                    return Err(SimError::BadOp(format!(
-                        "Fock: photon number must be a non-negative integer, got {n}"
-                    )));
-                }
-                Prep::Fock { n: n as usize }
-            }
-            _ => return Ok(None),
-        }))
-    }
-
-    /// The one-mode ket `out[n] = <n|prep>` at `cutoff` (exact amplitudes, unnormalised by
-    /// truncation). Errors for a Fock state beyond the cutoff.
-    pub fn ket(&self, cutoff: usize, out: &mut [C]) -> Result<(), SimError> {
-        let c = cutoff;
-        assert_eq!(out.len(), c);
-        let mut m = vec![ZERO; c * c];
-        let col0 = |m: &[C], out: &mut [C]| {
-            for n in 0..c {
-                out[n] = m[n * c];
-            }
-        };
-        match *self {
-            Prep::Vacuum => {
-                out.fill(ZERO);
-                out[0] = C::new(1.0, 0.0);
-            }
-            Prep::Coherent { r, phi } => {
-                dgate::matrix(r, phi, c, &mut m);
-                col0(&m, out);
-            }
-            Prep::Squeezed { r, phi } => {
-                sgate::matrix(r, phi, c, &mut m);
-                col0(&m, out);
-            }
-            Prep::DisplacedSqueezed {
-                r_d,
-                phi_d,
-                r_s,
-                phi_s,
-            } => {
-                // The exact amplitudes, truncated once (not D applied to the truncated S|0>).
-                super::gates::displaced_squeezed::ket(r_d, phi_d, r_s, phi_s, out);
-            }
-            Prep::Fock { n } => {
-                if n >= c {
-                    return Err(SimError::BadOp(format!(
-                        "Fock({n}) needs cutoff > {n}, cutoff is {c}"
-                    )));
-                }
-                out.fill(ZERO);
-                out[n] = C::new(1.0, 0.0);
-            }
-        }
-        Ok(())
-    }
 }
 
 /// Replace `mode` of a pure state by `prep`. A ket can only do this when that mode is in the

@@ -14,8 +14,8 @@
 //! interferometer mesh on three or more modes (not so for the corpus programs: every sign
 //! choice gives the same observables to 1e-15 there).
 use super::interferometer::{self, Factor};
+use crate::sim::gate::Gate;
 use crate::sim::linalg::{matmul, sym_eigen, transpose};
-use crate::sim::run::Gate;
 use crate::sim::SimError;
 use num_complex::Complex64 as C;
 

@@ -7,7 +7,7 @@
 //! (Rgate, BSgate(theta, 0)), so truncation between the factors is the same as SF's.
 use super::passive::W2;
 use super::ZERO;
-use crate::sim::run::Gate;
+use crate::sim::gate::Gate;
 use crate::sim::SimError;
 use num_complex::Complex64 as C;
 
