@@ -413,25 +413,32 @@ fn exact_joint_gates_on_any_modes_pure_mixed_and_gradients() {
         for (a, b) in out.iter().zip(&o_pure) {
             assert!((a - b).abs() < 1e-12, "mixed {mixed}: {a} vs pure {b}");
         }
-        let h = 1e-5;
-        for j in 0..params.len() {
-            let mut f = |v: f64| {
-                let mut q = params.to_vec();
-                q[j] = v;
-                circ.bind_params(&q).expect("bind");
-                let mut o = vec![0.0; n_out];
-                circ.eval(&[], &mut o).expect("eval");
-                o
-            };
-            let (up, dn) = (f(params[j] + h), f(params[j] - h));
-            for i in 0..n_out {
-                let fd = (up[i] - dn[i]) / (2.0 * h);
-                let an = jac[i * params.len() + j];
-                assert!(
-                    (fd - an).abs() < 1e-7 * (1.0 + fd.abs()),
-                    "mixed {mixed} out {i} wrt th[{j}]: fd {fd} vs reverse {an}"
-                );
-            }
+        assert_jacobian_matches_fd(&mut circ, &params, &jac, &format!("mixed {mixed}"));
+    }
+}
+
+/// The reverse-mode Jacobian `jac` (`n_out x params.len()`, from `circ.jacobian` at `params`)
+/// against central differences of `circ.eval`; `what` names the case in a failure.
+fn assert_jacobian_matches_fd(circ: &mut Circuit, params: &[f64], jac: &[f64], what: &str) {
+    let n_out = circ.output_len();
+    let h = 1e-5;
+    for j in 0..params.len() {
+        let mut f = |v: f64| {
+            let mut q = params.to_vec();
+            q[j] = v;
+            circ.bind_params(&q).expect("bind");
+            let mut o = vec![0.0; n_out];
+            circ.eval(&[], &mut o).expect("eval");
+            o
+        };
+        let (up, dn) = (f(params[j] + h), f(params[j] - h));
+        for i in 0..n_out {
+            let fd = (up[i] - dn[i]) / (2.0 * h);
+            let an = jac[i * params.len() + j];
+            assert!(
+                (fd - an).abs() < 1e-7 * (1.0 + fd.abs()),
+                "{what} out {i} wrt th[{j}]: fd {fd} vs reverse {an}"
+            );
         }
     }
 }
@@ -503,26 +510,7 @@ fn exact_pgate_and_vgate_gradients_match_finite_differences() {
         let mut out = vec![0.0; n_out];
         let mut jac = vec![0.0; n_out * params.len()];
         c.jacobian(&[], &mut out, &mut jac, None).expect("jacobian");
-        let h = 1e-5;
-        for j in 0..params.len() {
-            let mut f = |v: f64| {
-                let mut q = params.to_vec();
-                q[j] = v;
-                c.bind_params(&q).expect("bind");
-                let mut o = vec![0.0; n_out];
-                c.eval(&[], &mut o).expect("eval");
-                o
-            };
-            let (up, dn) = (f(params[j] + h), f(params[j] - h));
-            for i in 0..n_out {
-                let fd = (up[i] - dn[i]) / (2.0 * h);
-                let an = jac[i * params.len() + j];
-                assert!(
-                    (fd - an).abs() < 1e-7 * (1.0 + fd.abs()),
-                    "mixed {mixed} out {i} wrt th[{j}]: fd {fd} vs reverse {an}"
-                );
-            }
-        }
+        assert_jacobian_matches_fd(&mut c, &params, &jac, &format!("mixed {mixed}"));
     }
 }
 
