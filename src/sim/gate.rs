@@ -83,7 +83,7 @@ pub enum Structure {
     Diagonal,
     /// `cutoff x cutoff` row-major.
     Dense1,
-    /// Sector data over a [`SectorTable`] of this kind.
+    /// Sector data over a [`SectorTable`](super::gates::SectorTable) of this kind.
     Sectors(SectorKind),
     /// Two-mode diagonal, `cutoff^2` entries `d[n0 * c + n1]`.
     Diag2,
