@@ -3,6 +3,7 @@
 
 use crate::exec::circuit::{check_len, Circuit};
 use crate::exec::forward::one_axis;
+use crate::exec::gates::Form;
 use crate::exec::instance::{GateInst, KShape, PrepKind, Tables};
 use crate::exec::kernel::{
     contract, dense_adjoint, dense_apply_prepared, dense_prepared_len, dense_real_apply,
@@ -157,25 +158,49 @@ impl Circuit {
             .obs
             .seed(fin, &self.work.obs_adj, &mut self.work.cot_out)
         {
+            let head = self.dims.head;
             for i in (p..nk).rev() {
                 let k = self.kernels[i];
                 let gate = &self.gates[k.gate];
-                let psi_in = &self.work.states[i * len..(i + 1) * len];
-                let psi_out = &self.work.states[(i + 1) * len..(i + 2) * len];
-                let derivs = takes_derivs(gate, self.status.input_derivs);
+                // The pure head's kernels act on kets (see `Dims::head`); the ket at its end
+                // is kept apart from its projector `states[head]`.
+                let (geom, glen) = if i < head {
+                    (&self.dims.ket_geom, self.dims.ket_geom.len)
+                } else {
+                    (&self.dims.geom, len)
+                };
+                let psi_in = &self.work.states[i * len..i * len + glen];
+                let psi_out = if i + 1 == head {
+                    &self.work.head_ket[..]
+                } else {
+                    &self.work.states[(i + 1) * len..(i + 1) * len + glen]
+                };
+                // On a density matrix a gate is a pair of kernels, `U` on the ket axes
+                // (`A = U rho`) then `conj(U)` on the bra axes (`A U^H`). With `rho` and the
+                // cotangent `G` after the pair Hermitian (states and observables are; the
+                // adjoints of `U . U^H` and of the channels keep it so), the bra kernel's term
+                // `Re tr(G^H U rho dU^H)` is the complex conjugate's real part of the ket
+                // kernel's `Re tr((U^H G)^H dU rho)`: the same number. So the bra kernel takes
+                // no derivatives and the ket kernel's count twice.
+                let paired = self.dims.mixed
+                    && i >= head
+                    && gate.def.form != Form::Channel
+                    && !matches!(k.shape, KShape::Joint { .. });
+                let scale = if paired { 2.0 } else { 1.0 };
+                let derivs = takes_derivs(gate, self.status.input_derivs) && !(paired && k.conj);
                 if derivs && gate.build_derivs {
                     let w = &mut self.work.weights[..gate.len];
                     let ks = &mut self.work.scratch;
                     kernel_weights(
-                        &self.dims.geom,
+                        geom,
                         &self.tables,
                         k.shape,
-                        &self.work.cot_out,
+                        &self.work.cot_out[..glen],
                         psi_in,
                         w,
                         ks,
                     );
-                    add_arg_derivs(gate, &self.work.mats, w, k.conj, &mut self.work.adj);
+                    add_arg_derivs(gate, &self.work.mats, w, k.conj, scale, &mut self.work.adj);
                 }
                 // Closed-form derivatives: the group weights on `g_out` now, those on `g_in`
                 // once the adjoint application has made it (for the first kernel too when
@@ -204,11 +229,11 @@ impl Circuit {
                         let r = pl.side(side);
                         let w = &mut self.closed.weights[pl.at[r.start]..pl.at[r.end]];
                         group_weights(
-                            &self.dims.geom,
+                            geom,
                             s,
                             two,
                             &pl.groups[r],
-                            &self.work.cot_out,
+                            &self.work.cot_out[..glen],
                             y,
                             w,
                         );
@@ -217,8 +242,8 @@ impl Circuit {
                 let needs_g_in = plan.is_some_and(|pl| pl.needs_g_in());
                 if i > 0 || needs_g_in {
                     let (cot_out, cot_in, scratch) = (
-                        &self.work.cot_out,
-                        &mut self.work.cot_in,
+                        &self.work.cot_out[..glen],
+                        &mut self.work.cot_in[..glen],
                         &mut self.work.scratch,
                     );
                     let at = self.prepared.at[i];
@@ -230,7 +255,7 @@ impl Circuit {
                         if let PrepKind::DenseReal { left, right } = kind {
                             // U^H = diag(conj r) A^T diag(conj l): l first.
                             dense_real_apply_prepared(
-                                &self.dims.geom,
+                                geom,
                                 s,
                                 pre,
                                 left,
@@ -240,7 +265,7 @@ impl Circuit {
                                 scratch,
                             );
                         } else {
-                            dense_apply_prepared(&self.dims.geom, s, pre, cot_out, cot_in);
+                            dense_apply_prepared(geom, s, pre, cot_out, cot_in);
                         }
                     } else if let (Some(ax), true) =
                         (two, at != usize::MAX && kind == PrepKind::SectorReal)
@@ -250,7 +275,7 @@ impl Circuit {
                     } else {
                         let m = &self.work.mats[gate.u..gate.u + gate.len];
                         kernel_adjoint(
-                            &self.dims.geom,
+                            geom,
                             &self.tables,
                             k.shape,
                             m,
@@ -266,11 +291,11 @@ impl Circuit {
                         let r = pl.side(2);
                         let w = &mut self.closed.weights[pl.at[r.start]..pl.at[r.end]];
                         group_weights(
-                            &self.dims.geom,
+                            geom,
                             s,
                             two,
                             &pl.groups[r],
-                            &self.work.cot_in,
+                            &self.work.cot_in[..glen],
                             psi_in,
                             w,
                         );
@@ -284,13 +309,23 @@ impl Circuit {
                             d +=
                                 contract(z, &self.closed.weights[pl.at[gi]..pl.at[gi + 1]], k.conj);
                         }
-                        self.work.adj[a.node as usize] += d;
+                        self.work.adj[a.node as usize] += scale * d;
                     }
                 }
                 if i == 0 {
                     break;
                 }
                 std::mem::swap(&mut self.work.cot_out, &mut self.work.cot_in);
+                if i == head && head > 0 {
+                    // rho = psi psi^H: Re <G, d rho> = Re <(G + G^H) psi, d psi>.
+                    let d = self.dims.ket_geom.len;
+                    dm_cotangent_to_ket(
+                        &self.work.cot_out,
+                        &self.work.head_ket,
+                        &mut self.work.cot_in[..d],
+                    );
+                    std::mem::swap(&mut self.work.cot_out, &mut self.work.cot_in);
+                }
             }
             // The prefix back to its first kernel that takes derivatives: no kernel before
             // that one reads a cotangent (none at all: not even the mode cotangents).
@@ -303,10 +338,15 @@ impl Circuit {
                 // g_k[n] = sum over the other digits of g[..n..] prod_{j != k} conj(v_j[..]).
                 let c = self.dims.cutoff;
                 let pre = &mut self.prefix;
+                let geom = if self.dims.head > 0 {
+                    &self.dims.ket_geom
+                } else {
+                    &self.dims.geom
+                };
                 mode_cotangents(
-                    &self.dims.geom,
+                    geom,
                     &pre.vectors,
-                    &self.work.cot_out,
+                    &self.work.cot_out[..geom.len],
                     &mut pre.cots,
                 );
                 for i in (first..p).rev() {
@@ -327,7 +367,7 @@ impl Circuit {
                             w,
                             &mut self.work.scratch,
                         );
-                        add_arg_derivs(gate, &self.work.mats, w, k.conj, &mut self.work.adj);
+                        add_arg_derivs(gate, &self.work.mats, w, k.conj, 1.0, &mut self.work.adj);
                     }
                     if i > first {
                         let m = &self.work.mats[gate.u..gate.u + gate.len];
@@ -412,14 +452,39 @@ fn kernel_adjoint(
 
 /// `adj[arg_j] += Re sum dA_j ∘ W` for every argument `j` of `gate` differentiated through
 /// its derivative matrix (`GateInst::by_matrix`).
-fn add_arg_derivs(gate: &GateInst, mats: &[C], w: &[C], conj: bool, adj: &mut [f64]) {
+fn add_arg_derivs(
+    gate: &GateInst,
+    mats: &[C],
+    w: &[C],
+    conj: bool,
+    scale: f64,
+    adj: &mut [f64],
+) {
     let wl = gate.len;
     for (j, &arg) in gate.args.iter().enumerate() {
         if !gate.by_matrix[j] {
             continue;
         }
         let d = &mats[gate.d + j * wl..gate.d + (j + 1) * wl];
-        adj[arg as usize] += contract(d, w, conj);
+        adj[arg as usize] += scale * contract(d, w, conj);
+    }
+}
+
+/// The cotangent of `psi` from that of `rho = psi psi^H` (`g`, row-major `d x d`):
+/// `d rho = d psi psi^H + psi d psi^H` gives `Re <g, d rho> = Re <g psi, d psi> + Re <g^H psi,
+/// d psi>`, so `out = (g + g^H) psi`.
+fn dm_cotangent_to_ket(g: &[C], psi: &[C], out: &mut [C]) {
+    let d = psi.len();
+    out.fill(C::new(0.0, 0.0));
+    for (i, row) in g.chunks_exact(d).enumerate() {
+        // (g psi)_i = sum_j g[i][j] psi_j; (g^H psi)_j += conj(g[i][j]) psi_i.
+        let mut acc = C::new(0.0, 0.0);
+        let pi = psi[i];
+        for (j, (gij, pj)) in row.iter().zip(psi).enumerate() {
+            acc += gij * pj;
+            out[j] += gij.conj() * pi;
+        }
+        out[i] += acc;
     }
 }
 

@@ -71,6 +71,13 @@ pub(crate) struct Dims {
     /// The state is a density matrix.
     pub(super) mixed: bool,
     pub(super) geom: Geometry,
+    /// The pure head of a density-matrix circuit: its first `head` kernels come before every
+    /// channel and act on a ket `psi` (geometry `ket_geom`, `M` axes; a unitary on a pure
+    /// state keeps it pure, so `U psi psi^H U^H` is `(U psi)(U psi)^H` at `1/c^M` of the
+    /// cost); `rho = psi psi^H` is formed once, as the input of kernel `head`. `0` for pure
+    /// circuits and for density matrices that start mixed or have no channel.
+    pub(super) head: usize,
+    pub(super) ket_geom: Geometry,
 }
 
 /// Params, inputs and outputs as the caller sees them.
@@ -159,6 +166,8 @@ pub(crate) struct Workspace {
     pub(super) jacobian_cot: Vec<f64>,
     /// Scratch of the kernels ([`crate::exec::kernel::dense_scratch_len`]).
     pub(super) scratch: Vec<C>,
+    /// The ket at the end of the pure head (`Dims::head`), whose projector is `states[head]`.
+    pub(super) head_ket: Vec<C>,
 }
 
 /// What the buffers hold now.

@@ -88,8 +88,9 @@ pub(crate) struct Plan {
     absorbed: Vec<bool>,
     replaced: Vec<Option<usize>>,
     kernels: Vec<KernelInst>,
-    /// Sector offsets of each (axis a, axis b, difference sectors) a kernel uses.
-    offsets: Vec<(usize, usize, bool, SectorOffsets)>,
+    /// Sector offsets of each (axis a, axis b, difference sectors, on the pure head's ket
+    /// geometry) a kernel uses.
+    offsets: Vec<(usize, usize, bool, bool, SectorOffsets)>,
     closed: Vec<ClosedPlan>,
     input_gates: Vec<usize>,
     input_builds: Vec<usize>,
@@ -187,6 +188,8 @@ impl Plan {
                 cutoff: c,
                 mixed,
                 geom: Geometry::new(c, axes),
+                head: 0,
+                ket_geom: Geometry::new(c, modes),
             },
             state_len,
             max_bytes: opts.max_bytes,
@@ -447,24 +450,40 @@ impl Plan {
     /// the kept states and gate matrices against the byte limit.
     fn layout(&mut self) -> Result<(), ExecError> {
         let Dims {
-            modes, mixed, geom, ..
+            modes,
+            mixed,
+            geom: dm_geom,
+            ket_geom,
+            ..
         } = &self.dims;
         let (modes, mixed) = (*modes, *mixed);
         let (tables_sum, tables_diff) = (&self.sum, &self.diff);
         let offsets = &mut self.offsets;
-        let mut offset_of = |a: usize, b: usize, diff: bool| -> usize {
+        let mut offset_of = |a: usize, b: usize, diff: bool, ket: bool| -> usize {
             if let Some(i) = offsets
                 .iter()
-                .position(|(x, y, d, _)| *x == a && *y == b && *d == diff)
+                .position(|(x, y, d, k, _)| *x == a && *y == b && *d == diff && *k == ket)
             {
                 return i;
             }
             let t = if diff { tables_diff } else { tables_sum };
-            offsets.push((a, b, diff, SectorOffsets::new(geom, a, b, t)));
+            let g = if ket { ket_geom } else { dm_geom };
+            offsets.push((a, b, diff, ket, SectorOffsets::new(g, a, b, t)));
             offsets.len() - 1
         };
         let gates_v = &self.gates;
         let kernels = &mut self.kernels;
+        // The pure head (see `Dims::head`): a density matrix that starts pure runs its gates
+        // before the first channel on the ket.
+        let live = |gi0: usize| !self.absorbed[gi0];
+        let mut in_head = mixed
+            && self
+                .init_modes
+                .iter()
+                .all(|m| matches!(m, ModeInit::Ket(_)))
+            && (0..self.absorbed.len())
+                .any(|gi0| live(gi0) && gates_v[gi0].def.form == Form::Channel);
+        let mut head = 0;
         for (gi0, gate0) in gates_v.iter().enumerate().take(self.absorbed.len()) {
             if self.absorbed[gi0] {
                 continue;
@@ -473,6 +492,17 @@ impl Plan {
             let gate = &gates_v[gi];
             debug_assert_eq!(gate.modes, gate0.modes);
             let [m0, m1] = gate.modes;
+            if in_head && gate.def.form == Form::Channel {
+                in_head = false;
+                head = kernels.len();
+            }
+            // In the head, one kernel per gate on the ket's axes; after it, `U` on the ket
+            // axes and `conj(U)` on the bra axes of the density matrix.
+            let (mixed, geom) = if in_head {
+                (false, ket_geom)
+            } else {
+                (mixed, dm_geom)
+            };
             let mut push = |shape: KShape, conj: bool| {
                 kernels.push(KernelInst {
                     gate: gi,
@@ -500,7 +530,7 @@ impl Plan {
                     let diff = gate.def.form == Form::SectorDiff;
                     push(
                         KShape::Sector {
-                            offs: offset_of(m0, m1, diff),
+                            offs: offset_of(m0, m1, diff, in_head),
                             diff,
                         },
                         false,
@@ -508,7 +538,7 @@ impl Plan {
                     if mixed {
                         push(
                             KShape::Sector {
-                                offs: offset_of(modes + m0, modes + m1, diff),
+                                offs: offset_of(modes + m0, modes + m1, diff, false),
                                 diff,
                             },
                             true,
@@ -517,7 +547,7 @@ impl Plan {
                 }
                 Form::Channel => push(
                     KShape::Sector {
-                        offs: offset_of(m0, modes + m0, true),
+                        offs: offset_of(m0, modes + m0, true, false),
                         diff: true,
                     },
                     false,
@@ -554,6 +584,7 @@ impl Plan {
                 }
             }
         }
+        self.dims.head = head;
         let states_len = (self.kernels.len() as u128 + 3) * self.state_len;
         let c = self.dims.cutoff;
         let joint_modes = self.joint_gates.iter().map(|j| j.1.len()).max();
@@ -631,12 +662,15 @@ impl Plan {
     /// The initial state and the product-state prefix: the leading one-mode kernels of a
     /// pure circuit run on mode vectors (see [`Prefix`]).
     fn prefix(&self) -> Result<(Vec<C>, Prefix), ExecError> {
-        let (c, mixed) = (self.dims.cutoff, self.dims.mixed);
+        let (c, head) = (self.dims.cutoff, self.dims.head);
+        // A density matrix with a pure head starts as the ket, like a pure circuit.
+        let mixed = self.dims.mixed && head == 0;
         let init = product_state(&self.init_modes, c, mixed);
         let prefix_len = if mixed {
             0
         } else {
-            self.kernels
+            let pure = if self.dims.mixed { head } else { self.kernels.len() };
+            self.kernels[..pure]
                 .iter()
                 .take_while(|k| matches!(k.shape, KShape::Dense { .. } | KShape::Diag { .. }))
                 .count()
@@ -838,6 +872,14 @@ impl Plan {
                 C::new(0.0, 0.0);
                 dense_scratch_len(len, c).max(joint_scratch_len(c, joint_modes))
             ],
+            head_ket: vec![
+                C::new(0.0, 0.0);
+                if self.dims.head > 0 {
+                    self.dims.ket_geom.len
+                } else {
+                    0
+                }
+            ],
         };
         Circuit {
             kernels: self.kernels,
@@ -851,7 +893,7 @@ impl Plan {
                 } else {
                     None
                 },
-                offsets: self.offsets.into_iter().map(|o| o.3).collect(),
+                offsets: self.offsets.into_iter().map(|o| o.4).collect(),
                 joint: self.joint,
                 joint_mats: self.joint_gates.into_iter().map(|j| j.2).collect(),
             },

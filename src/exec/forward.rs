@@ -213,7 +213,13 @@ impl Circuit {
     /// product-state prefix, which runs on mode vectors; its input-independent head ran in
     /// `bind_params`).
     pub(crate) fn run_states(&mut self) {
-        let len = self.dims.geom.len;
+        let (len, head) = (self.dims.geom.len, self.dims.head);
+        // The kept states of the pure head are kets (the first `c^M` entries of their slots).
+        let first_len = if head > 0 {
+            self.dims.ket_geom.len
+        } else {
+            len
+        };
         let p = self.prefix.len;
         if p > 0 {
             let pre = &mut self.prefix;
@@ -222,15 +228,24 @@ impl Circuit {
             outer_product(
                 &self.prefix.vectors,
                 self.dims.cutoff,
-                &mut self.work.states[p * len..(p + 1) * len],
+                &mut self.work.states[p * len..p * len + first_len],
             );
         } else {
-            self.work.states[..len].copy_from_slice(&self.init);
+            self.work.states[..first_len].copy_from_slice(&self.init);
         }
         for (i, k) in self.kernels.iter().enumerate().skip(p) {
+            if head > 0 && i == head {
+                let slot = &mut self.work.states[i * len..(i + 1) * len];
+                ket_to_dm(slot, &mut self.work.head_ket);
+            }
+            let (geom, glen) = if i < head {
+                (&self.dims.ket_geom, first_len)
+            } else {
+                (&self.dims.geom, len)
+            };
             let (done, rest) = self.work.states.split_at_mut((i + 1) * len);
-            let inp = &done[i * len..];
-            let out = &mut rest[..len];
+            let inp = &done[i * len..i * len + glen];
+            let out = &mut rest[..glen];
             let at = self.prepared.at[i];
             match (k.shape, at != usize::MAX) {
                 (KShape::Dense { s, .. }, true) => {
@@ -238,7 +253,7 @@ impl Circuit {
                     if let PrepKind::DenseReal { left, right } = self.prepared.kind[i] {
                         let ks = &mut self.work.scratch;
                         dense_real_apply_prepared(
-                            &self.dims.geom,
+                            geom,
                             s,
                             pre,
                             right,
@@ -248,7 +263,7 @@ impl Circuit {
                             ks,
                         );
                     } else {
-                        dense_apply_prepared(&self.dims.geom, s, pre, inp, out);
+                        dense_apply_prepared(geom, s, pre, inp, out);
                     }
                     continue;
                 }
@@ -281,7 +296,7 @@ impl Circuit {
             let g = &self.gates[k.gate];
             let m = &self.work.mats[g.u..g.u + g.len];
             apply_kernel(
-                &self.dims.geom,
+                geom,
                 &self.tables,
                 k.shape,
                 m,
@@ -401,6 +416,20 @@ pub(crate) fn apply_kernel(
             let j = &tables.joint[map];
             let u = &tables.joint_mats[j.mat];
             joint_apply(geom, &j.axes, u, conj, false, inp, out, ks)
+        }
+    }
+}
+
+/// `slot` (a density matrix's length) holds a ket `psi` in its first `sqrt(len)` entries:
+/// keeps `psi` in `ket` and overwrites `slot` with `rho = psi psi^H`, `rho[i][j] = psi_i
+/// conj(psi_j)` (ket index the slower one, as [`crate::exec::kernel`] lays a density matrix
+/// out).
+pub(crate) fn ket_to_dm(slot: &mut [C], ket: &mut [C]) {
+    let d = ket.len();
+    ket.copy_from_slice(&slot[..d]);
+    for (row, a) in slot.chunks_exact_mut(d).zip(ket.iter()) {
+        for (r, b) in row.iter_mut().zip(ket.iter()) {
+            *r = a * b.conj();
         }
     }
 }
