@@ -255,14 +255,7 @@ impl Circuit {
                         if let PrepKind::DenseReal { left, right } = kind {
                             // U^H = diag(conj r) A^T diag(conj l): l first.
                             dense_real_apply_prepared(
-                                geom,
-                                s,
-                                pre,
-                                left,
-                                right,
-                                cot_out,
-                                cot_in,
-                                scratch,
+                                geom, s, pre, left, right, cot_out, cot_in, scratch,
                             );
                         } else {
                             dense_apply_prepared(geom, s, pre, cot_out, cot_in);
@@ -452,14 +445,7 @@ fn kernel_adjoint(
 
 /// `adj[arg_j] += Re sum dA_j ∘ W` for every argument `j` of `gate` differentiated through
 /// its derivative matrix (`GateInst::by_matrix`).
-fn add_arg_derivs(
-    gate: &GateInst,
-    mats: &[C],
-    w: &[C],
-    conj: bool,
-    scale: f64,
-    adj: &mut [f64],
-) {
+fn add_arg_derivs(gate: &GateInst, mats: &[C], w: &[C], conj: bool, scale: f64, adj: &mut [f64]) {
     let wl = gate.len;
     for (j, &arg) in gate.args.iter().enumerate() {
         if !gate.by_matrix[j] {

@@ -669,7 +669,11 @@ impl Plan {
         let prefix_len = if mixed {
             0
         } else {
-            let pure = if self.dims.mixed { head } else { self.kernels.len() };
+            let pure = if self.dims.mixed {
+                head
+            } else {
+                self.kernels.len()
+            };
             self.kernels[..pure]
                 .iter()
                 .take_while(|k| matches!(k.shape, KShape::Dense { .. } | KShape::Diag { .. }))

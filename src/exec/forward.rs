@@ -252,16 +252,7 @@ impl Circuit {
                     let pre = &self.prepared.data[at..at + dense_prepared_len(self.dims.cutoff)];
                     if let PrepKind::DenseReal { left, right } = self.prepared.kind[i] {
                         let ks = &mut self.work.scratch;
-                        dense_real_apply_prepared(
-                            geom,
-                            s,
-                            pre,
-                            right,
-                            left,
-                            inp,
-                            out,
-                            ks,
-                        );
+                        dense_real_apply_prepared(geom, s, pre, right, left, inp, out, ks);
                     } else {
                         dense_apply_prepared(geom, s, pre, inp, out);
                     }

@@ -20,7 +20,9 @@
 //! `Re <g_out, dA psi_in>` into derivatives of each gate's real arguments and pushes those
 //! through the tape into params and inputs. Density matrices (used when the program has a
 //! loss channel, or on request) run through the same kernels (`U` on the ket axes, `conj(U)`
-//! on the bra axes). All buffers are allocated at compile time.
+//! on the bra axes; a gate's derivative is taken once, on the ket side, by Hermitian
+//! symmetry), and the gates before the first channel run on the ket, whose projector is
+//! formed once (the pure head, `circuit::Dims`). All buffers are allocated at compile time.
 //!
 //! Work saved without changing results beyond rounding: bound diagonal gates (Rgate, Kgate)
 //! are folded into an adjacent bound dense gate at bind time (`instance::Fusion`, `fuse`); the leading
