@@ -997,11 +997,12 @@ fn adversarial_inputs_end_quickly_with_a_code() {
         "name x\nversion 1.0\nfor int i in 0:9000000000000\n    Rgate(0.1) | 0\n".into(),
         "E0302",
     ));
-    let mut blow = String::from("name x\nversion 1.0\ninput s\nlet x0 = s\n");
-    for i in 1..60 {
-        blow += &format!("let x{i} = x{} * x{}\n", i - 1, i - 1);
+    // arrays of 100,000 symbolic elements, 500,000 terms a line, past the program's limit
+    let mut blow = String::from("name x\nversion 1.0\ninput s[100000]\n");
+    for i in 0..6 {
+        blow += &format!("let x{i} = s * s + {i}\n");
     }
-    blow += "Rgate(x59) | 0\noutput y = mean(X(0))\n";
+    blow += "Rgate(x5[0]) | 0\noutput y = mean(X(0))\n";
     cases.push((blow, "E0215"));
     cases.push((
         "name x\nversion 1.0\ndef f(a) | m\n    f(a) | m\nf(1) | 0\n".into(),

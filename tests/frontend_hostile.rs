@@ -179,16 +179,82 @@ fn silent_redefinitions_are_reported() {
     assert!(messages(&fresh, "E0202").is_empty());
 }
 
-#[test]
-fn a_long_let_chain_is_refused_by_the_program_wide_term_limit() {
-    // l_i = l_{i-1} + x holds 2i terms: the squares of a 100,000-line chain would not fit
-    let mut src = String::from("name chain\nversion 1.0\ninput x\nlet l0 = x\n");
-    for i in 1..100_000 {
-        src.push_str(&format!("let l{i} = l{} + x\n", i - 1));
+/// A chain of `n` lets, each using the one before `uses` times (`uses = 2` doubles the
+/// inlined size per line), a gate and an output on the last.
+fn let_chain(n: usize, squared: bool) -> String {
+    let mut src = String::from(
+        "name chain\nversion 1.0\ntarget fock (cutoff_dim=3)\nparam th ~ const(0.3)\nlet a0 = th\n",
+    );
+    for i in 1..n {
+        let p = i - 1;
+        if squared {
+            src.push_str(&format!("let a{i} = a{p} * a{p} * 0.5 + 0.25\n"));
+        } else {
+            src.push_str(&format!("let a{i} = a{p} * 0.99999 + th * 0.00002\n"));
+        }
     }
-    let found = messages(&src, "E0215");
-    assert_eq!(found.len(), 1, "{found:?}");
-    assert!(found[0].contains("more than 2000000 expression terms in all"));
+    let last = n - 1;
+    src.push_str(&format!("Rgate(a{last}) | 0\noutput o = a{last}\n"));
+    src
+}
+
+/// `outputs.o[0]` and, for `grad`, `jacobian.o.th[0][0]` of the `cvc` binary's JSON.
+fn run_json(cmd: &str, path: &str) -> (f64, Option<f64>) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_cvc"))
+        .args([cmd, path, "--format", "json"])
+        .output()
+        .expect("run cvc");
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{cmd}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    let o = v["outputs"]["o"][0].as_f64().expect("output o");
+    (o, v["jacobian"]["o"]["th"][0][0].as_f64())
+}
+
+#[test]
+fn a_100000_let_chain_checks_runs_and_differentiates() {
+    // lets are shared nodes, not inlined copies: a chain each line of which uses the line
+    // before twice (2^100000 terms inlined) checks with no error, and `run`/`grad`, `lower`
+    // and `fmt` walk it without exhausting the stack
+    for squared in [true, false] {
+        let n = 100_000;
+        let src = let_chain(n, squared);
+        let checked = check_source("chain.cv", &src, &Options::default());
+        assert!(
+            checked.diagnostics.iter().all(|d| !d.is_error()),
+            "{:?}",
+            checked.diagnostics.first().map(|d| &d.message)
+        );
+        let file = temp_file(&format!("chain_{squared}.cv"), &src);
+        let path = file.to_str().expect("utf-8 path");
+        // the recurrence and its derivative in plain f64, in the order of operations of the
+        // tape (the value bit for bit; the gradient sums 100,000 rounded terms)
+        let (mut a, mut g) = (0.3f64, 1.0f64);
+        for _ in 1..n {
+            if squared {
+                (a, g) = (a * a * 0.5 + 0.25, a * g);
+            } else {
+                (a, g) = (a * 0.99999 + 0.3 * 0.00002, g * 0.99999 + 0.00002);
+            }
+        }
+        let (run, _) = run_json("run", path);
+        assert_eq!(run.to_bits(), a.to_bits(), "run: {run} vs {a}");
+        let (out, jac) = run_json("grad", path);
+        assert_eq!(out.to_bits(), a.to_bits());
+        let jac = jac.expect("jacobian");
+        assert!(
+            (jac - g).abs() <= 1e-9 * g.abs().max(1e-300),
+            "grad {jac} vs forward derivative {g}"
+        );
+        for cmd in [&["lower", path][..], &["fmt", "--check", path][..]] {
+            let (code, err) = cvc(cmd);
+            assert!(code == 0 || code == 1, "{cmd:?} crashed: {err}");
+        }
+    }
 }
 
 #[test]

@@ -4,7 +4,7 @@
 //! left as free `{name}` parameters for SF's `bind`, and every SF defect of `portability.rs`
 //! is written around. Outputs, which Blackbird cannot hold, become comments.
 
-use crate::ir::expr::func_name;
+use crate::ir::expr::{fold_dag, func_name, SharedMemo};
 use crate::ir::portability::{self, arg_of, ds_regulariser_matters, keeps_sf_pure};
 use crate::ir::print::{expr_to_string, format_f64};
 use crate::ir::program::{Arg, Array, BinaryOp, Expr, Func, Op, Program, ScalarType, Value};
@@ -90,7 +90,13 @@ struct Binder<'a> {
     prog: &'a Program,
     opts: &'a ExportOptions,
     free: Vec<String>,
+    /// The value of each shared `let` met so far.
+    memo: SharedMemo<Sym>,
 }
+
+/// Longest text one inlined `let` may export as (Blackbird has no lets, so a chain of lets
+/// each using the one before twice would double in length per line).
+pub const MAX_EXPORT_LET_BYTES: usize = 1 << 20;
 
 impl Binder<'_> {
     fn input_name(&self, input: usize, index: usize) -> String {
@@ -105,6 +111,14 @@ impl Binder<'_> {
     /// Binds params and given inputs and folds what is constant, with the arithmetic of cvc's
     /// tape (`Func::apply_real`, `pow_real`), so a folded number is the one cvc computes.
     fn eval(&mut self, e: &Expr, op: &Op) -> Result<Sym, ExportError> {
+        let mut memo = std::mem::take(&mut self.memo);
+        let r = fold_dag(e, &mut memo, &mut |x, kids: &[Sym]| self.sym(x, kids, op));
+        self.memo = memo;
+        r
+    }
+
+    /// The value of `e` from its children's values `kids`.
+    fn sym(&mut self, e: &Expr, kids: &[Sym], op: &Op) -> Result<Sym, ExportError> {
         let unsupported = |why: String| ExportError::Unsupported {
             op: op.name.clone(),
             span: op.span,
@@ -152,10 +166,19 @@ impl Binder<'_> {
             Expr::Observable(_) => {
                 return Err(unsupported("an observable in a gate argument".into()))
             }
-            Expr::Neg(a) => self.eval(a, op)?.neg(),
-            Expr::Binary(b, x, y) => {
-                let (x, y) = (self.eval(x, op)?, self.eval(y, op)?);
-                match (&x, &y) {
+            Expr::Neg(_) => kids[0].neg(),
+            Expr::Let(s) => match &kids[0] {
+                Sym::Text(t) if t.len() > MAX_EXPORT_LET_BYTES => {
+                    return Err(unsupported(format!(
+                        "`{}` is longer than {MAX_EXPORT_LET_BYTES} bytes written out (Blackbird has no `let`; bind the inputs with --input to fold it)",
+                        s.name
+                    )))
+                }
+                k => k.clone(),
+            },
+            Expr::Binary(b, ..) => {
+                let (x, y) = (&kids[0], &kids[1]);
+                match (x, y) {
                     (Sym::Num(a), Sym::Num(c)) => Sym::Num(match b {
                         BinaryOp::Add => a + c,
                         BinaryOp::Sub => a - c,
@@ -175,12 +198,8 @@ impl Binder<'_> {
                     }
                 }
             }
-            Expr::Call(f, args) => {
-                let vals: Vec<Sym> = args
-                    .iter()
-                    .map(|a| self.eval(a, op))
-                    .collect::<Result<_, _>>()?;
-                let nums: Option<Vec<f64>> = vals
+            Expr::Call(f, _) => {
+                let nums: Option<Vec<f64>> = kids
                     .iter()
                     .map(|v| match v {
                         Sym::Num(x) => Some(*x),
@@ -398,6 +417,7 @@ pub fn to_blackbird(prog: &Program, opts: &ExportOptions) -> Result<String, Expo
         prog,
         opts,
         free: Vec::new(),
+        memo: SharedMemo::default(),
     };
     let mut arrays: Vec<(String, Array)> = Vec::new();
     let mut body = String::new();

@@ -7,6 +7,7 @@
 
 use crate::source::Span;
 use num_complex::Complex64;
+use std::sync::Arc;
 
 /// A whole lowered circuit.
 #[derive(Clone, Debug, PartialEq)]
@@ -176,8 +177,11 @@ pub struct Array {
     pub data: Vec<Complex64>,
 }
 
-/// A real-valued scalar expression. Lets are inlined by lowering (the tape shares equal
-/// subexpressions).
+/// A real-valued scalar expression: a DAG, not a tree. A `let` (or declaration) with a
+/// symbolic value is one [`Expr::Let`] node that every use shares, so a chain of lets each
+/// using the one before stays linear in size however often each is used; the walkers
+/// ([`crate::ir::expr::fold_dag`]) visit each shared node once, with an explicit stack, so
+/// a chain of any depth neither blows up nor overflows the call stack.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Expr {
     Const(f64),
@@ -200,6 +204,64 @@ pub enum Expr {
     Call(Func, Vec<Expr>),
     /// Only in outputs: an expectation value of the final state.
     Observable(Observable),
+    /// A named value computed once and referenced by every use (a `let` or declaration).
+    Let(Arc<SharedExpr>),
+}
+
+/// The value of a `let` (or a declaration) shared by its uses: its name (for listings) and
+/// its expression, whose own `Let` leaves are earlier declarations.
+pub struct SharedExpr {
+    pub name: String,
+    pub expr: Expr,
+}
+
+impl SharedExpr {
+    /// A shared node named `name` holding `expr`.
+    pub fn new(name: impl Into<String>, expr: Expr) -> Arc<SharedExpr> {
+        Arc::new(SharedExpr {
+            name: name.into(),
+            expr,
+        })
+    }
+}
+
+/// Debug output names the let rather than expanding it (an expansion can be exponential).
+impl std::fmt::Debug for SharedExpr {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "let {}", self.name)
+    }
+}
+
+/// The same node, or the same name over an equal expression.
+impl PartialEq for SharedExpr {
+    fn eq(&self, other: &Self) -> bool {
+        std::ptr::eq(self, other) || (self.name == other.name && self.expr == other.expr)
+    }
+}
+
+/// Dropping a long chain of lets one by one from a work list: the derived (recursive) drop
+/// would use one stack frame per let and overflow on a chain of many thousands.
+impl Drop for SharedExpr {
+    fn drop(&mut self) {
+        let mut work = vec![std::mem::replace(&mut self.expr, Expr::Const(0.0))];
+        while let Some(e) = work.pop() {
+            match e {
+                Expr::Neg(a) => work.push(*a),
+                Expr::Binary(_, a, b) => {
+                    work.push(*a);
+                    work.push(*b);
+                }
+                Expr::Call(_, args) => work.extend(args),
+                Expr::Let(s) => {
+                    // the last holder takes the expression out, so the node drops flat
+                    if let Ok(mut inner) = Arc::try_unwrap(s) {
+                        work.push(std::mem::replace(&mut inner.expr, Expr::Const(0.0)));
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]

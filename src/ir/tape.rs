@@ -13,6 +13,7 @@
 //! `pow(a, b)` gives `d/db = a^b ln a` only for `a > 0` (0 elsewhere, where it is undefined or
 //! the real power is not differentiable in `b`).
 
+use crate::ir::expr::{fold_dag, SharedMemo};
 use crate::ir::program::{
     pow_real, BinaryOp, Expr, Func, Observable, ObservableKind, Program, Stat,
 };
@@ -149,6 +150,8 @@ pub struct Tape {
     input_off: Vec<usize>,
     param_len: Vec<usize>,
     param_off: Vec<usize>,
+    /// The node each shared `let` was recorded as.
+    shared: SharedMemo<NodeId>,
 }
 
 fn obs_key(kind: ObservableKind) -> ObsKey {
@@ -309,7 +312,20 @@ impl Tape {
         self.add(e, true)
     }
 
+    /// Records `e` children first; a shared `let` is recorded once per tape, and equal
+    /// nodes are shared by [`Tape::push`], so the nodes and their order are those of the
+    /// expression with every let inlined.
     fn add(&mut self, e: &Expr, allow_obs: bool) -> Result<NodeId, TapeError> {
+        let mut memo = std::mem::take(&mut self.shared);
+        let r = fold_dag(e, &mut memo, &mut |x, ids: &[NodeId]| {
+            self.record(x, ids, allow_obs)
+        });
+        self.shared = memo;
+        r
+    }
+
+    /// The node of `e` whose children were recorded as `ids`.
+    fn record(&mut self, e: &Expr, ids: &[NodeId], allow_obs: bool) -> Result<NodeId, TapeError> {
         Ok(match e {
             Expr::Const(v) => self.constant(*v),
             Expr::Input { input, index } => {
@@ -346,13 +362,9 @@ impl Tape {
                 let i = self.observable(*o)?;
                 self.push(Node::Obs(i))
             }
-            Expr::Neg(a) => {
-                let a = self.add(a, allow_obs)?;
-                self.fold(Node::Neg(a))
-            }
-            Expr::Binary(op, a, b) => {
-                let a = self.add(a, allow_obs)?;
-                let b = self.add(b, allow_obs)?;
+            Expr::Neg(_) => self.fold(Node::Neg(ids[0])),
+            Expr::Binary(op, ..) => {
+                let (a, b) = (ids[0], ids[1]);
                 self.fold(match op {
                     BinaryOp::Add => Node::Binary(Binary::Add, a, b),
                     BinaryOp::Sub => Node::Binary(Binary::Sub, a, b),
@@ -361,13 +373,9 @@ impl Tape {
                     BinaryOp::Pow => Node::Func2(Func::Pow, a, b),
                 })
             }
-            Expr::Call(f, args) => {
-                let ids = args
-                    .iter()
-                    .map(|a| self.add(a, allow_obs))
-                    .collect::<Result<Vec<_>, _>>()?;
-                self.call(*f, &ids)?
-            }
+            Expr::Call(f, _) => self.call(*f, ids)?,
+            // a shared node is its expression's node
+            Expr::Let(_) => ids[0],
         })
     }
 

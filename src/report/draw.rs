@@ -4,6 +4,7 @@
 //! or as terminal text from one shared layout.
 
 use super::svg::Svg;
+use crate::ir::expr::{inlined_size_at_most, visit_leaves};
 use crate::ir::program::{Arg, BinaryOp, Expr, Group, ObservableKind, Program, Stat, Value};
 
 /// Longest argument text shown in a box before it is cut with "…".
@@ -252,16 +253,11 @@ pub fn layout(prog: &Program) -> Layout {
 }
 
 fn collect_measured(e: &Expr, out: &mut Vec<usize>) {
-    match e {
-        Expr::Measured(m) => out.push(*m),
-        Expr::Neg(x) => collect_measured(x, out),
-        Expr::Binary(_, a, b) => {
-            collect_measured(a, out);
-            collect_measured(b, out);
+    visit_leaves(e, &mut |x| {
+        if let Expr::Measured(m) = x {
+            out.push(*m)
         }
-        Expr::Call(_, args) => args.iter().for_each(|a| collect_measured(a, out)),
-        _ => {}
-    }
+    });
 }
 
 /// Whether an op's arguments use the outcome `qN` of a measurement on one of `modes`.
@@ -461,20 +457,23 @@ pub fn expr_text(prog: &Program, e: &Expr, outer: u8) -> String {
             format!("{name}({})", a.join(","))
         }
         Expr::Observable(o) => observable_text(o.stat, o.kind),
+        // a short let is drawn inline; a long one (a chain of lets) by its name
+        Expr::Let(s) if inlined_size_at_most(&s.expr, DRAW_INLINE_NODES) => {
+            expr_text(prog, &s.expr, outer)
+        }
+        Expr::Let(s) => s.name.clone(),
     }
 }
 
+/// Most terms a `let` drawn inline may hold.
+const DRAW_INLINE_NODES: usize = 64;
+
 fn collect_observables(e: &Expr, out: &mut Vec<(Stat, ObservableKind)>) {
-    match e {
-        Expr::Observable(o) => out.push((o.stat, o.kind)),
-        Expr::Neg(x) => collect_observables(x, out),
-        Expr::Binary(_, a, b) => {
-            collect_observables(a, out);
-            collect_observables(b, out);
+    visit_leaves(e, &mut |x| {
+        if let Expr::Observable(o) = x {
+            out.push((o.stat, o.kind))
         }
-        Expr::Call(_, args) => args.iter().for_each(|a| collect_observables(a, out)),
-        _ => {}
-    }
+    });
 }
 
 fn observable_mode(k: ObservableKind) -> Option<usize> {

@@ -29,19 +29,16 @@ use crate::source::{FileId, SourceMap, Span};
 use crate::syntax::ast;
 use crate::syntax::Dialect;
 use std::collections::{HashMap, HashSet};
-use values::{val_nodes, Bind, Val};
+use values::{share, val_nodes, Bind, Val};
 
 /// Most ops plus loop iterations one program may unroll to (a guard against runaway loops).
 pub const MAX_UNROLLED: usize = 100_000;
 /// Deepest nesting of loop bodies and `def` expansions together.
 pub const MAX_NESTING: usize = 16;
-/// Largest expression (in nodes) a `let` or declaration may hold after inlining: inlined lets
-/// can double in size per line, so this bounds the work (and memory) of adversarial files.
-pub const MAX_EXPR_NODES: usize = 10_000;
-/// Most expression terms all declarations of one program may hold together after inlining:
-/// each binding keeps its own copy of its expression, so a chain of lets each using the one
-/// before grows as the square of its length; this keeps the time and memory of lowering
-/// linear in the file (about 40 bytes a term).
+/// Most expression terms all declarations of one program may hold together, each counting
+/// its own terms once (the earlier lets it uses are shared nodes, not copies): a bound on
+/// lowering's memory (about 40 bytes a term) that only arrays of millions of symbolic
+/// elements reach, never a chain of lets.
 pub const MAX_PROGRAM_NODES: usize = 2_000_000;
 
 /// Everything lowering needs: parsed files and where each `include` resolved to.
@@ -219,7 +216,8 @@ impl<'a> Lowerer<'a> {
     /// Binds a declared name to its value: refuses a value too large, reports a second
     /// top-level declaration of the name and a `q` prefix, and records it for the unused lint.
     fn declare(&mut self, id: &ast::Ident, val: Val, what: &'static str) {
-        let nodes = val_nodes(&val, MAX_EXPR_NODES);
+        let nodes = val_nodes(&val, MAX_PROGRAM_NODES);
+        let val = share(&id.name, val);
         self.held_nodes = self.held_nodes.saturating_add(nodes);
         if self.held_nodes > MAX_PROGRAM_NODES {
             self.aborted = true;
@@ -227,24 +225,10 @@ impl<'a> Lowerer<'a> {
                 "E0215",
                 id.span,
                 format!(
-                    "the declarations up to `{}` hold more than {MAX_PROGRAM_NODES} expression terms in all after inlining",
+                    "the declarations up to `{}` hold more than {MAX_PROGRAM_NODES} expression terms in all (each term is kept in memory until the program runs)",
                     id.name
                 ),
                 "too large in all",
-            );
-            self.bind(&id.name, Bind::Poison);
-            return;
-        }
-        if nodes > MAX_EXPR_NODES {
-            self.aborted = true;
-            self.err(
-                "E0215",
-                id.span,
-                format!(
-                    "`{}` is an expression of more than {MAX_EXPR_NODES} terms after inlining",
-                    id.name
-                ),
-                "too large",
             );
             self.bind(&id.name, Bind::Poison);
             return;

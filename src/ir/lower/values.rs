@@ -72,7 +72,32 @@ pub(super) struct DefInfo {
     pub(super) span: Span,
 }
 
-/// Node count of a value's expressions, stopping early once past `limit`.
+/// The value a declaration binds: a symbolic expression (or array element) becomes one
+/// shared node named after the declaration, so every use refers to it instead of copying it.
+pub(super) fn share(name: &str, val: Val) -> Val {
+    fn node(name: String, e: Expr) -> Expr {
+        match e {
+            Expr::Neg(_) | Expr::Binary(..) | Expr::Call(..) => Expr::Let(SharedExpr::new(name, e)),
+            leaf => leaf,
+        }
+    }
+    match val {
+        Val::Sym(e) => Val::Sym(node(name.to_string(), e)),
+        Val::Arr(mut a) => {
+            for (i, x) in a.data.iter_mut().enumerate() {
+                if let Val::Sym(e) = x {
+                    let e = std::mem::replace(e, Expr::Const(0.0));
+                    *x = Val::Sym(node(format!("{name}[{i}]"), e));
+                }
+            }
+            Val::Arr(a)
+        }
+        other => other,
+    }
+}
+
+/// Node count of a value's own expressions (a shared let counts one), stopping early once
+/// past `limit`.
 pub(super) fn val_nodes(v: &Val, limit: usize) -> usize {
     fn count(e: &Expr, n: &mut usize, limit: usize) {
         if *n > limit {
