@@ -159,20 +159,24 @@ impl Plan {
             .flatten()
             .any(|s| matches!(s, GaussStep::Thermal { .. }));
         // Channels and mixed preparations need a density matrix.
-        let mixed = opts.mixed || gauss_mixed || crate::ir::lints::needs_density_matrix(program);
+        let mixed = opts.mixed
+            || gauss_mixed
+            || program.ops.iter().any(|o| {
+                matches!(o.name.as_str(), "Thermal" | "DensityMatrix")
+                    || gates::lookup(&o.name).is_some_and(|d| d.form == Form::Channel)
+            });
         let axes = if mixed { 2 * modes } else { modes };
         let too_large = |what: &'static str, bytes: u128| ExecError::TooLarge {
             what,
             bytes,
             limit: opts.max_bytes as u128,
         };
-        // the estimate `check` makes (E0270), so the two refuse at the same limit
-        let bytes = crate::ir::lints::state_bytes(c, modes, mixed)
+        let state_len = (c as u128)
+            .checked_pow(axes as u32)
             .ok_or_else(|| too_large("state", u128::MAX))?;
-        if bytes > opts.max_bytes as u128 {
-            return Err(too_large("state", bytes));
+        if state_len * 16 > opts.max_bytes as u128 {
+            return Err(too_large("state", state_len * 16));
         }
-        let state_len = bytes / 16;
         let work = crate::ir::lints::gate_workspace_bytes(c);
         if work > opts.max_bytes as u128 {
             return Err(too_large("gate workspaces (they grow as cutoff^3)", work));

@@ -5,7 +5,6 @@
 use crate::diag::Diagnostic;
 use crate::ir::expr::visit_leaves;
 use crate::ir::program::{Arg, Expr, ObservableKind, Program};
-use crate::sema::gates;
 use crate::source::Span;
 use std::collections::HashSet;
 
@@ -154,25 +153,6 @@ pub fn gate_workspace_bytes(c: usize) -> u128 {
     (2 * sector + c * c) * 16
 }
 
-/// Whether the executor keeps this program's state as a density matrix (twice the axes): it
-/// has a channel, a `Thermal` or a `DensityMatrix` op. The executor adds the cases only it
-/// knows (mixed Gaussian preparations, `--loss` noise) on top of this.
-pub fn needs_density_matrix(prog: &Program) -> bool {
-    prog.ops.iter().any(|o| {
-        matches!(o.name.as_str(), "Thermal" | "DensityMatrix")
-            || gates::lookup(&o.name).is_some_and(|d| d.kind == gates::OpKind::Channel)
-    })
-}
-
-/// Bytes of the state: cutoff^modes complex amplitudes of 16 bytes, cutoff^(2 modes) for a
-/// density matrix; `None` past `u128`. The one estimate `check` (E0270) and `run` share.
-pub fn state_bytes(cutoff: usize, modes: usize, mixed: bool) -> Option<u128> {
-    let axes = if mixed { 2 * modes } else { modes };
-    (cutoff as u128)
-        .checked_pow(u32::try_from(axes).ok()?)?
-        .checked_mul(16)
-}
-
 fn human_bytes(b: f64) -> String {
     if b >= (1u64 << 30) as f64 {
         format!("{:.1} GiB", b / (1u64 << 30) as f64)
@@ -187,19 +167,17 @@ const LIMIT_FLAGS: &str = "`--max-state-bytes` (check, lower) or `--max-bytes` (
 /// Refuses a state that would not fit (cutoff^modes complex amplitudes of 16 bytes each), and
 /// gate workspaces that would not (they grow as cutoff^3, see [`gate_workspace_bytes`]).
 pub fn memory_guard(prog: &Program, limit: u64, span: Span) -> Option<Diagnostic> {
-    let cutoff = prog.cutoff?;
-    let mixed = needs_density_matrix(prog);
-    let bytes = state_bytes(cutoff, prog.modes, mixed).unwrap_or(u128::MAX);
-    if bytes > u128::from(limit) {
+    let cutoff = prog.cutoff? as f64;
+    let bytes = cutoff.powi(prog.modes.min(i32::MAX as usize) as i32) * 16.0;
+    if bytes > limit as f64 {
         Some(
             Diagnostic::error(
                 "E0270",
                 format!(
-                    "the state would need {} ({} modes at cutoff {}{}), over the limit of {}",
-                    human_bytes(bytes as f64),
+                    "the state would need {} ({} modes at cutoff {}), over the limit of {}",
+                    human_bytes(bytes),
                     prog.modes,
-                    cutoff,
-                    if mixed { ", a density matrix" } else { "" },
+                    prog.cutoff.unwrap_or(0),
                     human_bytes(limit as f64)
                 ),
             )
@@ -207,10 +185,7 @@ pub fn memory_guard(prog: &Program, limit: u64, span: Span) -> Option<Diagnostic
             .with_help(format!(
                 "lower `cutoff_dim`, use fewer modes, or raise the limit with {LIMIT_FLAGS}"
             ))
-            .with_note(
-                "a pure state holds cutoff^modes complex amplitudes of 16 bytes, a density \
-                 matrix (channels, `Thermal`) cutoff^(2 modes)",
-            ),
+            .with_note("a pure state holds cutoff^modes complex amplitudes of 16 bytes"),
         )
     } else {
         let work = gate_workspace_bytes(prog.cutoff.unwrap_or(1));
