@@ -457,7 +457,7 @@ fn simulate_fixtures_report_their_code_at_their_place() {
             "{file_name}: clean without the lint"
         );
         let p = c.program.as_ref().expect("program");
-        let ds = cvc::exec::norm_lint::norm_lint(p, 0, c.target_span);
+        let ds = cvc::exec::norm_lint::norm_lint(p, 0, c.target_span, 1 << 30);
         let first = ds
             .first()
             .unwrap_or_else(|| panic!("{file_name}: no diagnostic"));

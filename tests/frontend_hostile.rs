@@ -328,6 +328,49 @@ fn a_cubic_gate_workspace_is_refused_by_check_and_run_at_the_same_default_limit(
 }
 
 #[test]
+fn check_simulate_and_run_refuse_at_the_same_byte() {
+    // A channel before a gate keeps a density matrix (2 modes at cutoff 10: 160,000 bytes),
+    // and the compiled circuit adds its gate matrices: the smallest limit `run` accepts is
+    // found by bisection, and `check --simulate` must accept it and refuse one byte less.
+    let src = "name dm\nversion 1.0\ntarget fock (cutoff_dim=10)\nLossChannel(0.9) | 0\nBSgate(0.5, 0.1) | [0, 1]\noutput n = mean(N(0))\n";
+    let file = temp_file("dm.cv", src);
+    let path = file.to_str().expect("utf-8 path");
+    let run = |limit: u64| cvc(&["run", path, "--max-bytes", &limit.to_string()]);
+    let check = |limit: u64| {
+        cvc(&[
+            "check",
+            "--simulate",
+            path,
+            "--max-state-bytes",
+            &limit.to_string(),
+        ])
+    };
+    let (mut lo, mut hi) = (1u64, 1u64 << 30);
+    assert_eq!(run(hi).0, 0, "{}", run(hi).1);
+    while lo + 1 < hi {
+        let mid = lo + (hi - lo) / 2;
+        if run(mid).0 == 0 {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    assert!(
+        hi > 160_000,
+        "the density matrix alone is 160,000 bytes: {hi}"
+    );
+    let (code, err) = run(hi - 1);
+    assert_eq!(code, 1, "{err}");
+    assert_eq!(check(hi).0, 0, "{}", check(hi).1);
+    let (code, err) = check(hi - 1);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("E0270") && err.contains(&format!("limit of {} bytes", hi - 1)),
+        "{err}"
+    );
+}
+
+#[test]
 fn a_shot_count_past_the_memory_limit_is_refused_before_drawing() {
     let src = "name s\nversion 1.0\ntarget fock (cutoff_dim=4)\nDgate(0.1, 0) | 0\noutput x = mean(X(0))\n";
     let file = temp_file("shots.cv", src);

@@ -45,7 +45,8 @@ pub fn check_command(a: &CheckArgs) -> i32 {
         // Only a file without errors has a program to run; the lint is a warning like
         // the others, so it goes through the same renderers and --deny-warnings.
         if let (true, Some(p)) = (a.simulate, &c.program) {
-            let ds = cvc::exec::norm_lint::norm_lint(p, a.init_seed, c.target_span);
+            let ds =
+                cvc::exec::norm_lint::norm_lint(p, a.init_seed, c.target_span, a.max_state_bytes);
             c.diagnostics.extend(ds);
         }
         print_diags(&c, a.format, color);

@@ -3,7 +3,7 @@
 //! run the circuit and the front end must not depend on the executor.
 
 use crate::diag::Diagnostic;
-use crate::exec::{Circuit, CompileOptions};
+use crate::exec::{Circuit, CompileOptions, ExecError};
 use crate::ir::params::init_params;
 use crate::ir::program::Program;
 use crate::source::Span;
@@ -64,14 +64,32 @@ fn final_norm(c: &Circuit) -> f64 {
 
 /// Runs `program` at the params its `~ init` draws with `seed` over the input grid and warns
 /// (W0011, at `span`, else the first op) when the median lost norm exceeds `THRESHOLD`.
-/// Returns nothing when the circuit cannot be compiled or run (unsupported ops, no cutoff,
-/// unbound free parameters): the other checks already report those, and this lint is advice.
-pub fn norm_lint(program: &Program, seed: u64, span: Option<Span>) -> Vec<Diagnostic> {
+/// The circuit is compiled as `cvc run` compiles it, under the same byte limit `max_bytes`
+/// (`check --max-state-bytes`), so a circuit past it is refused here exactly as `run` refuses
+/// it (E0270, with `run`'s estimate). Returns nothing when the circuit cannot be compiled or
+/// run otherwise (unsupported ops, no cutoff, unbound free parameters): the other checks
+/// already report those, and this lint is advice.
+pub fn norm_lint(
+    program: &Program,
+    seed: u64,
+    span: Option<Span>,
+    max_bytes: u64,
+) -> Vec<Diagnostic> {
     let Some(span) = span.or_else(|| program.ops.first().map(|o| o.span)) else {
         return Vec::new();
     };
-    let Ok(mut c) = Circuit::compile(program, &CompileOptions::default()) else {
-        return Vec::new();
+    let opts = CompileOptions {
+        max_bytes: usize::try_from(max_bytes).unwrap_or(usize::MAX),
+        ..CompileOptions::default()
+    };
+    let mut c = match Circuit::compile(program, &opts) {
+        Ok(c) => c,
+        Err(e @ ExecError::TooLarge { .. }) => {
+            return vec![Diagnostic::error("E0270", e.to_string())
+                .with_primary(span, "cutoff set here")
+                .with_help("lower `cutoff_dim`, or raise the limit with `--max-state-bytes`")]
+        }
+        Err(_) => return Vec::new(),
     };
     // Free `{parameters}` have no initial value to simulate at.
     if !c.free_names().is_empty() || c.bind_params(&init_params(program, seed)).is_err() {
