@@ -1,7 +1,7 @@
 //! Criterion benchmarks of the front end's scaling: `check` (parse, lower, lint) and the
 //! rendering of its diagnostics, on generated files of 1k, 10k and 100k lines of float
-//! declarations, `let` chains over an input, and erroneous lines (unknown names). The cost
-//! should grow linearly with the number of lines.
+//! declarations, lets over an input, chains of lets each using the one before twice, and
+//! erroneous lines (unknown names). The cost should grow linearly with the number of lines.
 //!
 //! `cargo bench --bench frontend -- <filter>`.
 
@@ -33,6 +33,18 @@ fn lets(n: usize) -> String {
     s
 }
 
+/// `n` lets, each using the one before twice: `2^n` terms were the lets inlined, `n` shared
+/// nodes as lowering keeps them.
+fn let_chain(n: usize) -> String {
+    let mut s = String::from("name d\nversion 1.0\ninput x\nlet c0 = x\n");
+    for i in 1..n {
+        let p = i - 1;
+        s.push_str(&format!("let c{i} = c{p} * c{p} * 0.5 + 0.25\n"));
+    }
+    s.push_str(&format!("Rgate(c{}) | 0\n", n - 1));
+    s
+}
+
 /// `n` lines, each an operation on an unknown name (one E0201 per line).
 fn errors(n: usize) -> String {
     let mut s = String::from("name d\nversion 1.0\n");
@@ -49,6 +61,7 @@ fn scaling(c: &mut Criterion) {
     for (kind, make) in [
         ("declarations", declarations as fn(usize) -> String),
         ("lets", lets),
+        ("let_chain", let_chain),
         ("errors", errors),
     ] {
         for n in SIZES {
