@@ -711,6 +711,37 @@ mod tests {
         E::Call(f, a)
     }
 
+    #[test]
+    fn a_shared_let_records_the_nodes_of_its_inlined_tree_in_the_same_order() {
+        // let a = x0 * p0 + 2; let b = a * a - p1; out = sin(b) + x0 * b: the DAG and the
+        // tree it stands for must give the same tape, node for node (hence the same values
+        // and the same order of gradient accumulation)
+        let a = bin(B::Add, bin(B::Mul, x(0), p(0)), c(2.0));
+        let b = bin(B::Sub, bin(B::Mul, a.clone(), a.clone()), p(1));
+        let tree = bin(
+            B::Add,
+            call(F::Sin, vec![b.clone()]),
+            bin(B::Mul, x(0), b.clone()),
+        );
+        let sa = E::Let(crate::ir::program::SharedExpr::new("a", a.clone()));
+        let sb = E::Let(crate::ir::program::SharedExpr::new(
+            "b",
+            bin(B::Sub, bin(B::Mul, sa.clone(), sa.clone()), p(1)),
+        ));
+        let dag = bin(
+            B::Add,
+            call(F::Sin, vec![sb.clone()]),
+            bin(B::Mul, x(0), sb.clone()),
+        );
+        let mut t1 = Tape::flat(1, 2);
+        let mut t2 = Tape::flat(1, 2);
+        let (i1, i2) = (t1.add_expr(&tree).unwrap(), t2.add_expr(&dag).unwrap());
+        assert_eq!((i1, t1.nodes()), (i2, t2.nodes()));
+        // a second use of the let adds nothing
+        assert_eq!(t2.add_expr(&sb).unwrap(), t1.add_expr(&b).unwrap());
+        assert_eq!(t1.nodes(), t2.nodes());
+    }
+
     /// Reverse-mode gradient of one expression vs central differences in every param/input.
     fn check_fd(e: &E, params: &[f64], inputs: &[f64]) {
         let mut t = Tape::flat(inputs.len(), params.len());
