@@ -229,12 +229,6 @@ impl TrainArgs {
         }
         cfg.validate()?;
         cfg.noise.validate().map_err(|e| e.to_string())?;
-        if cfg.noise.shots > 0 {
-            return Err(format!(
-                "--shots {}: shot-limited training is not implemented yet (0: exact expectations)",
-                cfg.noise.shots
-            ));
-        }
         Ok(cfg)
     }
 }

@@ -74,7 +74,8 @@ fn head(cfg: &Config, action: &Space) -> Result<Head, ActorError> {
 /// `mlp:H`: a Glorot-initialised obs-H-outputs tanh MLP. `circuit`: compiles `cfg.circuit`
 /// (or the embedded `circuits/cartpole_reupload.cv`) at `cfg.cutoff` (0: the file's), feeds the
 /// observation to its `input`, reads the head's output, draws params from their `~ init` with
-/// `rng`; its `l2_mask` marks the active-gate magnitudes. `tau != 1` divides the logits.
+/// `rng`; its `l2_mask` marks the active-gate magnitudes; `cfg.noise.shots > 0` makes its
+/// outputs shot estimates (see [`CircuitPolicy::new`]). `tau != 1` divides the logits.
 pub fn build_actor(
     cfg: &Config,
     spec: &EnvSpec,
@@ -84,7 +85,17 @@ pub fn build_actor(
     let head = head(cfg, &spec.action)?;
     let obs_dim = view.len();
     let out_len = head.dist.input_len();
+    cfg.noise
+        .validate()
+        .map_err(|e| ActorError::Policy(e.to_string()))?;
     let model: Box<dyn PolicyModel> = if let Some(h) = cfg.policy.strip_prefix("mlp:") {
+        if cfg.noise.shots > 0 {
+            return Err(ActorError::Policy(format!(
+                "noise.shots = {}: shots are measurement outcomes of a circuit; policy `{}` \
+                 has none (use 0)",
+                cfg.noise.shots, cfg.policy
+            )));
+        }
         let hidden: usize = h.parse().ok().filter(|&n| n > 0).ok_or_else(|| {
             ActorError::Policy(format!(
                 "policy `{}`: expected mlp:H with H >= 1",
@@ -115,6 +126,7 @@ pub fn build_actor(
                 operators,
                 obs_dim,
                 out_len,
+                cfg.noise.shots,
                 rng,
             )
             .map_err(|e| ActorError::Policy(format!("{}: {e}; {sides}", circuit_name(cfg))))?,
@@ -159,13 +171,6 @@ pub fn circuit_source(cfg: &Config) -> Result<String, ActorError> {
 fn circuit_program(cfg: &Config) -> Result<Program, ActorError> {
     let text = circuit_source(cfg)?;
     let program = compile_source(&circuit_name(cfg), &text).map_err(ActorError::Policy)?;
-    if cfg.noise.shots > 0 {
-        return Err(ActorError::Policy(format!(
-            "noise.shots = {}: shot-limited training is not implemented yet (use 0, exact \
-             expectations; `cvc run --shots N` samples a circuit's outputs)",
-            cfg.noise.shots
-        )));
-    }
     if cfg.noise.is_noiseless() {
         return Ok(program);
     }

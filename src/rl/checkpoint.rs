@@ -85,6 +85,9 @@ pub struct AgentState {
     /// for an MLP policy.
     #[serde(default)]
     pub params: crate::ir::params::NamedParams,
+    /// The generator of a shot-limited policy's measurement outcomes (absent without shots).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shot_rng: Option<ChaChaState>,
 }
 
 #[derive(Serialize, Deserialize)]

@@ -1,12 +1,37 @@
 //! The photonic actor: a compiled `.cv` circuit as a `PolicyModel` (observation -> the file's
 //! `input`, a named output -> the policy outputs (logits or a Gaussian's mean), gradients by
-//! the executor's adjoint pass).
+//! the executor's adjoint pass), its outputs exact or shot estimates.
+//!
+//! Shots (`noise.shots = N > 0`). Every evaluation (rollout and update alike) replaces each
+//! observable by the mean (or variance) of N outcomes sampled from the final state
+//! ([`crate::exec::shots::ShotSampler`]), so the logits the action is drawn from, and those the
+//! PPO objective is evaluated at, are what a chip would report. The gradient is the exact
+//! Jacobian of the outputs (the adjoint pass over the same forward state) times the objective's
+//! cotangent evaluated at the shot estimates: the mean of a finite-shot parameter-shift
+//! Jacobian drawn independently of the estimates, so its expectation is that of the chip's
+//! estimator without that estimator's extra variance (docs/noise.md, "Shots in training").
 
 use super::policy::PolicyModel;
 use crate::diag::render;
+use crate::exec::shots::ShotSampler;
 use crate::exec::{Circuit, CompileOptions};
 use crate::ir::program::Program;
+use rand_chacha::rand_core::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+
+/// The ChaCha8 stream of an agent's key that its shot outcomes come from (its own draws use
+/// stream 0), so shots never shift the initialisation or action draws.
+pub const SHOT_STREAM: u64 = 1;
+
+/// The most outcomes per estimate training accepts: every step draws `shots` outcomes per
+/// observable on each of `1 + epochs` evaluations, and the outcome buffer holds `shots` values.
+pub const MAX_TRAINING_SHOTS: usize = 1_000_000;
+
+/// A shot-limited policy's sampler and its generator.
+struct Shots {
+    sampler: ShotSampler,
+    rng: ChaCha8Rng,
+}
 
 /// The paper's re-uploading circuit, embedded so `cvc train` with no file trains it.
 pub const DEFAULT_CIRCUIT: &str = include_str!("../../circuits/cartpole_reupload.cv");
@@ -51,13 +76,18 @@ pub struct CircuitPolicy {
     norm_sum: f64,
     norm_n: usize,
     desc: String,
+    /// `Some` when the outputs are shot estimates.
+    shots: Option<Shots>,
 }
 
 impl CircuitPolicy {
     /// Compiles `program` (at `cutoff`, or the file's own when `None`; with `operators`), checks that its inputs
     /// take `obs_dim` values and that output `logits` has `num_actions` elements (`flag` is
     /// the command-line flag that picks that output, for the message), and binds parameters
-    /// drawn from each param's `~ init` with `rng`.
+    /// drawn from each param's `~ init` with `rng`. `shots > 0`: outputs are estimates from
+    /// that many outcomes per observable, drawn from stream [`SHOT_STREAM`] of `rng`'s key;
+    /// an output that reads `norm()` (no measurement estimates it) is refused, and so is a
+    /// circuit the sampler cannot measure (tried once on a zero observation).
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         program: &Program,
@@ -67,8 +97,12 @@ impl CircuitPolicy {
         operators: crate::exec::Operators,
         obs_dim: usize,
         num_actions: usize,
+        shots: usize,
         rng: &mut ChaCha8Rng,
     ) -> Result<Self, String> {
+        if shots > 0 {
+            check_measurable(program, logits)?;
+        }
         let opts = CompileOptions {
             cutoff,
             operators,
@@ -123,10 +157,44 @@ impl CircuitPolicy {
             norm_sum: 0.0,
             norm_n: 0,
             desc,
+            shots: None,
         };
         p.set_params(&params);
         if p.broken {
             return Err("could not bind the initial parameters".into());
+        }
+        if shots > 0 {
+            if shots > MAX_TRAINING_SHOTS {
+                return Err(format!(
+                    "shots = {shots} is more than the {MAX_TRAINING_SHOTS} outcomes per \
+                     estimate training draws (each step samples shots x observables x \
+                     (1 + epochs) outcomes)"
+                ));
+            }
+            let sampler =
+                ShotSampler::for_training(&p.circuit, shots).map_err(|e| e.to_string())?;
+            let mut key = ChaCha8Rng::from_seed(rng.get_seed());
+            key.set_stream(SHOT_STREAM);
+            // One trial estimate (its own generator, the agent's stream untouched) so a circuit
+            // the sampler cannot measure fails here, with the output's name, not as NaN logits.
+            let mut trial = Shots {
+                sampler,
+                rng: ChaCha8Rng::seed_from_u64(0),
+            };
+            let zeros = vec![0.0; obs_dim];
+            p.circuit
+                .eval(&zeros, &mut p.out)
+                .and_then(|()| {
+                    trial
+                        .sampler
+                        .outputs(&p.circuit, &mut trial.rng, &mut p.out)
+                })
+                .map_err(|e| format!("output `{logits}` cannot be shot-estimated: {e}"))?;
+            p.desc = format!("{}, {shots} shots", p.desc);
+            p.shots = Some(Shots {
+                sampler: trial.sampler,
+                rng: key,
+            });
         }
         Ok(p)
     }
@@ -158,6 +226,18 @@ impl CircuitPolicy {
         self.cot[o..o + self.num_actions].copy_from_slice(d_logits);
     }
 
+    /// With shots, replaces `self.out` by the shot estimates of the last evaluation; false
+    /// when sampling failed (the logits are then NaN).
+    fn sample(&mut self) -> bool {
+        match &mut self.shots {
+            None => true,
+            Some(s) => s
+                .sampler
+                .outputs(&self.circuit, &mut s.rng, &mut self.out)
+                .is_ok(),
+        }
+    }
+
     fn last_norm(&self) -> f64 {
         let s = self.circuit.final_state();
         if self.circuit.is_mixed() {
@@ -187,7 +267,7 @@ impl PolicyModel for CircuitPolicy {
         self.num_actions
     }
     fn logits(&mut self, obs: &[f64], logits: &mut [f64]) {
-        let ok = !self.broken && self.circuit.eval(obs, &mut self.out).is_ok();
+        let ok = !self.broken && self.circuit.eval(obs, &mut self.out).is_ok() && self.sample();
         self.read_logits(ok, logits);
     }
     fn logits_vjp(&mut self, obs: &[f64], d_logits: &[f64], grad: &mut [f64]) {
@@ -200,7 +280,8 @@ impl PolicyModel for CircuitPolicy {
         }
     }
     fn logits_for_vjp(&mut self, obs: &[f64], logits: &mut [f64]) {
-        let ok = !self.broken && self.circuit.eval_for_vjp(obs, &mut self.out).is_ok();
+        let ok =
+            !self.broken && self.circuit.eval_for_vjp(obs, &mut self.out).is_ok() && self.sample();
         self.read_logits(ok, logits);
     }
     fn vjp_last(&mut self, _obs: &[f64], d_logits: &[f64], grad: &mut [f64]) {
@@ -226,4 +307,36 @@ impl PolicyModel for CircuitPolicy {
     fn describe(&self) -> String {
         self.desc.clone()
     }
+    fn shot_rng(&self) -> Option<&ChaCha8Rng> {
+        self.shots.as_ref().map(|s| &s.rng)
+    }
+    fn set_shot_rng(&mut self, rng: ChaCha8Rng) {
+        if let Some(s) = &mut self.shots {
+            s.rng = rng;
+        }
+    }
+}
+
+/// Refuses an output that reads `norm()`: a chip estimates no state norm (the executor's shot
+/// estimates keep it analytic, which a shot-limited policy must not rely on).
+fn check_measurable(program: &Program, output: &str) -> Result<(), String> {
+    use crate::ir::program::{Expr, ObservableKind};
+    let Some(o) = program.outputs.iter().find(|o| o.name == output) else {
+        return Ok(()); // reported by the output lookup
+    };
+    let mut norm = false;
+    for e in &o.elements {
+        crate::ir::expr::visit_leaves(e, &mut |leaf| {
+            if let Expr::Observable(obs) = leaf {
+                norm |= obs.kind == ObservableKind::Norm;
+            }
+        });
+    }
+    if norm {
+        return Err(format!(
+            "output `{output}` reads norm(), which no measurement estimates: shots > 0 needs \
+             outputs of quadratures (x, p, x_phi) and photon numbers (n) only"
+        ));
+    }
+    Ok(())
 }

@@ -13,5 +13,6 @@ pub mod mlp;
 pub mod policy;
 pub mod ppo;
 pub mod seed;
+pub mod shot_bias;
 pub mod train;
 pub mod vec_env;

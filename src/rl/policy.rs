@@ -1,6 +1,8 @@
 //! The `PolicyModel` trait (classical MLPs and photonic circuits plug in through it) and the
 //! softmax / categorical helpers the trainer uses on its logits.
 
+use rand_chacha::ChaCha8Rng;
+
 /// A differentiable map from an observation to the policy's outputs: action logits
 /// (`Pr(a) = softmax(logits)`) or a Gaussian's mean; `num_actions` is their count.
 ///
@@ -59,6 +61,13 @@ pub trait PolicyModel: Send {
     }
     /// Short description for logs, e.g. `mlp:8`.
     fn describe(&self) -> String;
+    /// The generator of a shot-limited model's measurement outcomes (checkpointed so a
+    /// resumed run draws the same outcomes); `None` for models with exact outputs.
+    fn shot_rng(&self) -> Option<&ChaCha8Rng> {
+        None
+    }
+    /// Restores the generator [`PolicyModel::shot_rng`] returned (ignored without shots).
+    fn set_shot_rng(&mut self, _rng: ChaCha8Rng) {}
 }
 
 /// `logits / tau` around another policy.
@@ -119,6 +128,12 @@ impl PolicyModel for Tempered {
     }
     fn describe(&self) -> String {
         format!("{}/tau={}", self.inner.describe(), self.tau)
+    }
+    fn shot_rng(&self) -> Option<&ChaCha8Rng> {
+        self.inner.shot_rng()
+    }
+    fn set_shot_rng(&mut self, rng: ChaCha8Rng) {
+        self.inner.set_shot_rng(rng)
     }
 }
 

@@ -461,6 +461,9 @@ impl Agent {
         a.actor_opt = st.actor_opt;
         a.critic_opt = st.critic_opt;
         a.rng = chacha_restore(&st.rng).map_err(bad)?;
+        if let Some(r) = &st.shot_rng {
+            a.actor.set_shot_rng(chacha_restore(r).map_err(bad)?);
+        }
         a.envs.set_rng_words(0, &st.env_rng).map_err(bad)?;
         for (j, w) in st.other_env_rngs.iter().enumerate() {
             a.envs.set_rng_words(j + 1, w).map_err(bad)?;
@@ -505,6 +508,7 @@ impl Agent {
                 .as_ref()
                 .and_then(|p| named_params(p, self.actor.params()))
                 .unwrap_or_default(),
+            shot_rng: self.actor.shot_rng().map(chacha_state),
         }
     }
 
