@@ -131,6 +131,7 @@ impl HomodyneSampler {
     }
 
     /// One outcome from the prepared distribution.
+    #[inline]
     pub fn draw<R: Rng + ?Sized>(&self, rng: &mut R) -> f64 {
         let total = self.cdf[self.cdf.len() - 1];
         let r: f64 = rng.random::<f64>();
