@@ -1,7 +1,8 @@
 //! Criterion benchmarks of the executor: the paper's two ansatzes at cutoff 16 (forward with
 //! params bound, forward + gradient, batches of 8, bind_params), and how forward + gradient
 //! scales with the cutoff (reupload circuit) and with the number of modes (a layer of
-//! Dgate/Sgate/Kgate per mode and BSgates between neighbours, cutoff 8).
+//! Dgate/Sgate/Kgate per mode and BSgates between neighbours, cutoff 8), and one training
+//! step of the re-uploading policy with exact outputs and with 1000 shots per output.
 //!
 //! `cargo bench --bench circuit -- <filter>`; see docs/benchmarks_circuit.md.
 
@@ -141,12 +142,48 @@ fn scaling(c: &mut Criterion) {
     g.finish();
 }
 
+/// One PPO step's policy work on the re-uploading circuit at cutoff 16: the rollout's
+/// evaluation and, per update epoch (4), a forward pass and its gradient; exact outputs
+/// against 1000-shot estimates (docs/noise.md, Cost).
+fn policy_step(c: &mut Criterion) {
+    use cvc::rl::circuit_policy::{compile_source, CircuitPolicy, DEFAULT_CIRCUIT};
+    use cvc::rl::policy::PolicyModel;
+    use rand_chacha::rand_core::SeedableRng;
+    let prog = compile_source("cartpole_reupload.cv", DEFAULT_CIRCUIT).expect("compiles");
+    let obs = [0.03, -0.2];
+    for shots in [0usize, 1000] {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+        let ops = cvc::exec::Operators::parse("sf").expect("sf");
+        let mut p = CircuitPolicy::new(
+            &prog, "logits", "--logits", None, ops, 2, 2, shots, &mut rng,
+        )
+        .expect("policy");
+        let mut grad = vec![0.0; p.num_params()];
+        let (mut z, d) = ([0.0; 2], [0.5, -0.5]);
+        let name = if shots == 0 {
+            "policy step/exact".to_string()
+        } else {
+            format!("policy step/{shots} shots")
+        };
+        c.bench_function(&name, |b| {
+            b.iter(|| {
+                p.logits(black_box(&obs), &mut z);
+                for _ in 0..4 {
+                    p.logits_for_vjp(&obs, &mut z);
+                    p.vjp_last(&obs, &d, &mut grad);
+                }
+                black_box(&grad);
+            })
+        });
+    }
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default()
         .sample_size(20)
         .warm_up_time(Duration::from_millis(500))
         .measurement_time(Duration::from_secs(2));
-    targets = paper, scaling
+    targets = paper, scaling, policy_step
 }
 criterion_main!(benches);
