@@ -436,24 +436,37 @@ fn exact_joint_gates_on_any_modes_pure_mixed_and_gradients() {
     }
 }
 
-/// Under `Exact`: a parametrised CXgate (no derivatives through the joint kernel) and a
-/// two-mode GaussianTransform are refused with the way out; `sf` stays the default.
+/// Under `Exact`: a parametrised CXgate runs as the same exact operator as a constant one
+/// (its own matrix, rebuilt at binding); a two-mode GaussianTransform is refused with the
+/// way out; `sf` stays the default.
 #[test]
 fn exact_refuses_what_it_cannot_run_and_keeps_sf_reading_by_default() {
-    let mut b = ProgramBuilder::new("cx", 2, 6);
-    b.param("th", 1, ParamInit::Zeros);
-    b.op("CXgate", vec![Arg::Expr(param(0, 0))], &[0, 1]);
-    b.output("y", vec![mean(X(1))]);
-    let p = b.build();
-    let err = Circuit::compile(&p, &opts(Operators::Exact, 6))
-        .err()
-        .expect("refused");
-    assert!(
-        err.to_string().contains("must be a constant")
-            && err.to_string().contains("--operators sf"),
-        "{err}"
-    );
-    assert!(Circuit::compile(&p, &opts(Operators::Sf, 6)).is_ok());
+    for cz in [false, true] {
+        let name = if cz { "CZgate" } else { "CXgate" };
+        let mut b = ProgramBuilder::new("cx", 2, 6);
+        b.param("th", 1, ParamInit::Zeros);
+        b.op("Dgate", vec![num(0.5), num(0.4)], &[1]);
+        b.op("Sgate", vec![num(0.3), num(0.1)], &[0]);
+        b.op(name, vec![Arg::Expr(param(0, 0))], &[1, 0]);
+        b.output("y", vec![mean(X(1))]);
+        let p = b.build();
+        let mut by_param = Circuit::compile(&p, &opts(Operators::Exact, 6)).expect("compile");
+        by_param.bind_params(&[0.28]).expect("bind");
+        let mut o = [0.0];
+        by_param.eval(&[], &mut o).expect("eval");
+        let mut b = ProgramBuilder::new("cx", 2, 6);
+        b.op("Dgate", vec![num(0.5), num(0.4)], &[1]);
+        b.op("Sgate", vec![num(0.3), num(0.1)], &[0]);
+        b.op(name, vec![num(0.28)], &[1, 0]);
+        b.output("y", vec![mean(X(1))]);
+        let mut constant =
+            Circuit::compile(&b.build(), &opts(Operators::Exact, 6)).expect("compile");
+        constant.bind_params(&[]).expect("bind");
+        constant.eval(&[], &mut o).expect("eval");
+        let diff = max_diff(by_param.final_state(), constant.final_state());
+        assert!(diff < 1e-14, "{name}: parametrised vs constant {diff}");
+        assert!(Circuit::compile(&p, &opts(Operators::Sf, 6)).is_ok());
+    }
     let s = cvc::ir::program::Array {
         dtype: cvc::ir::program::ScalarType::Float,
         shape: vec![4, 4],
@@ -524,6 +537,136 @@ fn exact_pgate_and_vgate_gradients_match_finite_differences() {
             }
         }
     }
+}
+
+/// Reverse-mode derivatives through every exact operator that takes a real argument (CXgate
+/// and CZgate by `dU/ds = G U`, Pgate, Vgate), params and an input, with a constant 3x3
+/// Interferometer (the exact passive kernel) in between, on a pure and a mixed state: the
+/// Jacobians against central differences with step 1e-5, to 1e-7 (relative above 1).
+#[test]
+fn exact_gates_gradients_match_finite_differences() {
+    let c = 6;
+    let mut b = ProgramBuilder::new("g", 3, c);
+    b.input("x", 1);
+    b.param("th", 5, ParamInit::Zeros);
+    let p = |i: usize| Arg::Expr(param(0, i));
+    b.op("Dgate", vec![num(0.4), num(0.2)], &[0]);
+    b.op("Squeezed", vec![num(0.3), num(0.5)], &[2]);
+    b.op("Dgate", vec![num(0.25), num(-0.7)], &[1]);
+    b.op("CXgate", vec![p(0)], &[0, 2]);
+    b.op("CZgate", vec![p(1)], &[2, 1]);
+    // An input-dependent CZgate (input gradients; rebuilt per evaluation).
+    b.op(
+        "CZgate",
+        vec![Arg::Expr(cvc::exec::build::input(0, 0))],
+        &[1, 0],
+    );
+    b.op("Pgate", vec![p(2)], &[1]);
+    let w = interferometer_3x3();
+    b.op(
+        "Interferometer",
+        vec![Arg::Value(Value::Array(cvc::ir::program::Array {
+            dtype: cvc::ir::program::ScalarType::Complex,
+            shape: vec![3, 3],
+            data: w,
+        }))],
+        &[0, 1, 2],
+    );
+    b.op("Vgate", vec![p(3)], &[2]);
+    b.op("CXgate", vec![p(4)], &[2, 1]);
+    b.output(
+        "y",
+        vec![
+            mean(X(0)),
+            mean(P(1)),
+            mean(N(2)),
+            mean(X(2)),
+            mean(P(0)),
+            mean(Norm),
+        ],
+    );
+    let prog = b.build();
+    let params = [0.28, -0.35, 0.4, 0.2, 0.45];
+    let x0 = [0.3];
+    let mut pure_out: Vec<f64> = Vec::new();
+    for mixed in [false, true] {
+        let o = CompileOptions {
+            mixed,
+            ..opts(Operators::Exact, c)
+        };
+        let mut circ = Circuit::compile(&prog, &o).expect("compile");
+        circ.bind_params(&params).expect("bind");
+        let n_out = circ.output_len();
+        let mut out = vec![0.0; n_out];
+        let mut jac = vec![0.0; n_out * params.len()];
+        let mut jac_in = vec![0.0; n_out];
+        circ.jacobian(&x0, &mut out, &mut jac, Some(&mut jac_in))
+            .expect("jacobian");
+        if mixed {
+            for (a, b) in out.iter().zip(&pure_out) {
+                assert!((a - b).abs() < 1e-12, "mixed {a} vs pure {b}");
+            }
+        } else {
+            pure_out = out.clone();
+        }
+        let h = 1e-5;
+        let check = |fd: f64, an: f64, what: &str| {
+            assert!(
+                (fd - an).abs() < 1e-7 * (1.0 + fd.abs()),
+                "mixed {mixed} {what}: fd {fd} vs reverse {an}"
+            );
+        };
+        let mut f = |q: &[f64], x: f64| {
+            circ.bind_params(q).expect("bind");
+            let mut o = vec![0.0; n_out];
+            circ.eval(&[x], &mut o).expect("eval");
+            o
+        };
+        let mut moved = 0;
+        for j in 0..params.len() {
+            let (mut up, mut dn) = (params.to_vec(), params.to_vec());
+            up[j] += h;
+            dn[j] -= h;
+            let (fu, fl) = (f(&up, x0[0]), f(&dn, x0[0]));
+            for i in 0..n_out {
+                let fd = (fu[i] - fl[i]) / (2.0 * h);
+                moved += usize::from(fd.abs() > 1e-3);
+                check(
+                    fd,
+                    jac[i * params.len() + j],
+                    &format!("out {i} wrt th[{j}]"),
+                );
+            }
+        }
+        let (fu, fl) = (f(&params, x0[0] + h), f(&params, x0[0] - h));
+        for i in 0..n_out {
+            let fd = (fu[i] - fl[i]) / (2.0 * h);
+            moved += usize::from(fd.abs() > 1e-3);
+            check(fd, jac_in[i], &format!("out {i} wrt x"));
+        }
+        // The derivatives are not trivially zero (every param moves some output).
+        assert!(
+            moved >= params.len() + 1,
+            "only {moved} nonzero derivatives"
+        );
+    }
+}
+
+/// A fixed 3x3 unitary: `exp(i H)` of a Hermitian `H`.
+fn interferometer_3x3() -> Vec<C> {
+    let h = [
+        C::new(0.3, 0.0),
+        C::new(0.5, 0.2),
+        C::new(-0.1, 0.4),
+        C::new(0.5, -0.2),
+        C::new(-0.7, 0.0),
+        C::new(0.6, 0.1),
+        C::new(-0.1, -0.4),
+        C::new(0.6, -0.1),
+        C::new(0.2, 0.0),
+    ];
+    let ih: Vec<C> = h.iter().map(|z| C::new(0.0, 1.0) * z).collect();
+    expm(3, &ih)
 }
 
 /// `cvc run --operators`: `exact` changes a Vgate circuit's numbers to the exact operator's
@@ -604,9 +747,10 @@ fn run_flag_selects_the_operators() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// The train config's `operators` key reaches the policy's compile: under `exact` a circuit
-/// with a parametrised CXgate is refused with the reason before training, a bad value is a
-/// settings error naming the key, and the default `sf` stays out of `config.toml`.
+/// The train config's `operators` key reaches the run: under `exact` a circuit with a
+/// parametrised CXgate trains (derivatives through the exact gate) and its checkpoint records
+/// the setting, a bad value is a settings error naming the key, and the default `sf` stays
+/// out of `config.toml`.
 #[test]
 fn train_config_operators_reaches_the_policy() {
     use cvc::rl::config::Config;
@@ -627,13 +771,102 @@ fn train_config_operators_reaches_the_policy() {
         ..Config::default()
     };
     cfg.validate().expect("valid");
-    let e = train::train(&cfg, &dir.join("run"), &RunOptions::default(), &NoProgress)
-        .expect_err("a parametrised CXgate under exact");
-    assert!(e.to_string().contains("must be a constant"), "{e}");
+    train::train(&cfg, &dir.join("run"), &RunOptions::default(), &NoProgress)
+        .expect("a parametrised CXgate trains under exact");
+    let st = cvc::rl::checkpoint::load(&dir.join("run/agent_000/checkpoint.json")).expect("ckpt");
+    assert_eq!(st.config.operators, "exact");
     let bad = Config::from_toml_str("operators = \"exactly\"\n").expect("parses");
     let e = bad.validate().expect_err("bad operators");
     assert!(e.contains("operators") && e.contains("exactly"), "{e}");
     let toml = Config::default().to_toml().expect("toml");
     assert!(!toml.contains("operators"), "{toml}");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Distances of `a` (SF's reading) from `b` (the exact operator), both `d x d` row-major:
+/// the largest element difference, the Frobenius norm, the spectral norm (power iteration on
+/// `D^H D`), the largest column 2-norm (worst Fock input), the vacuum column's largest element
+/// and 2-norm, and the trace distance `sqrt(1 - |<a|b>|^2)` of the two output states of the
+/// vacuum (each normalised).
+fn distances(a: &[C], b: &[C], d: usize) -> [f64; 7] {
+    let diff: Vec<C> = a.iter().zip(b).map(|(x, y)| x - y).collect();
+    let max_el = diff.iter().map(|z| z.norm()).fold(0.0, f64::max);
+    let frob = diff.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt();
+    let col = |n: usize| {
+        (0..d)
+            .map(|m| diff[m * d + n].norm_sqr())
+            .sum::<f64>()
+            .sqrt()
+    };
+    let worst_col = (0..d).map(col).fold(0.0, f64::max);
+    let vac_el = (0..d).map(|m| diff[m * d].norm()).fold(0.0, f64::max);
+    let mut v = vec![C::new(1.0, 0.0); d];
+    let mut sigma = 0.0;
+    for _ in 0..500 {
+        let w: Vec<C> = (0..d)
+            .map(|m| (0..d).map(|n| diff[m * d + n] * v[n]).sum())
+            .collect();
+        let u: Vec<C> = (0..d)
+            .map(|n| (0..d).map(|m| diff[m * d + n].conj() * w[m]).sum())
+            .collect();
+        let norm = u.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt();
+        sigma = norm.sqrt();
+        v = u.iter().map(|z| z / norm).collect();
+    }
+    let (na, nb) = (
+        (0..d).map(|m| a[m * d].norm_sqr()).sum::<f64>(),
+        (0..d).map(|m| b[m * d].norm_sqr()).sum::<f64>(),
+    );
+    let overlap: C = (0..d).map(|m| a[m * d].conj() * b[m * d]).sum();
+    let trace = (1.0 - overlap.norm_sqr() / (na * nb)).max(0.0).sqrt();
+    [max_el, frob, sigma, worst_col, vac_el, col(0), trace]
+}
+
+/// How far SF's truncated readings are from the exact operators, by every measure of
+/// [`distances`], for CXgate(0.28) at cutoff 6 and the 3x3 interferometer
+/// [`interferometer_3x3`] at cutoff 6; printed with `--nocapture`
+/// (docs/strawberryfields.md quotes these), and bracketed here so the quoted numbers stay
+/// true.
+#[test]
+fn sf_readings_distance_from_the_exact_operators() {
+    let c: usize = 6;
+    let (a, b) = exact::cx_map(0.28);
+    let mut ex = vec![ZERO; c.pow(4)];
+    exact::gaussian_unitary(&a, &b, 2, c, false, &mut ex);
+    let sf = executor_matrix("CXgate", vec![num(0.28)], 2, c, Operators::Sf);
+    let cx = distances(&sf, &ex, c * c);
+    let w = interferometer_3x3();
+    let mut ex3 = vec![ZERO; c.pow(6)];
+    exact::gaussian_unitary(&w, &[ZERO; 9], 3, c, true, &mut ex3);
+    let array = cvc::ir::program::Array {
+        dtype: cvc::ir::program::ScalarType::Complex,
+        shape: vec![3, 3],
+        data: w,
+    };
+    let sf3 = executor_matrix(
+        "Interferometer",
+        vec![Arg::Value(Value::Array(array))],
+        3,
+        c,
+        Operators::Sf,
+    );
+    let bs = distances(&sf3, &ex3, c * c * c);
+    let names = [
+        "max element",
+        "Frobenius",
+        "spectral",
+        "worst Fock column",
+        "vacuum column, max element",
+        "vacuum column, 2-norm",
+        "vacuum, trace distance",
+    ];
+    for (i, n) in names.iter().enumerate() {
+        println!(
+            "{n:>28}: CXgate(0.28) {:.3e}   3x3 interferometer {:.3e}   (cutoff 6)",
+            cx[i], bs[i]
+        );
+    }
+    // The readings differ, more for CX (squeezers truncated in between) than for the mesh.
+    assert!(cx.iter().all(|&x| x > 1e-4), "{cx:?}");
+    assert!(bs[0] > 1e-8 && bs[0] < cx[0], "{bs:?}");
 }

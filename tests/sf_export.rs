@@ -355,3 +355,142 @@ fn the_rewritten_gates_are_the_same_gates() {
         "{codes:?}"
     );
 }
+
+/// A checkpoint trained at another cutoff than its file's and with `--operators exact`,
+/// without SF: the export's `target` line carries the trained cutoff (cvc reading the export
+/// back gives the trained circuit's numbers at the checkpoint's params), and the file and
+/// stderr warn that SF would run its decompositions of the exact gates. A `{"NAME": [..]}`
+/// params file keeps the source's cutoff and no warning.
+#[test]
+fn an_exact_checkpoint_at_another_cutoff_says_so() {
+    let dir = scratch("exact_ckpt");
+    let src = dir.join("cx_policy.cv");
+    std::fs::write(
+        &src,
+        "name cx_policy\nversion 1.0\ntarget fock (cutoff_dim=8)\n\ninput s[4]\n\
+         param th[3] ~ normal(0.0, 0.1)\n\n\
+         Dgate(0.3 * s[0] + 0.2 * s[2], 0) | 0\nDgate(0.3 * s[1] + 0.2 * s[3], pi/2) | 1\n\
+         CXgate(th[0]) | [0, 1]\nPgate(th[1]) | 1\nBSgate(th[2], 0) | [0, 1]\n\n\
+         output logits = [mean(P(0)), mean(P(1))]\n",
+    )
+    .unwrap();
+    let run_dir = dir.join("run");
+    let s = src.to_str().unwrap();
+    cvc(&[
+        "train",
+        s,
+        "--env",
+        "CartPole-v1",
+        "--agents",
+        "1",
+        "--episodes",
+        "2",
+        "--seed",
+        "3",
+        "--jobs",
+        "1",
+        "--cutoff",
+        "6",
+        "--operators",
+        "exact",
+        "--no-progress",
+        "--out",
+        run_dir.to_str().unwrap(),
+    ]);
+    let ckpt = run_dir.join("agent_000/checkpoint.json");
+    let out = dir.join("trained.xbb");
+    let input = "s=0.3,-0.2,0.15,-0.4";
+    let res = Command::new(env!("CARGO_BIN_EXE_cvc"))
+        .args(["export", s, "--to", "xbb", "--params"])
+        .arg(&ckpt)
+        .args(["--input", input, "-o"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(res.status.success());
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert!(
+        stderr.contains("warning:") && stderr.contains("--operators exact"),
+        "{stderr}"
+    );
+    let text = std::fs::read_to_string(&out).unwrap();
+    assert!(text.contains("target fock (cutoff_dim=6)"), "{text}");
+    assert!(
+        text.contains("# cutoff_dim=6, the cutoff the params were trained at (the source says 8)"),
+        "{text}"
+    );
+    let warning = text
+        .lines()
+        .find(|l| l.starts_with("# WARNING:"))
+        .unwrap_or_else(|| panic!("no warning in {text}"));
+    assert!(
+        warning.contains("CXgate") && warning.contains("Pgate") && !warning.contains("BSgate"),
+        "{warning}"
+    );
+    // The trained circuit's numbers: the source at the run's cutoff and operators and the
+    // checkpoint's params; the export read back (its own cutoff) with exact operators.
+    let prog = cvc::compile(&src, &cvc::Options::default()).unwrap();
+    let st = cvc::rl::checkpoint::load(&ckpt).unwrap();
+    assert_eq!(st.actor_params.len(), prog.param_count());
+    let pj = dir.join("params.json");
+    std::fs::write(
+        &pj,
+        serde_json::json!({ "th": st.actor_params }).to_string(),
+    )
+    .unwrap();
+    let run = |args: &[&str]| -> J { serde_json::from_str(&cvc(args)).unwrap() };
+    let want = run(&[
+        "run",
+        s,
+        "--cutoff",
+        "6",
+        "--operators",
+        "exact",
+        "--params",
+        pj.to_str().unwrap(),
+        "--input",
+        input,
+        "--format",
+        "json",
+    ]);
+    let back = run(&[
+        "run",
+        out.to_str().unwrap(),
+        "--operators",
+        "exact",
+        "--format",
+        "json",
+    ]);
+    let gap = worst_gap(&back, &want);
+    assert!(
+        gap <= TOL,
+        "the export read back is {gap:e} from the trained circuit"
+    );
+    // At the file's cutoff (8) the numbers differ: the cutoff line matters.
+    let at8 = run(&[
+        "run",
+        s,
+        "--operators",
+        "exact",
+        "--params",
+        pj.to_str().unwrap(),
+        "--input",
+        input,
+        "--format",
+        "json",
+    ]);
+    assert!(worst_gap(&at8, &want) > 1e-8);
+    // A plain params file: the source's cutoff, no warning.
+    let plain = cvc(&[
+        "export",
+        s,
+        "--to",
+        "xbb",
+        "--params",
+        pj.to_str().unwrap(),
+        "--input",
+        input,
+    ]);
+    assert!(plain.contains("target fock (cutoff_dim=8)"), "{plain}");
+    assert!(!plain.contains("WARNING"), "{plain}");
+}

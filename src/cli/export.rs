@@ -52,12 +52,15 @@ pub fn export_command(a: &ExportArgs) -> anyhow::Result<()> {
         operators: super::OperatorsArg::Sf,
         noise: Default::default(),
     });
+    let mut trained = Trained::default();
     let (params, origin) = match &a.params {
         Some(p) => {
             let text = std::fs::read_to_string(p)
                 .with_context(|| format!("cannot read `{}`", p.display()))?;
             let v = if text.contains("\"cvc-ppo-checkpoint\"") {
-                checkpoint_params(&program, p)?
+                let (v, t) = checkpoint_params(&program, p)?;
+                trained = t;
+                v
             } else {
                 params_from_json(&program, &text)
                     .with_context(|| format!("params from `{}`", p.display()))?
@@ -69,6 +72,28 @@ pub fn export_command(a: &ExportArgs) -> anyhow::Result<()> {
             format!("drawn from their `~ init` with seed {}", a.init_seed),
         ),
     };
+    let mut warnings = Vec::new();
+    if trained.exact {
+        // SF runs its own truncated decompositions of these, not the exact operators the
+        // params were trained with.
+        let mut names: Vec<&str> = program
+            .ops
+            .iter()
+            .filter(|op| cvc::exec::exact::differs_from_sf(op))
+            .map(|op| op.name.as_str())
+            .collect();
+        names.dedup();
+        if !names.is_empty() {
+            let w = format!(
+                "the params were trained with `--operators exact`; Strawberry Fields runs its \
+                 truncated decompositions of {} instead, so its numbers differ from the trained \
+                 circuit's (`cvc run --operators sf` gives SF's)",
+                names.join(", ")
+            );
+            eprintln!("warning: {w}");
+            warnings.push(w);
+        }
+    }
     let mut inputs = Vec::new();
     for s in &a.inputs {
         inputs.push(parse_assignment(s).map_err(|e| anyhow::anyhow!("--input {s}: {e}"))?);
@@ -77,6 +102,8 @@ pub fn export_command(a: &ExportArgs) -> anyhow::Result<()> {
         params,
         inputs,
         params_origin: origin,
+        cutoff: trained.cutoff,
+        warnings,
     };
     let text = match to_blackbird(&program, &opts) {
         Ok(t) => t,
@@ -100,11 +127,21 @@ pub fn export_command(a: &ExportArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The circuit's flat parameter vector stored in a training checkpoint (the actor's params).
+/// What a checkpoint's params were trained with that the exported file must say.
+#[derive(Default)]
+struct Trained {
+    /// The run's `--cutoff` (None: the file's).
+    cutoff: Option<usize>,
+    /// The run used `--operators exact`.
+    exact: bool,
+}
+
+/// The circuit's flat parameter vector stored in a training checkpoint (the actor's params),
+/// and the run's cutoff and operators.
 fn checkpoint_params(
     program: &cvc::ir::Program,
     path: &std::path::Path,
-) -> anyhow::Result<Vec<f64>> {
+) -> anyhow::Result<(Vec<f64>, Trained)> {
     let st = cvc::rl::checkpoint::load(path)
         .with_context(|| format!("cannot load the checkpoint `{}`", path.display()))?;
     anyhow::ensure!(
@@ -120,12 +157,9 @@ fn checkpoint_params(
         st.actor_params.len(),
         program.param_count()
     );
-    anyhow::ensure!(
-        st.config.cutoff == 0 || Some(st.config.cutoff) == program.cutoff,
-        "the run trained at cutoff {} (--cutoff), the file says {:?}: set `cutoff_dim={}` in the file to export what was trained",
-        st.config.cutoff,
-        program.cutoff,
-        st.config.cutoff
-    );
-    Ok(st.actor_params)
+    let trained = Trained {
+        cutoff: (st.config.cutoff != 0).then_some(st.config.cutoff),
+        exact: st.config.operators == "exact",
+    };
+    Ok((st.actor_params, trained))
 }

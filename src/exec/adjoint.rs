@@ -7,8 +7,8 @@ use crate::exec::instance::{GateInst, KShape, PrepKind, Tables};
 use crate::exec::kernel::{
     contract, dense_adjoint, dense_apply_prepared, dense_prepared_len, dense_real_apply,
     dense_real_apply_prepared, dense_weights, diag_apply, diag_weights, group_weights, joint_apply,
-    sector_adjoint, sector_apply_real, sector_real_prepared_len, sector_weights, Geometry,
-    SectorAxes,
+    joint_weights, sector_adjoint, sector_apply_real, sector_real_prepared_len, sector_weights,
+    Geometry, SectorAxes,
 };
 use crate::exec::ExecError;
 use crate::ir::tape::LeafGrads;
@@ -186,7 +186,7 @@ impl Circuit {
                     .map(|p| &self.closed.plans[p]);
                 let (s, two) = match k.shape {
                     KShape::Dense { s, .. } | KShape::Diag { s } => (s, None),
-                    // Constant, so never differentiated (no closed-form plan).
+                    // No closed-form plan: differentiated by its derivative matrix.
                     KShape::Joint { .. } => (1, None),
                     KShape::Sector { offs, diff } => {
                         let offs = &self.tables.offsets[offs];
@@ -376,8 +376,8 @@ fn kernel_weights(
             let t = if diff { &tables.diff } else { &tables.sum };
             sector_weights(t, &tables.offsets[offs], g, psi_in, w, ks)
         }
-        // A joint gate is constant (`exact::joint_matrix`): no derivative matrices.
-        KShape::Joint { .. } => {}
+        // Only a parametrised joint gate (its own matrix) gets here (`exact`).
+        KShape::Joint { map } => joint_weights(geom, &tables.joint[map].axes, g, psi_in, w, ks),
     }
 }
 
@@ -403,9 +403,8 @@ fn kernel_adjoint(
             sector_adjoint(t, &tables.offsets[offs], m, conj, g, out, ks)
         }
         KShape::Joint { map } => {
-            let j = &tables.joint[map];
-            let u = &tables.joint_mats[j.mat];
-            joint_apply(geom, &j.axes, u, conj, true, g, out, ks)
+            let (axes, u) = tables.joint_kernel(map, m);
+            joint_apply(geom, axes, u, conj, true, g, out, ks)
         }
     }
 }

@@ -131,7 +131,9 @@ impl Plan {
     /// Length of the weights buffer (a dense `c x c` block and the larger sector table's data).
     fn weights_len(&self) -> usize {
         let c = self.dims.cutoff;
-        c * c.max(1) + self.sum.data_len.max(self.diff.data_len)
+        let joint = self.gates.iter().filter(|g| g.def.form == Form::Joint);
+        let joint = joint.map(|g| g.len).max().unwrap_or(0);
+        (c * c.max(1) + self.sum.data_len.max(self.diff.data_len)).max(joint)
     }
 
     /// The cutoff, the modes, the `Gaussian` steps, whether the state is a density matrix,
@@ -227,7 +229,9 @@ impl Plan {
             Form::Diag => c,
             Form::SectorSum => sum_len,
             Form::SectorDiff | Form::Channel => diff_len,
-            Form::Joint => 0,
+            // The parametrised two-mode joint gates (exact CXgate, CZgate); a constant
+            // joint gate's matrix lives with its kernel (below).
+            Form::Joint => c * c * c * c,
         };
         for (oi, op) in program.ops.iter().enumerate() {
             let name = op.name.as_str();
@@ -372,6 +376,17 @@ impl Plan {
                     .map(|&i| tape.deps(i).input || tape.deps(i).param)
                     .collect();
                 let len = data_len(def.form);
+                if def.form == Form::Joint {
+                    // Matrix and derivative, c^4 each; checked before sizing anything.
+                    let bytes = (c as u128).pow(4) * 2 * 16;
+                    if bytes > self.max_bytes as u128 {
+                        return Err(ExecError::TooLarge {
+                            what: "an exact two-mode gate's matrix and derivative",
+                            bytes,
+                            limit: self.max_bytes as u128,
+                        });
+                    }
+                }
                 let u = self.mats_len;
                 let d = u + len;
                 self.mats_len = d + len * ids.len();
@@ -523,14 +538,12 @@ impl Plan {
                     false,
                 ),
                 Form::Joint => {
-                    let mat = self
-                        .joint_gates
-                        .iter()
-                        .position(|j| j.0 == gi)
-                        .expect("a joint gate has its matrix");
-                    let on = &self.joint_gates[mat].1;
+                    // A constant one's matrix is in `joint_gates`; else it is the gate's own.
+                    let mat = self.joint_gates.iter().position(|j| j.0 == gi);
+                    let own = [m0, m1];
+                    let on = mat.map_or(&own[..], |i| &self.joint_gates[i].1[..]);
                     self.joint.push(JointMap {
-                        axes: on.clone(),
+                        axes: on.to_vec(),
                         mat,
                     });
                     push(

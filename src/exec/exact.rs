@@ -10,8 +10,13 @@
 //! exact elements here. CXgate, CZgate and an Interferometer on three or more modes, whose
 //! SF readings truncate between non-diagonal factors on several modes, are one dense
 //! `c^k x c^k` matrix ([`crate::exec::kernel::joint`]) of the exact operator
-//! ([`crate::sim::gates::exact::gaussian_unitary`]), built once at compile time: their
-//! arguments must be constants (no derivatives through that kernel). GaussianTransform and
+//! ([`crate::sim::gates::exact::gaussian_unitary`]), built once at compile time when their
+//! arguments are constants. A CXgate or CZgate whose argument is an expression (a param, an
+//! input) is instead a gate with its own `c^2 x c^2` matrix, rebuilt at each binding (or
+//! evaluation) with its derivative `dU/ds = G U`
+//! ([`crate::sim::gates::exact::two_mode_d_matrix`]), which the reverse pass contracts with
+//! the joint kernel's weights ([`crate::exec::kernel::joint::joint_weights`]). The
+//! Interferometer's argument is always a constant matrix. GaussianTransform and
 //! Gaussian on two or more modes are refused under `Exact` rather than run inexactly.
 
 use crate::exec::decompose::{array_arg, value_f64};
@@ -71,7 +76,12 @@ pub(crate) fn check(op: &Op) -> Result<(), ExecError> {
 /// ([`joint_matrix`]).
 pub(crate) fn is_joint(op: &Op) -> bool {
     match op.name.as_str() {
-        "CXgate" | "CZgate" => true,
+        // A parametrised or input-dependent one is a gate with its own matrix and
+        // derivative instead (`EXACT_GATES`).
+        "CXgate" | "CZgate" => !matches!(
+            op.args.first().or_else(|| op.kwargs.first().map(|a| &a.1)),
+            Some(Arg::Expr(_))
+        ),
         "Interferometer" => op.modes.len() >= 3,
         _ => false,
     }
@@ -146,15 +156,8 @@ pub(crate) fn joint_matrix(op: &Op, c: usize, max_bytes: usize) -> Result<Vec<C>
     let s = match arg {
         None => 1.0,
         Some(Arg::Value(v)) => value_f64(name, v)?,
-        Some(Arg::Expr(_)) => {
-            return Err(ExecError::Unsupported {
-                op: name.to_string(),
-                why: "under `operators = exact` its argument must be a constant: the exact \
-                      two-mode matrix is built once, with no derivatives (use `--operators sf` \
-                      for a parametrised or input-dependent one)"
-                    .to_string(),
-            })
-        }
+        // `is_joint` sends an expression argument to the gate with its own matrix.
+        Some(Arg::Expr(_)) => return Err(bad("internal: not a constant argument".to_string())),
     };
     if !s.is_finite() {
         return Err(bad(format!("argument {s} is not finite")));
@@ -166,6 +169,18 @@ pub(crate) fn joint_matrix(op: &Op, c: usize, max_bytes: usize) -> Result<Vec<C>
     };
     ex::gaussian_unitary(&a, &b, 2, c, false, &mut out);
     Ok(out)
+}
+
+/// Whether `op` under [`Operators::Exact`] is another operator than Strawberry Fields runs
+/// for it (its truncated decomposition): the joint gates and the exact Pgate and Vgate. A
+/// circuit trained with exact operators computes something else in SF exactly when it has
+/// one of these.
+pub fn differs_from_sf(op: &Op) -> bool {
+    match op.name.as_str() {
+        "CXgate" | "CZgate" => true,
+        "Interferometer" => op.modes.len() >= 3,
+        name => exact_def(name).is_some(),
+    }
 }
 
 /// The exact catalogue entry replacing `name`'s SF reading, if any.
@@ -194,6 +209,26 @@ fn b_pgate_exact(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
             ex::pgate_d_matrix(a[0], x.c, u, &mut d[..u.len()], &mut big)
         }),
     }
+}
+
+thread_local! {
+    /// CXgate's and CZgate's matrix at cutoff `c + 1` for their derivatives (`(c + 1)^4`).
+    static TWO_MODE_SCRATCH: std::cell::RefCell<Vec<C>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+fn b_two_mode(cz: bool, a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
+    TWO_MODE_SCRATCH.with(|cell| {
+        let d = d.map(|d| &mut d[..u.len()]);
+        ex::two_mode_d_matrix(cz, a[0], x.c, u, d, &mut cell.borrow_mut())
+    })
+}
+
+fn b_cx_exact(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
+    b_two_mode(false, a, x, u, d)
+}
+
+fn b_cz_exact(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
+    b_two_mode(true, a, x, u, d)
 }
 
 fn b_vgate_exact(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
@@ -231,6 +266,30 @@ static EXACT_GATES: &[GateDef] = &[
         defaults: &[None],
         active: &[],
         build: b_vgate_exact,
+        real_phase: None,
+        preparation: false,
+        closed: &[],
+    },
+    // A parametrised CXgate or CZgate: its `c^2 x c^2` matrix and derivative built per
+    // binding (per evaluation when input-dependent) into the gate's own storage.
+    GateDef {
+        name: "CXgate",
+        form: Form::Joint,
+        params: &["s"],
+        defaults: &[Some(1.0)],
+        active: &[0],
+        build: b_cx_exact,
+        real_phase: None,
+        preparation: false,
+        closed: &[],
+    },
+    GateDef {
+        name: "CZgate",
+        form: Form::Joint,
+        params: &["s"],
+        defaults: &[Some(1.0)],
+        active: &[0],
+        build: b_cz_exact,
         real_phase: None,
         preparation: false,
         closed: &[],

@@ -398,9 +398,8 @@ pub(crate) fn apply_kernel(
             sector_apply(t, &tables.offsets[offs], m, conj, inp, out, ks)
         }
         KShape::Joint { map } => {
-            let j = &tables.joint[map];
-            let u = &tables.joint_mats[j.mat];
-            joint_apply(geom, &j.axes, u, conj, false, inp, out, ks)
+            let (axes, u) = tables.joint_kernel(map, m);
+            joint_apply(geom, axes, u, conj, false, inp, out, ks)
         }
     }
 }

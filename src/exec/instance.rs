@@ -74,11 +74,12 @@ pub(crate) enum KShape {
 }
 
 /// A joint gate's kernel: the axes it acts on (first the most significant digit) and its
-/// matrix, `Tables::joint_mats[mat]`.
+/// matrix, `Tables::joint_mats[mat]` (a constant one) or, for `None`, the gate's own in the
+/// workspace (a parametrised CXgate or CZgate, `exec::exact`).
 #[derive(Clone, Debug)]
 pub(crate) struct JointMap {
     pub axes: Vec<usize>,
-    pub mat: usize,
+    pub mat: Option<usize>,
 }
 
 /// One linear map of the forward pass: gate `gate`'s matrix (or its conjugate) on some axes.
@@ -102,6 +103,12 @@ pub(crate) struct Tables {
 }
 
 impl Tables {
+    /// Joint kernel `map`'s axes and matrix, `own` being its gate's matrix data.
+    pub fn joint_kernel<'a>(&'a self, map: usize, own: &'a [C]) -> (&'a [usize], &'a [C]) {
+        let j = &self.joint[map];
+        (&j.axes, j.mat.map_or(own, |i| &self.joint_mats[i][..]))
+    }
+
     pub fn ctx(&self, c: usize) -> Ctx<'_> {
         Ctx {
             c,

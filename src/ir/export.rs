@@ -33,6 +33,12 @@ pub struct ExportOptions {
     pub inputs: Vec<(String, Vec<f64>)>,
     /// A line saying where the params came from, written as a comment.
     pub params_origin: String,
+    /// The cutoff the written `target fock` line says, in place of the program's (the cutoff
+    /// a checkpoint's params were trained at).
+    pub cutoff: Option<usize>,
+    /// Warnings written as `# WARNING: ...` comments at the top (e.g. what the params assume
+    /// that SF does not do).
+    pub warnings: Vec<String>,
 }
 
 /// A gate argument after binding: a number, or Blackbird text over free parameters.
@@ -486,6 +492,18 @@ pub fn to_blackbird(prog: &Program, opts: &ExportOptions) -> Result<String, Expo
     if !opts.params_origin.is_empty() && prog.param_count() > 0 {
         let _ = writeln!(out, "# params: {}", opts.params_origin);
     }
+    for w in &opts.warnings {
+        let _ = writeln!(out, "# WARNING: {w}");
+    }
+    let cutoff = opts.cutoff.or(prog.cutoff);
+    if let (Some(c), Some(p)) = (opts.cutoff, prog.cutoff) {
+        if c != p {
+            let _ = writeln!(
+                out,
+                "# cutoff_dim={c}, the cutoff the params were trained at (the source says {p})"
+            );
+        }
+    }
     for (n, v) in &opts.inputs {
         let vals: Vec<String> = v.iter().map(|x| number(*x)).collect();
         let _ = writeln!(out, "# input {n} = [{}]", vals.join(", "));
@@ -508,13 +526,22 @@ pub fn to_blackbird(prog: &Program, opts: &ExportOptions) -> Result<String, Expo
     }
     let _ = writeln!(out, "name {name}");
     let _ = writeln!(out, "version 1.0");
-    match (&prog.target, prog.cutoff) {
+    match (&prog.target, cutoff) {
         (Some(t), _) => {
-            let o: Vec<String> = t
+            let mut o: Vec<String> = t
                 .options
                 .iter()
-                .map(|(k, v)| format!("{k}={}", value_text(v, &mut Vec::new())))
+                .map(|(k, v)| match (k.as_str(), opts.cutoff) {
+                    ("cutoff_dim", Some(c)) => format!("{k}={c}"),
+                    _ => format!("{k}={}", value_text(v, &mut Vec::new())),
+                })
                 .collect();
+            if let (Some(c), false) = (
+                opts.cutoff,
+                t.options.iter().any(|(k, _)| k == "cutoff_dim"),
+            ) {
+                o.push(format!("cutoff_dim={c}"));
+            }
             if o.is_empty() {
                 let _ = writeln!(out, "target {}", t.name);
             } else {

@@ -1,5 +1,5 @@
 //! A dense `c^k x c^k` matrix on `k` axes at once (the exact multi-mode operators: CXgate,
-//! CZgate, an Interferometer on three or more modes, GaussianTransform), and its adjoint.
+//! CZgate, an Interferometer on three or more modes), its adjoint and its derivative weights.
 //!
 //! The joint index of the `k` axes is their digits in base `c`, the first listed axis the
 //! most significant (as [`crate::sim::gates::exact::gaussian_unitary`] writes its matrices):
@@ -73,6 +73,41 @@ pub fn joint_apply(
     }
 }
 
+/// `W[r][s] = sum conj(gout[..r..]) psi[..s..]` over every assignment of the other axes
+/// (overwritten, `c^k x c^k`): `Re <gout, dA psi> = Re sum dA ∘ W` (see [`super`]);
+/// `scratch` of [`joint_scratch_len`].
+pub fn joint_weights(
+    g: &Geometry,
+    axes: &[usize],
+    gout: &[C],
+    psi: &[C],
+    w: &mut [C],
+    scratch: &mut [C],
+) {
+    let d = g.c.pow(axes.len() as u32);
+    let w = &mut w[..d * d];
+    w.fill(C::new(0.0, 0.0));
+    let (x, y) = scratch[..2 * d].split_at_mut(d);
+    for base in 0..g.len {
+        if axes
+            .iter()
+            .any(|&ax| !(base / g.stride(ax)).is_multiple_of(g.c))
+        {
+            continue;
+        }
+        for j in 0..d {
+            let off = base + offset(g, axes, j);
+            x[j] = gout[off].conj();
+            y[j] = psi[off];
+        }
+        for (r, xr) in x.iter().enumerate() {
+            for (wv, ys) in w[r * d..(r + 1) * d].iter_mut().zip(y.iter()) {
+                *wv += xr * ys;
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -125,5 +160,10 @@ mod tests {
         for (a, b) in cout.iter().zip(&out) {
             assert!((a - b.conj()).norm() < 1e-12);
         }
+        // Re <y, dA x> = Re sum dA ∘ W for any dA (here the matrix itself).
+        let mut w = vec![C::new(0.0, 0.0); d * d];
+        joint_weights(&g, &axes, &y, &inp, &mut w, &mut ks);
+        let by_w: f64 = m.iter().zip(&w).map(|(a, b)| (a * b).re).sum();
+        assert!((lhs.re - by_w).abs() < 1e-10, "{} vs {by_w}", lhs.re);
     }
 }

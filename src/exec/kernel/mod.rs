@@ -34,7 +34,7 @@ pub use dense::{
 };
 pub use diag::{diag_apply, diag_scale, diag_weights};
 pub use groups::{group_weights, Group, SectorAxes};
-pub use joint::{joint_apply, joint_scratch_len};
+pub use joint::{joint_apply, joint_scratch_len, joint_weights};
 pub use layout::{Geometry, SectorOffsets, SectorTable};
 pub use sector::{
     sector_adjoint, sector_apply, sector_apply_real, sector_apply_transposed, sector_real_prepare,

@@ -183,6 +183,76 @@ pub fn cz_map(s: f64) -> ([C; 4], [C; 4]) {
     ([one, h, h, one], [ZERO, h, h, ZERO])
 }
 
+/// CXgate(s) (`cz` false) or CZgate(s) (`cz` true) into `u` (`c^2 x c^2`, mode 0 the most
+/// significant digit) and, with `d`, `dU/ds` into it. Both are `U = exp(s G)` with
+/// `G = -(i/2) x_0 p_1` (CX) or `G = (i/2) x_0 x_1` (CZ), so `dU/ds = G U` in the
+/// untruncated space; `G` moves each photon number by one, so rows `< c` of `G U` need `U`'s
+/// rows up to `c`: its exact elements at cutoff `c + 1`, into `big` (`(c + 1)^4`). In the
+/// Fock basis `x = a + a^+` (`<m|x|m+1> = <m+1|x|m> = sqrt(m+1)`) and `p = -i (a - a^+)`
+/// (`<m|p|m+1> = -i sqrt(m+1)`, `<m+1|p|m> = i sqrt(m+1)`).
+pub fn two_mode_d_matrix(
+    cz: bool,
+    s: f64,
+    c: usize,
+    u: &mut [C],
+    d: Option<&mut [C]>,
+    big: &mut Vec<C>,
+) {
+    let (a, b) = if cz { cz_map(s) } else { cx_map(s) };
+    let Some(d) = d else {
+        gaussian_unitary(&a, &b, 2, c, false, u);
+        return;
+    };
+    let cb = c + 1;
+    let db = cb * cb;
+    big.clear();
+    big.resize(db * db, ZERO);
+    gaussian_unitary(&a, &b, 2, cb, false, big);
+    // <m|x|k> and <m|p|k> for |m - k| = 1 (zero otherwise).
+    let x = |m: usize, k: usize| if k == m + 1 { sq(k) } else { sq(m) };
+    let p = |m: usize, k: usize| {
+        if k == m + 1 {
+            C::new(0.0, -sq(k))
+        } else {
+            C::new(0.0, sq(m))
+        }
+    };
+    // The prefactor of G: -(i/2) (CX) or (i/2) (CZ).
+    let pre = C::new(0.0, if cz { 0.5 } else { -0.5 });
+    let dc = c * c;
+    for m0 in 0..c {
+        for m1 in 0..c {
+            let row = m0 * c + m1;
+            for (mm, uu) in u[row * dc..(row + 1) * dc].iter_mut().enumerate() {
+                *uu = big[(m0 * cb + m1) * db + (mm / c) * cb + mm % c];
+            }
+            let dr = &mut d[row * dc..(row + 1) * dc];
+            dr.fill(ZERO);
+            for k0 in [m0.wrapping_sub(1), m0 + 1] {
+                if k0 > c {
+                    continue; // m0 = 0 has no k0 = m0 - 1
+                }
+                for k1 in [m1.wrapping_sub(1), m1 + 1] {
+                    if k1 > c {
+                        continue;
+                    }
+                    let g = pre
+                        * x(m0, k0)
+                        * if cz {
+                            C::new(x(m1, k1), 0.0)
+                        } else {
+                            p(m1, k1)
+                        };
+                    let from = (k0 * cb + k1) * db;
+                    for (n, dv) in dr.iter_mut().enumerate() {
+                        *dv += g * big[from + (n / c) * cb + n % c];
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// Heisenberg map of Pgate(s) = `exp(i s x^2 / 4)`: `p -> p + s x`,
 /// `a -> (1 + i s/2) a + i s/2 a^+`.
 pub fn p_map(s: f64) -> (C, C) {
