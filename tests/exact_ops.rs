@@ -645,10 +645,7 @@ fn exact_gates_gradients_match_finite_differences() {
             check(fd, jac_in[i], &format!("out {i} wrt x"));
         }
         // The derivatives are not trivially zero (every param moves some output).
-        assert!(
-            moved >= params.len() + 1,
-            "only {moved} nonzero derivatives"
-        );
+        assert!(moved > params.len(), "only {moved} nonzero derivatives");
     }
 }
 
