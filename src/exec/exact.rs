@@ -269,8 +269,6 @@ static EXACT_GATES: &[GateDef] = &[
     GateDef {
         name: "CXgate",
         form: Form::Joint,
-        params: &["s"],
-        defaults: &[Some(1.0)],
         active: &[0],
         build: b_cx_exact,
         real_phase: None,
@@ -280,8 +278,6 @@ static EXACT_GATES: &[GateDef] = &[
     GateDef {
         name: "CZgate",
         form: Form::Joint,
-        params: &["s"],
-        defaults: &[Some(1.0)],
         active: &[0],
         build: b_cz_exact,
         real_phase: None,
