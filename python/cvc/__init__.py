@@ -149,6 +149,8 @@ class Circuit:
         self.noise: Dict[str, Any] = dict(noise or {})
         """The noise settings it was compiled with (``loss``, ``loss_per``,
         ``detector_efficiency``, ``thermal_n``; only those given, ``{}`` for none)."""
+        self.operators: str = "sf"
+        """The operators it was compiled with: ``"sf"`` or ``"exact"``."""
         self.warnings: List[Diagnostic] = list(warnings)
         """The file's warnings (lints), as :class:`Diagnostic` data."""
         self.path: Optional[Path] = path
@@ -187,6 +189,7 @@ class Circuit:
         loss_per: Optional[str] = None,
         detector_efficiency: Optional[float] = None,
         thermal_n: Optional[float] = None,
+        operators: Optional[str] = None,
     ) -> "Circuit":
         """Checks and compiles the file at ``path`` (and its includes).
 
@@ -194,6 +197,9 @@ class Circuit:
         the file's ``cutoff_dim`` (``cvc run --cutoff``). ``bind``: values of free
         ``{parameters}`` (``--bind``). ``mixed``: simulate a density matrix even without loss
         channels. ``max_bytes``: refuse circuits whose buffers exceed it (``--max-bytes``).
+        ``operators``: ``"sf"`` (the default: Strawberry Fields' decompositions of CXgate,
+        CZgate, Pgate, Vgate and interferometers) or ``"exact"`` (their exact operators;
+        ``--operators``, docs/language.md).
 
         The noise model (docs/noise.md; ``cvc run --loss --loss-per --detector-efficiency
         --thermal-n``): ``loss``, the fraction of a mode's energy lost per application
@@ -207,9 +213,15 @@ class Circuit:
         p = Path(path)
         noise = _noise_settings(loss, loss_per, detector_efficiency, thermal_n)
         native, js, rendered = _cvc.check(
-            path=p, dialect=dialect, cutoff=cutoff, max_bytes=max_bytes, mixed=mixed, **noise
+            path=p,
+            dialect=dialect,
+            cutoff=cutoff,
+            max_bytes=max_bytes,
+            mixed=mixed,
+            operators=operators,
+            **noise,
         )
-        return cls._finish(native, js, rendered, bind, p, None, noise)
+        return cls._finish(native, js, rendered, bind, p, None, noise, operators)
 
     @classmethod
     def from_source(
@@ -226,6 +238,7 @@ class Circuit:
         loss_per: Optional[str] = None,
         detector_efficiency: Optional[float] = None,
         thermal_n: Optional[float] = None,
+        operators: Optional[str] = None,
     ) -> "Circuit":
         """As :meth:`load`, for source text; ``name`` names it in diagnostics (includes
         resolve relative to its directory)."""
@@ -237,17 +250,19 @@ class Circuit:
             cutoff=cutoff,
             max_bytes=max_bytes,
             mixed=mixed,
+            operators=operators,
             **noise,
         )
-        return cls._finish(native, js, rendered, bind, None, text, noise)
+        return cls._finish(native, js, rendered, bind, None, text, noise, operators)
 
     @classmethod
-    def _finish(cls, native, js, rendered, bind, path, source, noise) -> "Circuit":
+    def _finish(cls, native, js, rendered, bind, path, source, noise, operators) -> "Circuit":
         diags = [Diagnostic._from_json(j, r) for j, r in zip(js, rendered)]
         if native is None:
             report = "".join(d.rendered for d in diags if d.is_error)
             raise CheckError(report, diags)
         c = cls(native, diags, path, source, noise)
+        c.operators = operators or "sf"
         if bind:
             c.bind(**bind)
         return c
@@ -631,7 +646,7 @@ def train(
     given flat, as the command line's ``--loss``, ``--loss-per``, ``--detector-efficiency``
     and ``--thermal-n``: ``loss=0.05, loss_per="gate"`` sets ``noise.loss`` and
     ``noise.loss_per`` (a :class:`Circuit` loaded with noise settings brings its own, under
-    those given here). ``label``: the run's name; by default, as ``cvc train``, ``cartpole`` on
+    those given here, and one loaded with ``operators="exact"`` trains with them). ``label``: the run's name; by default, as ``cvc train``, ``cartpole`` on
     CartPole and the environment id in lower case elsewhere (``pendulum-v1``), unless the
     ``config`` file names one. ``out``: the run directory (default ``runs/<label>``,
     ``runs/<label>-2``, ...). ``resume``: continue the run in that directory (only
@@ -672,6 +687,8 @@ def train(
             cfg["circuit"] = str(circuit.path)
         cutoff_from_circuit = circuit.cutoff
         noise = {**circuit.noise, **noise}
+        if circuit.operators != "sf" and "operators" not in settings and resume is None:
+            cfg["operators"] = circuit.operators
     elif circuit is not None:
         cfg["circuit"] = os.fspath(circuit)
     if env is not None:

@@ -79,6 +79,7 @@ def check(
     loss_per: Optional[str] = None,
     detector_efficiency: Optional[float] = None,
     thermal_n: Optional[float] = None,
+    operators: Optional[str] = None,
 ) -> Tuple[Optional[Compiled], List[str], List[str]]:
     """The compiled circuit (None on errors), diagnostics as JSON lines, and rendered; the
     noise settings insert the noise model's channels before compiling."""

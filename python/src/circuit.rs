@@ -584,7 +584,7 @@ fn noise_model(
 #[pyfunction]
 #[pyo3(signature = (*, path=None, source=None, name=None, dialect=None, cutoff=None,
     max_bytes=1 << 30, mixed=false, max_state_bytes=cvc::sema::lints::DEFAULT_MAX_STATE_BYTES,
-    loss=None, loss_per=None, detector_efficiency=None, thermal_n=None))]
+    loss=None, loss_per=None, detector_efficiency=None, thermal_n=None, operators=None))]
 #[allow(clippy::too_many_arguments, clippy::type_complexity)]
 pub fn check(
     py: Python<'_>,
@@ -600,8 +600,17 @@ pub fn check(
     loss_per: Option<&str>,
     detector_efficiency: Option<f64>,
     thermal_n: Option<f64>,
+    operators: Option<&str>,
 ) -> PyResult<(Option<Compiled>, Vec<String>, Vec<String>)> {
     let model = noise_model(loss, loss_per, detector_efficiency, thermal_n)?;
+    let operators = match operators {
+        None => cvc::exec::Operators::Sf,
+        Some(o) => cvc::exec::Operators::parse(o).ok_or_else(|| {
+            pyo3::exceptions::PyValueError::new_err(format!(
+                "operators: unknown `{o}` (expected \"sf\" or \"exact\")"
+            ))
+        })?,
+    };
     let dialect = match dialect {
         None => None,
         Some("cv") => Some(cvc::Dialect::Cv),
@@ -650,6 +659,7 @@ pub fn check(
         cutoff,
         max_bytes,
         mixed,
+        operators,
         ..CompileOptions::default()
     };
     let circuit = py
