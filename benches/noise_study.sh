@@ -55,8 +55,8 @@ python3 - "$OUT" "$LOSS_EPISODES" exact eta0.9 eta0.7 shots1000 shots100 shots10
 import json, os, statistics as st, sys
 out, early, cells = sys.argv[1], int(sys.argv[2]), sys.argv[3:]
 print("| cell | agents | episodes (mean steps per agent) | final MA20, mean ± std | min - max "
-      f"| MA20 at episode {early} | kept | MA20 195 reached (median episode) | CPU s per agent |")
-print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+      f"| MA20 at episode {early} | kept | MA20 195 reached (median episode) | CPU s per agent | CPU ms per step |")
+print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
 for name in cells:
     s = json.load(open(os.path.join(out, name, "summary.json")))
     a = s["agents_summary"]
@@ -74,5 +74,6 @@ for name in cells:
     print(f"| {name} | {len(a)} | {s['episodes']} ({steps / len(a):,.0f}) "
           f"| {st.mean(ma):.1f} ± {st.pstdev(ma):.1f} | {min(ma):.1f} - {max(ma):.1f} "
           f"| {st.mean(at_early):.1f} ± {st.pstdev(at_early):.1f} | {kept} of {len(a)} "
-          f"| {len(first)} of {len(a)} ({med}) | {cpu:.1f} |")
+          f"| {len(first)} of {len(a)} ({med}) | {cpu:.1f} "
+          f"| {cpu * len(a) / steps * 1e3:.2f} |")
 PY
