@@ -242,19 +242,8 @@ fn cx_and_cz_exact_match_the_spectral_exponential_and_sf_reading_is_off() {
 fn passive_three_mode_exact_matches_the_sector_exponential() {
     // W = exp(i H), H Hermitian; U = exp(i sum H_ij a_i^+ a_j) conserves the photon number,
     // so each sector N (every state of N photons, none cut) is exponentiated exactly.
-    let h = [
-        C::new(0.3, 0.0),
-        C::new(0.5, 0.2),
-        C::new(-0.1, 0.4),
-        C::new(0.5, -0.2),
-        C::new(-0.7, 0.0),
-        C::new(0.6, 0.1),
-        C::new(-0.1, -0.4),
-        C::new(0.6, -0.1),
-        C::new(0.2, 0.0),
-    ];
-    let ih: Vec<C> = h.iter().map(|z| C::new(0.0, 1.0) * z).collect();
-    let w = expm(3, &ih);
+    let h = hermitian_3x3();
+    let w = interferometer_3x3();
     let c: usize = 6;
     let mut got = vec![ZERO; c.pow(6)];
     exact::gaussian_unitary(&w, &[ZERO; 9], 3, c, true, &mut got);
@@ -637,9 +626,18 @@ fn exact_gates_gradients_match_finite_differences() {
     }
 }
 
-/// A fixed 3x3 unitary: `exp(i H)` of a Hermitian `H`.
+/// A fixed 3x3 unitary: `exp(i H)` of [`hermitian_3x3`].
 fn interferometer_3x3() -> Vec<C> {
-    let h = [
+    let ih: Vec<C> = hermitian_3x3()
+        .iter()
+        .map(|z| C::new(0.0, 1.0) * z)
+        .collect();
+    expm(3, &ih)
+}
+
+/// A fixed Hermitian 3x3 `H`, row-major.
+fn hermitian_3x3() -> [C; 9] {
+    [
         C::new(0.3, 0.0),
         C::new(0.5, 0.2),
         C::new(-0.1, 0.4),
@@ -649,9 +647,7 @@ fn interferometer_3x3() -> Vec<C> {
         C::new(-0.1, -0.4),
         C::new(0.6, -0.1),
         C::new(0.2, 0.0),
-    ];
-    let ih: Vec<C> = h.iter().map(|z| C::new(0.0, 1.0) * z).collect();
-    expm(3, &ih)
+    ]
 }
 
 /// `cvc run --operators`: `exact` changes a Vgate circuit's numbers to the exact operator's

@@ -10,33 +10,9 @@ use cvc::sweep::spec::Spec;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
-use sweep_common::{ok, without_cpu};
+use sweep_common::{ok, tiny_spec, without_cpu};
 
 const CVC: &str = env!("CARGO_BIN_EXE_cvc");
-
-/// A 2 x 2 grid (environment x actor learning rate) x 2 seeds of small MLP runs.
-fn tiny_spec(episodes: usize) -> String {
-    format!(
-        r#"
-name = "tiny"
-seeds = 2
-
-[base]
-policy = "mlp:4"
-episodes = {episodes}
-seed = 3
-checkpoint_every = 5
-
-[[axis]]
-key = "env"
-values = ["CartPole-v0", "CartPole-v1"]
-
-[[axis]]
-key = "actor_lr"
-values = [0.01, 0.02]
-"#
-    )
-}
 
 fn scratch(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("cvc-sweep-{name}-{}", std::process::id()));

@@ -13,7 +13,7 @@ mod sweep_common;
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-use sweep_common::{ok, without_cpu};
+use sweep_common::{ok, tiny_spec, without_cpu};
 
 const CVC: &str = env!("CARGO_BIN_EXE_cvc");
 
@@ -132,22 +132,7 @@ fn a_ray_sweep_with_a_killed_worker_equals_the_local_engine() {
     let d = std::env::temp_dir().join(format!("cvc-sweep-ray-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).expect("scratch");
-    let spec = r#"
-name = "tiny"
-seeds = 2
-[base]
-policy = "mlp:4"
-episodes = 150
-seed = 3
-checkpoint_every = 5
-[[axis]]
-key = "env"
-values = ["CartPole-v0", "CartPole-v1"]
-[[axis]]
-key = "actor_lr"
-values = [0.01, 0.02]
-"#;
-    std::fs::write(d.join("tiny.toml"), spec).expect("spec");
+    std::fs::write(d.join("tiny.toml"), tiny_spec(150)).expect("spec");
     let port = free_port();
     let temp = PathBuf::from(format!("/tmp/cvc-ray-{}", std::process::id()));
     let cluster = Cluster {

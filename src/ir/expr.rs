@@ -149,27 +149,32 @@ pub fn visit_leaves_in(e: &Expr, memo: &mut SharedMemo<()>, f: &mut dyn FnMut(&E
     }
 }
 
-/// Whether `e` with every let inlined has at most `limit` nodes (the walk stops past it, so
-/// its cost and depth are bounded by `limit`).
-pub fn inlined_size_at_most(e: &Expr, limit: usize) -> bool {
-    fn count(e: &Expr, n: &mut usize, limit: usize) {
-        if *n > limit {
-            return;
-        }
-        *n += 1;
-        match e {
-            Expr::Neg(a) => count(a, n, limit),
-            Expr::Binary(_, a, b) => {
-                count(a, n, limit);
-                count(b, n, limit);
-            }
-            Expr::Call(_, args) => args.iter().for_each(|a| count(a, n, limit)),
-            Expr::Let(s) => count(&s.expr, n, limit),
-            _ => {}
-        }
+/// Adds `e`'s node count to `n`, stopping once past `limit` (so the walk's cost and depth are
+/// bounded by `limit`). `inline_lets`: a shared let counts its whole expression (its inlined
+/// size), else one node.
+pub fn count_nodes(e: &Expr, n: &mut usize, limit: usize, inline_lets: bool) {
+    if *n > limit {
+        return;
     }
+    *n += 1;
+    match e {
+        Expr::Neg(a) => count_nodes(a, n, limit, inline_lets),
+        Expr::Binary(_, a, b) => {
+            count_nodes(a, n, limit, inline_lets);
+            count_nodes(b, n, limit, inline_lets);
+        }
+        Expr::Call(_, args) => args
+            .iter()
+            .for_each(|a| count_nodes(a, n, limit, inline_lets)),
+        Expr::Let(s) if inline_lets => count_nodes(&s.expr, n, limit, inline_lets),
+        _ => {}
+    }
+}
+
+/// Whether `e` with every let inlined has at most `limit` nodes.
+pub fn inlined_size_at_most(e: &Expr, limit: usize) -> bool {
     let mut n = 0;
-    count(e, &mut n, limit);
+    count_nodes(e, &mut n, limit, true);
     n <= limit
 }
 

@@ -1,5 +1,5 @@
 //! Helpers shared by the sweep tests (tests/sweep.rs, tests/sweep_ray.rs): a command's
-//! success, and a CSV without its measured column.
+//! success, a CSV without its measured column, and the small sweep file both run.
 
 use std::path::Path;
 use std::process::Output;
@@ -22,4 +22,28 @@ pub fn without_cpu(path: &Path) -> String {
         .lines()
         .map(|l| l.rsplit_once(',').map_or(l, |(a, _)| a).to_string() + "\n")
         .collect()
+}
+
+/// A 2 x 2 grid (environment x actor learning rate) x 2 seeds of small MLP runs.
+pub fn tiny_spec(episodes: usize) -> String {
+    format!(
+        r#"
+name = "tiny"
+seeds = 2
+
+[base]
+policy = "mlp:4"
+episodes = {episodes}
+seed = 3
+checkpoint_every = 5
+
+[[axis]]
+key = "env"
+values = ["CartPole-v0", "CartPole-v1"]
+
+[[axis]]
+key = "actor_lr"
+values = [0.01, 0.02]
+"#
+    )
 }

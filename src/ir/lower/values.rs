@@ -99,21 +99,8 @@ pub(super) fn share(name: &str, val: Val) -> Val {
 /// Node count of a value's own expressions (a shared let counts one), stopping early once
 /// past `limit`.
 pub(super) fn val_nodes(v: &Val, limit: usize) -> usize {
-    fn count(e: &Expr, n: &mut usize, limit: usize) {
-        if *n > limit {
-            return;
-        }
-        *n += 1;
-        match e {
-            Expr::Neg(a) => count(a, n, limit),
-            Expr::Binary(_, a, b) => {
-                count(a, n, limit);
-                count(b, n, limit);
-            }
-            Expr::Call(_, args) => args.iter().for_each(|a| count(a, n, limit)),
-            _ => {}
-        }
-    }
+    let count =
+        |e: &Expr, n: &mut usize, limit: usize| crate::ir::expr::count_nodes(e, n, limit, false);
     let mut n = 0;
     match v {
         Val::Sym(e) => count(e, &mut n, limit),
