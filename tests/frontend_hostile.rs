@@ -445,3 +445,156 @@ fn a_non_finite_output_at_run_time_is_an_error_naming_it() {
     let (code, err) = cvc(&["run", path, "--input", "s=2"]);
     assert_eq!(code, 0, "{err}");
 }
+
+#[test]
+fn gate_arguments_known_at_run_time_are_checked_against_their_domain_in_e0233s_words() {
+    let src = "name rt\nversion 1.0\ntarget fock (cutoff_dim=6)\ninput x\nparam t ~ const(0.5)\nSgate(0.3) | 0\nKgate(0.2) | 0\nLossChannel(x) | 0\nKgate(0.2) | 0\nLossChannel(t) | 0\noutput n = mean(N(0))\n";
+    let file = temp_file("runtime_domain.cv", src);
+    let path = file.to_str().expect("utf-8 path");
+    // An input outside [0, 1]: refused at its statement (line 8), in check's words.
+    for cmd in ["run", "grad"] {
+        let (code, err) = cvc(&[cmd, path, "--input", "x=2"]);
+        assert_eq!(code, 1, "{cmd}: {err}");
+        assert!(
+            err.contains("[E0233]")
+                && err.contains("LossChannel: `T` must be in [0, 1], got 2")
+                && err.contains("runtime_domain.cv:8:1"),
+            "{cmd}: {err}"
+        );
+    }
+    let (code, err) = cvc(&["run", path, "--input", "x=-0.1"]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("got -0.1"), "{err}");
+    // A param outside it (from a params file): refused at line 10.
+    let params = temp_file("runtime_domain.json", "{\"t\": [1.5]}");
+    let (code, err) = cvc(&[
+        "run",
+        path,
+        "--input",
+        "x=0.5",
+        "--params",
+        params.to_str().expect("utf-8 path"),
+    ]);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("got 1.5") && err.contains("runtime_domain.cv:10:1"),
+        "{err}"
+    );
+    // Inside the domain, the run-time values give what the same constants give.
+    let constant = temp_file(
+        "runtime_domain_const.cv",
+        &src.replace("input x\n", "")
+            .replace("LossChannel(x)", "LossChannel(0.25)"),
+    );
+    let (at_input, _) = run_json_with(path, &["--input", "x=0.25"]);
+    let (at_const, _) = run_json_with(constant.to_str().expect("utf-8 path"), &[]);
+    assert_eq!(at_input, at_const);
+    assert!(at_input > 0.0);
+}
+
+/// Output `n`'s value from `cvc run FILE ARGS --format json`.
+fn run_json_with(path: &str, args: &[&str]) -> (f64, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_cvc"))
+        .arg("run")
+        .arg(path)
+        .args(args)
+        .args(["--format", "json"])
+        .output()
+        .expect("run cvc");
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    let v: serde_json::Value = serde_json::from_str(&text).expect("json report");
+    (v["outputs"]["n"][0].as_f64().expect("output n"), text)
+}
+
+#[test]
+fn training_stops_with_the_episode_and_the_gate_when_the_policy_cannot_be_evaluated() {
+    let head = "name f\nversion 1.0\ntarget fock (cutoff_dim=6)\ninput s[2]\nparam th[2] ~ normal(0.0, 0.1)\nDgate(th[0]) | 0\nDgate(th[1]) | 1\n";
+    let out = |name: &str| {
+        let dir = std::env::temp_dir().join(format!("cvc-hostile-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        dir
+    };
+    let train = |file: &std::path::Path, dir: &std::path::Path| {
+        cvc(&[
+            "train",
+            file.to_str().expect("utf-8 path"),
+            "--agents",
+            "1",
+            "--episodes",
+            "3",
+            "--seed",
+            "1",
+            "--no-progress",
+            "--out",
+            dir.to_str().expect("utf-8 path"),
+        ])
+    };
+    // The pole's angular velocity (the second observation value) passes 0.05 within the
+    // first episode, taking the transmissivity past 1.
+    let by_input = temp_file(
+        "fault_input.cv",
+        &format!("{head}LossChannel(0.95 + s[1]) | 0\noutput logits = [mean(P(0)), mean(P(1))]\n"),
+    );
+    let dir = out("input");
+    let (code, err) = train(&by_input, &dir);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("agent 0, episode 1: the policy cannot be evaluated: LossChannel: `T` must be in [0, 1], got 1."),
+        "{err}"
+    );
+    // A param initialised outside the domain: refused before the first episode.
+    let by_param = temp_file(
+        "fault_param.cv",
+        &format!("{head}param t ~ const(1.5)\nLossChannel(t) | 0\noutput logits = [mean(P(0)), mean(P(1))]\n"),
+    );
+    let (code, err) = train(&by_param, &out("param"));
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains(
+            "could not bind the initial parameters: LossChannel: `T` must be in [0, 1], got 1.5"
+        ) && !err.contains("the actor sees"),
+        "{err}"
+    );
+}
+
+#[test]
+fn check_sizes_the_density_matrix_a_channel_between_gates_needs() {
+    // Three modes at cutoff 12: a pure state of 12^3 * 16 = 27,648 bytes, a density matrix of
+    // 12^6 * 16 = 47,775,744 bytes. A loss before a Kgate needs the density matrix; the same
+    // loss at the end of its mode does not (it acts on the moments).
+    let dm = 12u64.pow(6) * 16;
+    let gates = "Sgate(0.3) | 0\nSgate(0.3) | 1\nBSgate() | [0, 1]\nSgate(0.3) | 2\n";
+    let head = "name dm3\nversion 1.0\ntarget fock (cutoff_dim=12)\n";
+    let mixed = temp_file(
+        "dm_mixed.cv",
+        &format!("{head}LossChannel(0.9) | 0\nKgate(0.1) | 0\n{gates}output n = mean(N(0))\n"),
+    );
+    let trailing = temp_file(
+        "dm_trailing.cv",
+        &format!("{head}Kgate(0.1) | 0\n{gates}LossChannel(0.9) | 0\noutput n = mean(N(0))\n"),
+    );
+    let (mixed, trailing) = (
+        mixed.to_str().expect("utf-8 path"),
+        trailing.to_str().expect("utf-8 path"),
+    );
+    let check =
+        |path: &str, limit: u64| cvc(&["check", path, "--max-state-bytes", &limit.to_string()]);
+    let run = |path: &str, limit: u64| cvc(&["run", path, "--max-bytes", &limit.to_string()]);
+    let (code, err) = check(mixed, dm - 1);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("E0270")
+            && err.contains("the density matrix would need")
+            && err.contains("makes the state a density matrix")
+            && err.contains("dm_mixed.cv:3:1"),
+        "{err}"
+    );
+    assert_eq!(check(mixed, dm).0, 0, "{}", check(mixed, dm).1);
+    // run refuses the same limit (its state is the density matrix the check sized).
+    let (code, err) = run(mixed, dm - 1);
+    assert_eq!(code, 1, "{err}");
+    // The trailing loss needs no density matrix: check and run accept a limit far below it.
+    let small = 1 << 20;
+    assert_eq!(check(trailing, small).0, 0, "{}", check(trailing, small).1);
+    assert_eq!(run(trailing, small).0, 0, "{}", run(trailing, small).1);
+}

@@ -193,6 +193,13 @@ pub fn options(dialect: Option<DialectArg>, max_state_bytes: u64) -> cvc::Option
 
 /// The file's IR; on errors in the file, renders them (as `cvc check` does) and exits 1.
 pub fn compile_or_exit(a: &CircuitArgs) -> cvc::ir::program::Program {
+    compile_with_sources_or_exit(a).0
+}
+
+/// [`compile_or_exit`], keeping the sources for diagnostics found later at run time.
+pub fn compile_with_sources_or_exit(
+    a: &CircuitArgs,
+) -> (cvc::ir::program::Program, cvc::source::SourceMap) {
     let color = render::use_color(std::io::stderr().is_terminal());
     let c = cvc::check(&a.file, &options(a.dialect, a.max_bytes as u64));
     let errors: Vec<_> = c
@@ -206,7 +213,7 @@ pub fn compile_or_exit(a: &CircuitArgs) -> cvc::ir::program::Program {
         render::render_all(&errors, &c.sources, color, render::MAX_RENDERED)
     );
     match c.program {
-        Some(p) => a.noise.apply_or_exit(p),
+        Some(p) => (a.noise.apply_or_exit(p), c.sources),
         None => std::process::exit(1),
     }
 }

@@ -1,8 +1,10 @@
 //! `cvc run` / `cvc grad`: the flags, `NAME=VALUES` assignments, and the run report printed as
 //! JSON or as human-readable tables.
 
-use super::{compile_or_exit, CircuitArgs, Format};
+use super::{compile_with_sources_or_exit, CircuitArgs, Format};
+use cvc::diag::{render, Diagnostic};
 use cvc::exec::run::{run_program, RunError, RunOptions, RunReport};
+use cvc::exec::ExecError;
 use serde_json::{json, Map, Value as J};
 use std::path::PathBuf;
 
@@ -34,7 +36,7 @@ pub struct RunArgs {
 
 /// `cvc run` / `cvc grad`: exit 0 on success, 1 on errors in the file or the flags.
 pub fn run_command(a: RunArgs, grad: bool) -> anyhow::Result<()> {
-    let program = compile_or_exit(&a.circuit);
+    let (program, sources) = compile_with_sources_or_exit(&a.circuit);
     let fail = |e: &dyn std::fmt::Display| -> ! {
         eprintln!("error: {e}");
         std::process::exit(1);
@@ -73,7 +75,20 @@ pub fn run_command(a: RunArgs, grad: bool) -> anyhow::Result<()> {
             Err(e) => fail(&format!("cannot read `{}`: {e}", p.display())),
         }
     }
-    let report = run_program(&program, &opts).unwrap_or_else(|e| fail(&e));
+    let report = match run_program(&program, &opts) {
+        Ok(r) => r,
+        // A gate argument that depends on an input or param and took a value outside its
+        // domain: drawn at its statement, as `check` draws the same fault of a constant.
+        Err(RunError::Exec(ExecError::OutOfDomain { op, why, span })) => {
+            let d = Diagnostic::error("E0233", format!("{op}: {why}"))
+                .with_primary(span, "outside the parameter's domain at run time")
+                .with_note("the argument depends on an input or param, so its value is checked when it is known");
+            let color = render::use_color(std::io::IsTerminal::is_terminal(&std::io::stderr()));
+            eprint!("{}", render::render(&d, &sources, color));
+            std::process::exit(1);
+        }
+        Err(e) => fail(&e),
+    };
     match a.circuit.format {
         Format::Json => println!("{}", serde_json::to_string_pretty(&report_json(&report))?),
         Format::Human => print!("{}", report_text(&report)),

@@ -14,7 +14,9 @@ use crate::exec::exact::{self, Operators};
 use crate::exec::fuse::plan_fusion;
 use crate::exec::gates::{self, ClosedForm, Form};
 use crate::exec::init_state::{basis, constant_preparation, product_state, ModeInit};
-use crate::exec::instance::{real_core, GateInst, JointMap, KShape, KernelInst, PrepKind, Tables};
+use crate::exec::instance::{
+    live_domains, real_core, GateInst, JointMap, KShape, KernelInst, PrepKind, Tables,
+};
 use crate::exec::kernel::{
     dense_prepared_len, dense_scratch_len, joint_scratch_len, sector_real_prepared_len, Geometry,
     SectorOffsets, SectorTable,
@@ -297,6 +299,8 @@ impl Plan {
                     build_derivs: false,
                     closed: None,
                     live: Vec::new(),
+                    domains: Vec::new(),
+                    span: op.span,
                 });
                 for &m in &op.modes {
                     touched[m] = true;
@@ -413,7 +417,9 @@ impl Plan {
                     by_matrix: live.clone(),
                     build_derivs: need_grad,
                     closed: None,
+                    domains: live_domains(def, &live),
                     live,
+                    span: op.span,
                 });
             }
             for &m in &op.modes {

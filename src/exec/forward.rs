@@ -4,7 +4,7 @@
 
 use crate::exec::circuit::{check_len, Circuit, ModeStats};
 use crate::exec::fuse::{compose_fused, phase_product};
-use crate::exec::instance::{build_gate, KShape, PrepKind, Tables};
+use crate::exec::instance::{build_gate, check_domains, KShape, PrepKind, Tables};
 use crate::exec::kernel::{
     dense_apply, dense_apply_prepared, dense_prepare, dense_prepared_len, dense_real_apply,
     dense_real_apply_prepared, dense_real_prepare, diag_apply, joint_apply, sector_apply,
@@ -23,6 +23,9 @@ impl Circuit {
     pub fn bind_params(&mut self, params: &[f64]) -> Result<(), ExecError> {
         check_len("parameters", self.signature.n_params, params.len())?;
         self.status.vjp_ready = false;
+        // Unbound until this binding completes: a refused value leaves no half-built state
+        // to evaluate.
+        self.status.bound = false;
         self.work.params.copy_from_slice(params);
         let leaves = Leaves {
             inputs: &[],
@@ -33,6 +36,9 @@ impl Circuit {
         };
         self.tape
             .forward_subset(&leaves, &mut self.work.values, &self.schedules.bind);
+        for g in self.gates.iter().filter(|g| !g.input_dep) {
+            check_domains(g, &self.work.values, self.dims.cutoff)?;
+        }
         let ctx = self.tables.ctx(self.dims.cutoff);
         for g in self
             .gates
@@ -133,6 +139,9 @@ impl Circuit {
         };
         self.tape
             .forward_subset(&leaves, &mut self.work.values, &self.schedules.input);
+        for &gi in &self.inputs.builds {
+            check_domains(&self.gates[gi], &self.work.values, self.dims.cutoff)?;
+        }
         let ctx = self.tables.ctx(self.dims.cutoff);
         for &gi in &self.inputs.builds {
             let g = &self.gates[gi];

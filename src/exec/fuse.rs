@@ -84,7 +84,10 @@ pub(crate) fn plan_fusion(
             by_matrix: live.clone(),
             build_derivs: need_grad,
             closed: None,
+            // The base's args come first in `args`; the diagonals (Rgate, Kgate) have none.
+            domains: base.domains.clone(),
             live,
+            span: base.span,
         };
         replaced[b] = Some(gates.len());
         gates.push(fused);

@@ -4,8 +4,11 @@
 
 use crate::exec::gates::{Ctx, GateDef};
 use crate::exec::kernel::{SectorOffsets, SectorTable};
+use crate::exec::ExecError;
 use crate::ir::tape::{Node, NodeId, Tape};
+use crate::sema::gates::{Domain, ParamSpec};
 use crate::sim::gates as simg;
+use crate::source::Span;
 use num_complex::Complex64 as C;
 
 /// One gate instance: its catalogue entry, modes, argument nodes and matrix storage.
@@ -38,6 +41,13 @@ pub(crate) struct GateInst {
     pub build_derivs: bool,
     /// The closed-form derivatives of the other live args: an index into `ClosedForms::plans` (`circuit.rs`).
     pub closed: Option<usize>,
+    /// The live args whose parameter has a domain beyond its kind (the gate table's
+    /// `ParamSpec::domain`, e.g. LossChannel's `T` in [0, 1]): index in `args` and parameter.
+    /// Constant args were checked at compile time; these are checked whenever their values
+    /// are made ([`check_domains`]).
+    pub domains: Vec<(usize, &'static ParamSpec)>,
+    /// The statement the gate comes from (for run-time errors).
+    pub span: Span,
 }
 
 /// `U = diag(prod left) A diag(prod right)`: bound diagonal gates (Rgate, Kgate) merged into
@@ -139,6 +149,40 @@ pub(crate) enum PrepKind {
 /// other phases off), so its matrix data is real.
 pub(crate) fn real_core(tape: &Tape, g: &GateInst) -> bool {
     g.def.real_phase.is_some() && g.args.get(1).map(|&a| tape.node(a)) == Some(Node::Const(0))
+}
+
+/// The live args of `def` (in the gate table's parameter order, `live[i]`: arg `i` depends on
+/// a param or input) whose parameter has a domain to check at run time.
+pub(crate) fn live_domains(def: &GateDef, live: &[bool]) -> Vec<(usize, &'static ParamSpec)> {
+    // Executor-internal gates (Passive2, the exact joint operators) have no row.
+    let Some(spec) = crate::sema::gates::lookup(def.name) else {
+        return Vec::new();
+    };
+    spec.params
+        .iter()
+        .zip(live)
+        .enumerate()
+        .filter(|(_, (p, &l))| l && p.domain != Domain::Any)
+        .map(|(i, (p, _))| (i, p))
+        .collect()
+}
+
+/// Refuses gate `g` when a live argument's current value lies outside its parameter's domain,
+/// in the words of the compile-time check (E0233): a param or input that takes a value a
+/// constant could not (`LossChannel(x)` with `x = 2`) is an error, never a state with a norm
+/// above one. NaN is outside every interval.
+pub(crate) fn check_domains(g: &GateInst, values: &[f64], cutoff: usize) -> Result<(), ExecError> {
+    for &(i, p) in &g.domains {
+        let x = values[g.args[i] as usize];
+        if let Some(why) = p.domain.check_real(p.name, x, Some(cutoff)) {
+            return Err(ExecError::OutOfDomain {
+                op: g.def.name.to_string(),
+                why,
+                span: g.span,
+            });
+        }
+    }
+    Ok(())
 }
 
 /// Builds gate `g`'s matrix (and derivatives) from the current node values.

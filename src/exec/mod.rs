@@ -74,6 +74,15 @@ pub enum ExecError {
     Unsupported { op: String, why: String },
     #[error("{op}: {why}")]
     BadArgument { op: String, why: String },
+    /// A gate argument known only at run time (it depends on an input or param) took a value
+    /// outside its parameter's domain; the words are the compile-time check's (E0233), `span`
+    /// is the operation's statement.
+    #[error("{op}: {why}")]
+    OutOfDomain {
+        op: String,
+        why: String,
+        span: crate::source::Span,
+    },
     #[error(transparent)]
     Tape(#[from] TapeError),
     #[error("no cutoff: the program has no `target fock (cutoff_dim=N)` and none was given")]

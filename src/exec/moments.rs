@@ -35,7 +35,8 @@
 //! Gaussian of variance `(1 - T)(2 n_th + 1)`; a photon count after pure loss is the pure
 //! state's count thinned binomially with probability `T`.
 
-use crate::ir::program::{Arg, Expr, ObservableKind, Op, Program, Stat, Value};
+use crate::ir::program::{ObservableKind, Program};
+use crate::ir::trailing::{trailing_channels, TrailingChannels};
 
 /// The composed map of one mode's trailing channels (identity when it has none).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -117,76 +118,16 @@ impl MomentMaps {
     }
 }
 
-/// `(T, n_th)` of a channel op whose arguments are constants, `None` for anything else.
-fn constant_channel(op: &Op) -> Option<(f64, f64)> {
-    if !op.kwargs.is_empty() || op.modes.len() != 1 {
-        return None;
-    }
-    let num = |a: &Arg| match a {
-        Arg::Value(Value::Float(x)) => Some(*x),
-        Arg::Value(Value::Int(i)) => Some(*i as f64),
-        Arg::Expr(Expr::Const(x)) => Some(*x),
-        _ => None,
-    };
-    let (t, n_th) = match (op.name.as_str(), op.args.as_slice()) {
-        ("LossChannel", [t]) => (num(t)?, 0.0),
-        ("ThermalLossChannel", [t, n]) => (num(t)?, num(n)?),
-        _ => return None,
-    };
-    ((0.0..=1.0).contains(&t) && n_th >= 0.0 && n_th.is_finite()).then_some((t, n_th))
-}
-
-/// Modes whose outputs include the variance of the photon number (which has no map after a
-/// thermal bath).
-fn var_n_modes(program: &Program) -> Vec<bool> {
-    let mut out = vec![false; program.modes];
-    for o in &program.outputs {
-        for e in &o.elements {
-            crate::ir::expr::visit_leaves(e, &mut |leaf| {
-                if let Expr::Observable(obs) = leaf {
-                    if let (Stat::Var, ObservableKind::N(m)) = (obs.stat, obs.kind) {
-                        if let Some(v) = out.get_mut(m) {
-                            *v = true;
-                        }
-                    }
-                }
-            });
-        }
-    }
-    out
-}
-
-/// Splits off the trailing channels of `program`: every constant `LossChannel` /
-/// `ThermalLossChannel` after which only such channels act on its mode (a thermal one only
-/// where the mode's outputs do not include `var(N)`). Returns the program without them and
-/// their maps, or `None` when there is none to split off.
+/// Splits off the trailing channels of `program` ([`crate::ir::trailing::trailing_channels`]).
+/// Returns the program without them and their maps, or `None` when there is none to split
+/// off.
 pub fn peel(program: &Program) -> Option<(Program, MomentMaps)> {
-    let modes = program.modes.max(1);
-    let var_n = var_n_modes(program);
-    let mut open = vec![true; modes];
-    let mut peeled = vec![false; program.ops.len()];
-    // Per mode, the peeled channels latest first.
-    let mut chans: Vec<Vec<(f64, f64)>> = vec![Vec::new(); modes];
-    for (i, op) in program.ops.iter().enumerate().rev() {
-        if let (Some((t, n_th)), Some(&m)) = (constant_channel(op), op.modes.first()) {
-            let allowed = n_th == 0.0 || !var_n.get(m).copied().unwrap_or(false);
-            if m < modes && open[m] && allowed {
-                peeled[i] = true;
-                chans[m].push((t, n_th));
-                continue;
-            }
-        }
-        for &m in &op.modes {
-            if m < modes {
-                open[m] = false;
-            }
-        }
-    }
+    let TrailingChannels { peeled, per_mode } = trailing_channels(program);
     if !peeled.iter().any(|&p| p) {
         return None;
     }
-    let mut maps = MomentMaps::identity(modes);
-    for (m, list) in chans.iter().enumerate() {
+    let mut maps = MomentMaps::identity(program.modes.max(1));
+    for (m, list) in per_mode.iter().enumerate() {
         for &(t, n_th) in list.iter().rev() {
             maps.modes[m] = maps.modes[m].then(t, n_th);
         }

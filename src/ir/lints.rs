@@ -164,29 +164,50 @@ fn human_bytes(b: f64) -> String {
 /// The flags that set the memory limit, for the help of E0270.
 const LIMIT_FLAGS: &str = "`--max-state-bytes` (check, lower) or `--max-bytes` (run, grad)";
 
-/// Refuses a state that would not fit (cutoff^modes complex amplitudes of 16 bytes each), and
-/// gate workspaces that would not (they grow as cutoff^3, see [`gate_workspace_bytes`]).
+/// Refuses a state that would not fit (cutoff^modes complex amplitudes of 16 bytes each for a
+/// pure state, cutoff^(2 modes) for the density matrix a channel or mixed preparation needs,
+/// see [`crate::ir::trailing`]), and gate workspaces that would not (they grow as cutoff^3,
+/// see [`gate_workspace_bytes`]).
 pub fn memory_guard(prog: &Program, limit: u64, span: Span) -> Option<Diagnostic> {
     let cutoff = prog.cutoff? as f64;
-    let bytes = cutoff.powi(prog.modes.min(i32::MAX as usize) as i32) * 16.0;
+    let trailing = crate::ir::trailing::trailing_channels(prog);
+    let mixed_by = crate::ir::trailing::density_matrix_op(prog, &trailing.peeled);
+    let axes = if mixed_by.is_some() {
+        prog.modes.saturating_mul(2)
+    } else {
+        prog.modes
+    };
+    let bytes = cutoff.powi(axes.min(i32::MAX as usize) as i32) * 16.0;
     if bytes > limit as f64 {
-        Some(
-            Diagnostic::error(
-                "E0270",
-                format!(
-                    "the state would need {} ({} modes at cutoff {}), over the limit of {}",
-                    human_bytes(bytes),
-                    prog.modes,
-                    prog.cutoff.unwrap_or(0),
-                    human_bytes(limit as f64)
-                ),
-            )
-            .with_primary(span, "cutoff set here")
-            .with_help(format!(
-                "lower `cutoff_dim`, use fewer modes, or raise the limit with {LIMIT_FLAGS}"
-            ))
-            .with_note("a pure state holds cutoff^modes complex amplitudes of 16 bytes"),
+        let what = if mixed_by.is_some() {
+            "density matrix"
+        } else {
+            "state"
+        };
+        let d = Diagnostic::error(
+            "E0270",
+            format!(
+                "the {what} would need {} ({} modes at cutoff {}), over the limit of {}",
+                human_bytes(bytes),
+                prog.modes,
+                prog.cutoff.unwrap_or(0),
+                human_bytes(limit as f64)
+            ),
         )
+        .with_primary(span, "cutoff set here")
+        .with_help(format!(
+            "lower `cutoff_dim`, use fewer modes, or raise the limit with {LIMIT_FLAGS}"
+        ));
+        Some(match mixed_by {
+            Some(op) => d
+                .with_secondary(op.span, "makes the state a density matrix")
+                .with_note(
+                    "a density matrix holds cutoff^(2 x modes) complex amplitudes of 16 bytes; a \
+                     loss channel with constant arguments after which nothing else acts on its \
+                     mode needs none",
+                ),
+            None => d.with_note("a pure state holds cutoff^modes complex amplitudes of 16 bytes"),
+        })
     } else {
         let work = gate_workspace_bytes(prog.cutoff.unwrap_or(1));
         (work > u128::from(limit)).then(|| {

@@ -2,7 +2,9 @@
 //! MLP) and the action distribution over its outputs, after checking the circuit/environment
 //! contract (inputs = observation values the actor sees, outputs = actions or action dims).
 
-use super::circuit_policy::{compile_source, CircuitPolicy, DEFAULT_CIRCUIT, DEFAULT_CIRCUIT_NAME};
+use super::circuit_policy::{
+    compile_source, CircuitPolicy, PolicyError, DEFAULT_CIRCUIT, DEFAULT_CIRCUIT_NAME,
+};
 use super::config::Config;
 use super::dist::{ActionDist, Categorical, DiagGaussian};
 use super::env::{EnvSpec, Space};
@@ -129,7 +131,13 @@ pub fn build_actor(
                 cfg.noise.shots,
                 rng,
             )
-            .map_err(|e| ActorError::Policy(format!("{}: {e}; {sides}", circuit_name(cfg))))?,
+            .map_err(|e| {
+                let name = circuit_name(cfg);
+                ActorError::Policy(match e {
+                    PolicyError::Contract(m) => format!("{name}: {m}; {sides}"),
+                    PolicyError::Circuit(m) => format!("{name}: {m}"),
+                })
+            })?,
         )
     } else {
         return Err(ActorError::Policy(format!(

@@ -14,7 +14,7 @@
 use super::policy::PolicyModel;
 use crate::diag::render;
 use crate::exec::shots::ShotSampler;
-use crate::exec::{Circuit, CompileOptions};
+use crate::exec::{Circuit, CompileOptions, ExecError};
 use crate::ir::program::Program;
 use rand_chacha::rand_core::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -60,6 +60,29 @@ pub fn compile_source(name: &str, text: &str) -> Result<Program, String> {
 /// `cvc run --init-seed`).
 pub use crate::ir::params::init_params_with;
 
+/// Why a circuit cannot act as the policy.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum PolicyError {
+    /// Its inputs or outputs do not fit the environment (the caller names both sides).
+    Contract(String),
+    /// Anything else: compiling, binding the initial parameters, shot estimates.
+    Circuit(String),
+}
+
+impl std::fmt::Display for PolicyError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PolicyError::Contract(m) | PolicyError::Circuit(m) => f.write_str(m),
+        }
+    }
+}
+
+impl From<PolicyError> for String {
+    fn from(e: PolicyError) -> String {
+        e.to_string()
+    }
+}
+
 /// A compiled circuit acting as the policy: `logits = out[logits_offset .. + num_actions]`.
 pub struct CircuitPolicy {
     circuit: Circuit,
@@ -70,9 +93,13 @@ pub struct CircuitPolicy {
     /// Full output vector and cotangent (the logits are a slice of the outputs).
     out: Vec<f64>,
     cot: Vec<f64>,
-    /// Set when binding failed (cannot happen with the lengths the trainer passes); logits
-    /// are then NaN so the PPO update skips rather than training on stale gates.
-    broken: bool,
+    /// Why binding the current parameters failed (a param outside a gate's domain, e.g. a
+    /// loss transmissivity above 1): logits are then NaN, so no update trains on stale gates,
+    /// and the trainer stops with this message ([`PolicyModel::fault`]).
+    broken: Option<String>,
+    /// Why the last evaluation failed (an input outside a gate's domain, a sampler error);
+    /// `None` after a successful one.
+    last_fault: Option<String>,
     norm_sum: f64,
     norm_n: usize,
     desc: String,
@@ -99,21 +126,22 @@ impl CircuitPolicy {
         num_actions: usize,
         shots: usize,
         rng: &mut ChaCha8Rng,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, PolicyError> {
         if shots > 0 {
-            check_measurable(program, logits)?;
+            check_measurable(program, logits).map_err(PolicyError::Circuit)?;
         }
         let opts = CompileOptions {
             cutoff,
             operators,
             ..CompileOptions::default()
         };
-        let circuit = Circuit::compile(program, &opts).map_err(|e| e.to_string())?;
+        let circuit =
+            Circuit::compile(program, &opts).map_err(|e| PolicyError::Circuit(e.to_string()))?;
         if circuit.input_count() != obs_dim {
-            return Err(format!(
+            return Err(PolicyError::Contract(format!(
                 "the circuit's inputs take {} values, but the observation has {obs_dim}",
                 circuit.input_count()
-            ));
+            )));
         }
         let info =
             circuit
@@ -123,16 +151,16 @@ impl CircuitPolicy {
                 .ok_or_else(|| {
                     let names: Vec<&str> =
                         circuit.outputs().iter().map(|o| o.name.as_str()).collect();
-                    format!(
+                    PolicyError::Contract(format!(
                     "the circuit has no output `{logits}` (outputs: {}); pick one with {flag} NAME",
                     if names.is_empty() { "none".to_string() } else { names.join(", ") }
-                )
+                ))
                 })?;
         if info.len != num_actions {
-            return Err(format!(
+            return Err(PolicyError::Contract(format!(
                 "output `{logits}` has {} elements, but the action space needs {num_actions}",
                 info.len
-            ));
+            )));
         }
         let logits_offset = info.offset;
         let params = init_params_with(program, rng);
@@ -153,26 +181,29 @@ impl CircuitPolicy {
             num_actions,
             out: vec![0.0; n_out],
             cot: vec![0.0; n_out],
-            broken: false,
+            broken: None,
+            last_fault: None,
             norm_sum: 0.0,
             norm_n: 0,
             desc,
             shots: None,
         };
         p.set_params(&params);
-        if p.broken {
-            return Err("could not bind the initial parameters".into());
+        if let Some(why) = &p.broken {
+            return Err(PolicyError::Circuit(format!(
+                "could not bind the initial parameters: {why}"
+            )));
         }
         if shots > 0 {
             if shots > MAX_TRAINING_SHOTS {
-                return Err(format!(
+                return Err(PolicyError::Circuit(format!(
                     "shots = {shots} is more than the {MAX_TRAINING_SHOTS} outcomes per \
                      estimate training draws (each step samples shots x observables x \
                      (1 + epochs) outcomes)"
-                ));
+                )));
             }
-            let sampler =
-                ShotSampler::for_training(&p.circuit, shots).map_err(|e| e.to_string())?;
+            let sampler = ShotSampler::for_training(&p.circuit, shots)
+                .map_err(|e| PolicyError::Circuit(e.to_string()))?;
             let mut key = ChaCha8Rng::from_seed(rng.get_seed());
             key.set_stream(SHOT_STREAM);
             // One trial estimate (its own generator, the agent's stream untouched) so a circuit
@@ -189,7 +220,9 @@ impl CircuitPolicy {
                         .sampler
                         .outputs(&p.circuit, &mut trial.rng, &mut p.out)
                 })
-                .map_err(|e| format!("output `{logits}` cannot be shot-estimated: {e}"))?;
+                .map_err(|e| {
+                    PolicyError::Circuit(format!("output `{logits}` cannot be shot-estimated: {e}"))
+                })?;
             p.desc = format!("{}, {shots} shots", p.desc);
             p.shots = Some(Shots {
                 sampler: trial.sampler,
@@ -231,10 +264,28 @@ impl CircuitPolicy {
     fn sample(&mut self) -> bool {
         match &mut self.shots {
             None => true,
-            Some(s) => s
-                .sampler
-                .outputs(&self.circuit, &mut s.rng, &mut self.out)
-                .is_ok(),
+            Some(s) => match s.sampler.outputs(&self.circuit, &mut s.rng, &mut self.out) {
+                Ok(()) => true,
+                Err(e) => {
+                    self.last_fault = Some(format!("shot estimates: {e}"));
+                    false
+                }
+            },
+        }
+    }
+
+    /// After a forward pass that returned `r`: records why it failed, or takes the shot
+    /// estimates; true when `self.out` holds the outputs.
+    fn evaluated(&mut self, r: Result<(), ExecError>) -> bool {
+        match r {
+            Ok(()) => {
+                self.last_fault = None;
+                self.sample()
+            }
+            Err(e) => {
+                self.last_fault = Some(e.to_string());
+                false
+            }
         }
     }
 
@@ -261,13 +312,20 @@ impl PolicyModel for CircuitPolicy {
         self.params.extend_from_slice(params);
         // Binding builds every input-independent gate matrix once per parameter update, so
         // rollouts only rebuild the encoding gates.
-        self.broken = self.circuit.bind_params(params).is_err();
+        self.broken = self
+            .circuit
+            .bind_params(params)
+            .err()
+            .map(|e| e.to_string());
     }
     fn num_actions(&self) -> usize {
         self.num_actions
     }
     fn logits(&mut self, obs: &[f64], logits: &mut [f64]) {
-        let ok = !self.broken && self.circuit.eval(obs, &mut self.out).is_ok() && self.sample();
+        let ok = self.broken.is_none() && {
+            let r = self.circuit.eval(obs, &mut self.out);
+            self.evaluated(r)
+        };
         self.read_logits(ok, logits);
     }
     fn logits_vjp(&mut self, obs: &[f64], d_logits: &[f64], grad: &mut [f64]) {
@@ -275,19 +333,21 @@ impl PolicyModel for CircuitPolicy {
         let r = self
             .circuit
             .eval_vjp(obs, &self.cot, &mut self.out, grad, None);
-        if self.broken || r.is_err() {
+        if self.broken.is_some() || r.is_err() {
             grad.iter_mut().for_each(|g| *g = f64::NAN);
         }
     }
     fn logits_for_vjp(&mut self, obs: &[f64], logits: &mut [f64]) {
-        let ok =
-            !self.broken && self.circuit.eval_for_vjp(obs, &mut self.out).is_ok() && self.sample();
+        let ok = self.broken.is_none() && {
+            let r = self.circuit.eval_for_vjp(obs, &mut self.out);
+            self.evaluated(r)
+        };
         self.read_logits(ok, logits);
     }
     fn vjp_last(&mut self, _obs: &[f64], d_logits: &[f64], grad: &mut [f64]) {
         // The reverse pass over the states `logits_for_vjp` kept (its `obs`).
         self.set_cotangent(d_logits);
-        if self.broken || self.circuit.vjp(&self.cot, grad).is_err() {
+        if self.broken.is_some() || self.circuit.vjp(&self.cot, grad).is_err() {
             grad.iter_mut().for_each(|g| *g = f64::NAN);
         }
     }
@@ -306,6 +366,9 @@ impl PolicyModel for CircuitPolicy {
     }
     fn describe(&self) -> String {
         self.desc.clone()
+    }
+    fn fault(&self) -> Option<&str> {
+        self.broken.as_deref().or(self.last_fault.as_deref())
     }
     fn shot_rng(&self) -> Option<&ChaCha8Rng> {
         self.shots.as_ref().map(|s| &s.rng)

@@ -61,6 +61,11 @@ pub trait PolicyModel: Send {
     }
     /// Short description for logs, e.g. `mlp:8`.
     fn describe(&self) -> String;
+    /// Why the last evaluation gave no outputs (NaN logits), where the model knows: a
+    /// circuit names the gate argument outside its domain. `None` for models that cannot fail.
+    fn fault(&self) -> Option<&str> {
+        None
+    }
     /// The generator of a shot-limited model's measurement outcomes (checkpointed so a
     /// resumed run draws the same outcomes); `None` for models with exact outputs.
     fn shot_rng(&self) -> Option<&ChaCha8Rng> {
@@ -128,6 +133,9 @@ impl PolicyModel for Tempered {
     }
     fn describe(&self) -> String {
         format!("{}/tau={}", self.inner.describe(), self.tau)
+    }
+    fn fault(&self) -> Option<&str> {
+        self.inner.fault()
     }
     fn shot_rng(&self) -> Option<&ChaCha8Rng> {
         self.inner.shot_rng()

@@ -14,7 +14,7 @@
 //! covariance `Sigma / N`), while the standard error of a mean over `R` repetitions is
 //! `O(1/sqrt(N R))`.
 
-use super::circuit_policy::CircuitPolicy;
+use super::circuit_policy::{CircuitPolicy, PolicyError};
 use super::policy::{softmax, PolicyModel};
 use crate::exec::Operators;
 use crate::ir::program::Program;
@@ -70,7 +70,8 @@ pub fn gradient_bias(
             "logits",
             "--logits",
             cutoff,
-            Operators::parse("sf").ok_or("no `sf` operators")?,
+            Operators::parse("sf")
+                .ok_or_else(|| PolicyError::Circuit("no `sf` operators".into()))?,
             obs.len(),
             2,
             n,

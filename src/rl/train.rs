@@ -52,6 +52,15 @@ pub enum TrainError {
     Env(#[from] EnvError),
     /// The environment failed during a run (e.g. a bridged process died): the checkpoint
     /// written before it is intact, so `--resume` continues from there.
+    /// The policy gave no finite output, or an update left a parameter non-finite: training
+    /// stops at once (the rows and checkpoint written before it are kept) instead of acting on
+    /// NaN or skipping every later update.
+    #[error("agent {agent}, episode {episode}: {why}")]
+    PolicyFault {
+        agent: usize,
+        episode: usize,
+        why: String,
+    },
     #[error("agent {agent}, episode {episode}: {error}")]
     EnvStep {
         agent: usize,
@@ -513,6 +522,23 @@ impl Agent {
     }
 
     /// One update of the algorithm on the buffer, which is then cleared.
+    /// The first parameter (actor, action distribution, critic) an update left non-finite,
+    /// named by its model and flat index; `None` when all are finite.
+    fn non_finite_parameter(&self) -> Option<String> {
+        let models: [(&str, &[f64]); 3] = [
+            ("actor", self.actor.params()),
+            ("action distribution", self.dist.params()),
+            ("critic", self.critic.params()),
+        ];
+        models.iter().find_map(|(model, p)| {
+            let k = p.iter().position(|x| !x.is_finite())?;
+            Some(format!(
+                "the update made {model} parameter {k} {}; lower the learning rate",
+                p[k]
+            ))
+        })
+    }
+
     fn update(&mut self) -> UpdateStats {
         let s = self.algo.update(
             Models {
@@ -636,6 +662,22 @@ fn play_round(
         let b = sc.live.len();
         a.actor
             .logits_batch(&sc.batch_obs[..b * od], &mut sc.batch_out[..b * zl]);
+        if let Some(k) = sc.batch_out[..b * zl].iter().position(|z| !z.is_finite()) {
+            let (r, o) = (k / zl, k % zl);
+            let why = match a.actor.fault() {
+                Some(f) => format!("the policy cannot be evaluated: {f}"),
+                None => format!(
+                    "the policy's output {o} is {} for the observation {:?}",
+                    sc.batch_out[k],
+                    &sc.batch_obs[r * od..(r + 1) * od]
+                ),
+            };
+            return Err(TrainError::PolicyFault {
+                agent: i,
+                episode: episode + 1 + sc.live[r],
+                why,
+            });
+        }
         for r in 0..b {
             let j = sc.live[r];
             a.dist.set_input(&sc.batch_out[r * zl..(r + 1) * zl]);
@@ -665,6 +707,13 @@ fn play_round(
                 let s = a.update();
                 round.skipped += s.skipped as u64;
                 merge_stats(&mut round.stats, &s);
+                if let Some(why) = a.non_finite_parameter() {
+                    return Err(TrainError::PolicyFault {
+                        agent: i,
+                        episode: episode + 1 + j,
+                        why,
+                    });
+                }
             }
             sc.obs[j * od..(j + 1) * od].copy_from_slice(&sc.next[j * od..(j + 1) * od]);
         }
