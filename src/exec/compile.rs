@@ -163,13 +163,11 @@ impl Plan {
             .flatten()
             .flatten()
             .any(|s| matches!(s, GaussStep::Thermal { .. }));
-        // Channels and mixed preparations need a density matrix.
+        // Channels (the trailing ones are already peeled off) and mixed preparations need a
+        // density matrix: the same rule `check` sizes the state with.
         let mixed = opts.mixed
             || gauss_mixed
-            || program.ops.iter().any(|o| {
-                matches!(o.name.as_str(), "Thermal" | "DensityMatrix")
-                    || gates::lookup(&o.name).is_some_and(|d| d.form == Form::Channel)
-            });
+            || crate::ir::trailing::density_matrix_op(program, &[]).is_some();
         let axes = if mixed { 2 * modes } else { modes };
         let too_large = |what: &'static str, bytes: u128| ExecError::TooLarge {
             what,
