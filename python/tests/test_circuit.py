@@ -247,6 +247,16 @@ def test_bad_arrays_and_options(single, circuits):
         cvc.Circuit.from_source("name n\nversion 1.0\nDgate(0.1) | 0\n")
 
 
+def test_an_input_outside_a_gates_domain_is_refused_in_checks_words():
+    src = "name rt\nversion 1.0\ntarget fock (cutoff_dim=5)\ninput x\nSgate(0.3) | 0\nKgate(0.2) | 0\nLossChannel({}) | 0\nKgate(0.2) | 0\noutput n = mean(N(0))\n"
+    c = cvc.Circuit.from_source(src.format("x"), name="rt.cv")
+    with pytest.raises(cvc.CircuitError, match=r"LossChannel: `T` must be in \[0, 1\], got 2"):
+        c.run([2.0])
+    # Inside the domain the input gives what the same constant gives.
+    constant = cvc.Circuit.from_source(src.format("0.25").replace("input x\n", ""), name="rc.cv")
+    assert c.run([0.25])["n"][0] == constant.run()["n"][0]
+
+
 def test_dialect_xbb_from_source():
     c = cvc.Circuit.from_source(XBB, dialect="xbb", bind={"alpha": 0.5})
     assert c.free_names == ["alpha"] and c.state().shape == (8,)
