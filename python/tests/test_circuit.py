@@ -254,7 +254,7 @@ def test_an_input_outside_a_gates_domain_is_refused_in_checks_words():
         c.run([2.0])
     # Inside the domain the input gives what the same constant gives.
     constant = cvc.Circuit.from_source(src.format("0.25").replace("input x\n", ""), name="rc.cv")
-    assert c.run([0.25])["n"][0] == constant.run()["n"][0]
+    assert c.run([0.25])["n"].item() == constant.run()["n"].item()
 
 
 def test_dialect_xbb_from_source():
