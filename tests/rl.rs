@@ -9,7 +9,7 @@ use cvc::rl::env::{Action, CartPole, Env, TimeLimit};
 use cvc::rl::log::{self, CSV_HEADER};
 use cvc::rl::mlp::{Mlp, MlpPolicy};
 use cvc::rl::policy::{kl_categorical, log_softmax, PolicyModel};
-use cvc::rl::ppo::{self, Buffer, Models, PpoParams, Scratch};
+use cvc::rl::ppo::{self, Buffer, CriticInput, Models, PpoParams, Scratch};
 use cvc::rl::seed::{Pcg64, SeedSequence};
 use cvc::rl::train::{self, NoProgress, RunOptions, TrainError};
 use rand_chacha::rand_core::SeedableRng;
@@ -498,6 +498,7 @@ fn non_finite_gradient_skips_update() {
             actor: &mut actor,
             dist: &mut Categorical::new(2),
             critic: &mut critic,
+            critic_input: &CriticInput::default(),
             actor_opt: &mut ao,
             critic_opt: &mut co,
         },
@@ -537,6 +538,7 @@ fn update_with_mlp_improves_chosen_action_probability() {
             actor: &mut actor,
             dist: &mut Categorical::new(2),
             critic: &mut critic,
+            critic_input: &CriticInput::default(),
             actor_opt: &mut ao,
             critic_opt: &mut co,
         },

@@ -105,6 +105,10 @@ pub struct TrainArgs {
     /// Hidden width of the tanh critic (obs-H-1).
     #[arg(long)]
     pub critic_hidden: Option<usize>,
+    /// What the critic sees: `raw` (the observations as the actor sees them) or `bounds`
+    /// (each component with finite Box bounds mapped onto [-1, 1]; default: raw)
+    #[arg(long, value_name = "raw|bounds")]
+    pub critic_input: Option<String>,
     /// Adam's first-moment decay.
     #[arg(long)]
     pub adam_beta1: Option<f64>,
@@ -188,6 +192,7 @@ impl TrainArgs {
             actor_lr,
             critic_lr,
             critic_hidden,
+            critic_input,
             adam_beta1,
             adam_beta2,
             adam_eps,

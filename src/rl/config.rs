@@ -87,6 +87,11 @@ pub struct Config {
     pub critic_lr: f64,
     /// Hidden width of the tanh critic (obs-H-1).
     pub critic_hidden: usize,
+    /// What the critic sees of an observation: `raw` (the actor's view as it is) or `bounds`
+    /// (each component with finite Box bounds mapped affinely onto [-1, 1],
+    /// [`crate::rl::ppo::CriticInput::from_bounds`]). Left out of `config.toml` when `raw`.
+    #[serde(skip_serializing_if = "is_raw")]
+    pub critic_input: String,
     pub adam_beta1: f64,
     pub adam_beta2: f64,
     pub adam_eps: f64,
@@ -139,6 +144,7 @@ impl Default for Config {
             actor_lr: 0.01,
             critic_lr: 0.005,
             critic_hidden: 32,
+            critic_input: "raw".into(),
             adam_beta1: 0.9,
             adam_beta2: 0.999,
             adam_eps: 1e-8,
@@ -280,6 +286,13 @@ impl Config {
             ),
         );
         need(
+            matches!(self.critic_input.as_str(), "raw" | "bounds"),
+            format!(
+                "critic_input must be \"raw\" or \"bounds\" (got \"{}\")",
+                self.critic_input
+            ),
+        );
+        need(
             self.episodes >= 1,
             "episodes must be >= 1 (got 0: a run without episodes has no results)".into(),
         );
@@ -385,6 +398,10 @@ fn is_zero(n: &usize) -> bool {
 
 fn is_sf(s: &str) -> bool {
     s == "sf"
+}
+
+fn is_raw(s: &str) -> bool {
+    s == "raw"
 }
 
 /// The most environment copies per agent (`num_envs`), so buffers sized by it stay bounded.

@@ -1,7 +1,7 @@
 //! PPO pieces and the update: GAE with bootstrapping on truncation only, advantage
 //! normalisation, the paper's per-sample objective (clipped surrogate - beta * exact KL +
 //! c2 * entropy) over any `ActionDist` with its exact gradient, L2 on masked parameters, the
-//! minibatch loop, and the `Algorithm` seam the run loop calls.
+//! minibatch loop, the critic's input map, and the `Algorithm` seam the run loop calls.
 
 use super::adam::Adam;
 use super::dist::ActionDist;
@@ -293,6 +293,8 @@ pub struct Scratch {
     adv: Vec<f64>,
     returns: Vec<f64>,
     later: Vec<Option<f64>>,
+    /// The critic's view of one observation (`CriticInput::apply`).
+    cin: Vec<f64>,
     idx: Vec<usize>,
     agrad: Vec<f64>,
     cgrad: Vec<f64>,
@@ -311,12 +313,64 @@ pub fn shuffle<R: Rng>(idx: &mut [usize], rng: &mut R) {
     }
 }
 
+/// An affine map of the observations before the critic sees them, `x_i * scale_i + offset_i`
+/// per component; with no components it is the identity (the critic sees the actor's view as
+/// it is, the default). The actor never sees it.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct CriticInput {
+    pub scale: Vec<f64>,
+    pub offset: Vec<f64>,
+}
+
+impl CriticInput {
+    /// The map that sends every component with finite bounds `lo < hi` affinely onto
+    /// `[-1, 1]`: `x' = (2 x - (hi + lo)) / (hi - lo)`, i.e. scale `2 / (hi - lo)` and offset
+    /// `-(hi + lo) / (hi - lo)`. A component with an infinite (or empty) range passes unchanged.
+    /// MountainCar's velocity in `[-0.07, 0.07]` becomes `v / 0.07`, Pendulum's angular
+    /// velocity in `[-8, 8]` becomes `w / 8`.
+    pub fn from_bounds(low: &[f64], high: &[f64]) -> Self {
+        let (mut scale, mut offset) = (Vec::with_capacity(low.len()), Vec::new());
+        for (&lo, &hi) in low.iter().zip(high) {
+            if lo.is_finite() && hi.is_finite() && hi > lo {
+                scale.push(2.0 / (hi - lo));
+                offset.push(-(hi + lo) / (hi - lo));
+            } else {
+                scale.push(1.0);
+                offset.push(0.0);
+            }
+        }
+        CriticInput { scale, offset }
+    }
+
+    /// True for the identity map.
+    pub fn is_identity(&self) -> bool {
+        self.scale.is_empty()
+    }
+
+    /// `x` as the critic sees it: `x` itself for the identity, else its image written to
+    /// `out`.
+    pub fn apply<'b>(&self, x: &'b [f64], out: &'b mut Vec<f64>) -> &'b [f64] {
+        if self.is_identity() {
+            return x;
+        }
+        out.clear();
+        out.extend(
+            x.iter()
+                .zip(self.scale.iter().zip(&self.offset))
+                .map(|(&v, (&a, &b))| v * a + b),
+        );
+        out
+    }
+}
+
 /// What an update trains: the actor (policy model + its action distribution, optimised
 /// together by `actor_opt` over `[model params, distribution params]`) and the critic.
 pub struct Models<'a> {
     pub actor: &'a mut dyn PolicyModel,
     pub dist: &'a mut dyn ActionDist,
     pub critic: &'a mut Mlp,
+    /// What the critic sees of each buffered observation.
+    pub critic_input: &'a CriticInput,
     pub actor_opt: &'a mut Adam,
     pub critic_opt: &'a mut Adam,
 }
@@ -335,6 +389,7 @@ pub fn update<R: Rng>(
         actor,
         dist,
         critic,
+        critic_input,
         actor_opt,
         critic_opt,
     } = m;
@@ -349,12 +404,10 @@ pub fn update<R: Rng>(
     s.returns.resize(n, 0.0);
     let mut v1 = [0.0];
     for t in 0..n {
-        critic.forward(buf.obs_at(t), &mut v1);
+        critic.forward(critic_input.apply(buf.obs_at(t), &mut s.cin), &mut v1);
         s.values[t] = v1[0];
-        critic.forward(
-            &buf.next_obs[t * buf.obs_dim..(t + 1) * buf.obs_dim],
-            &mut v1,
-        );
+        let next = &buf.next_obs[t * buf.obs_dim..(t + 1) * buf.obs_dim];
+        critic.forward(critic_input.apply(next, &mut s.cin), &mut v1);
         s.next_values[t] = v1[0];
     }
     gae(
@@ -428,10 +481,11 @@ pub fn update<R: Rng>(
             // Critic: d/dV mean((V-R)^2) = 2 (V - R) / B.
             let mut vloss = 0.0;
             for &t in chunk {
-                critic.forward(buf.obs_at(t), &mut v1);
+                let x = critic_input.apply(buf.obs_at(t), &mut s.cin);
+                critic.forward(x, &mut v1);
                 let e = v1[0] - s.returns[t];
                 vloss += e * e;
-                critic.vjp(buf.obs_at(t), &[2.0 * e / b], &mut s.cgrad);
+                critic.vjp(x, &[2.0 * e / b], &mut s.cgrad);
             }
             vloss /= b;
             let finite = actor_loss.is_finite()

@@ -13,7 +13,7 @@ use super::env::EnvError;
 use super::log::{self, AgentSummary, CsvLog, EpisodeRow, Summary};
 use super::mlp::Mlp;
 use super::policy::PolicyModel;
-use super::ppo::{Algorithm, Buffer, Models, Ppo, UpdateStats};
+use super::ppo::{Algorithm, Buffer, CriticInput, Models, Ppo, UpdateStats};
 use super::seed::agent_seed;
 use super::vec_env::VecEnv;
 use crate::ir::params::{named_params, params_from_json};
@@ -216,6 +216,8 @@ struct Agent {
     dist: Box<dyn ActionDist>,
     algo: Box<dyn Algorithm>,
     critic: Mlp,
+    /// What the critic sees of an observation (`critic_input`).
+    critic_input: CriticInput,
     /// Optimises `[actor params, dist params]` together.
     actor_opt: Adam,
     critic_opt: Adam,
@@ -364,6 +366,12 @@ impl Agent {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let (actor, dist) = build_actor(cfg, envs.spec(), envs.view(), &mut rng)?;
         let critic = Mlp::glorot(od, cfg.critic_hidden, 1, &mut rng);
+        let critic_input = if cfg.critic_input == "bounds" {
+            let (low, high) = envs.view_bounds();
+            CriticInput::from_bounds(&low, &high)
+        } else {
+            CriticInput::default()
+        };
         let actor_opt = Adam::new(
             actor.num_params() + dist.params().len(),
             cfg.actor_lr,
@@ -388,6 +396,7 @@ impl Agent {
             dist,
             algo: build_algorithm(cfg),
             critic,
+            critic_input,
             actor_opt,
             critic_opt,
             rng,
@@ -519,6 +528,7 @@ impl Agent {
                 actor: self.actor.as_mut(),
                 dist: self.dist.as_mut(),
                 critic: &mut self.critic,
+                critic_input: &self.critic_input,
                 actor_opt: &mut self.actor_opt,
                 critic_opt: &mut self.critic_opt,
             },

@@ -132,6 +132,20 @@ impl VecEnv {
         &self.view
     }
 
+    /// The Box bounds `(low, high)` of each value the actor sees; one-hot entries get
+    /// `(-inf, inf)` (they have no Box bounds to rescale by).
+    pub fn view_bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        let n = self.view.len();
+        match (&self.view, &self.spec.observation) {
+            (ObsView::Select(c), Space::Box { low, high }) => (
+                c.iter().map(|&i| low[i]).collect(),
+                c.iter().map(|&i| high[i]).collect(),
+            ),
+            (ObsView::All(_), Space::Box { low, high }) => (low.clone(), high.clone()),
+            _ => (vec![f64::NEG_INFINITY; n], vec![f64::INFINITY; n]),
+        }
+    }
+
     /// Values per observation the actor sees.
     pub fn obs_dim(&self) -> usize {
         self.view.len()
