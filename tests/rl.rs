@@ -554,6 +554,150 @@ fn update_with_mlp_improves_chosen_action_probability() {
     assert!(lp2[1] > lp[1], "log pi(a=1) {} -> {}", lp[1], lp2[1]);
 }
 
+/// A categorical policy that ignores its observation (logits `(p, 0)`), so two buffers that
+/// differ only in their observations train it identically.
+struct BlindPolicy {
+    p: Vec<f64>,
+}
+impl PolicyModel for BlindPolicy {
+    fn num_params(&self) -> usize {
+        1
+    }
+    fn params(&self) -> &[f64] {
+        &self.p
+    }
+    fn set_params(&mut self, params: &[f64]) {
+        self.p.copy_from_slice(params);
+    }
+    fn num_actions(&self) -> usize {
+        2
+    }
+    fn logits(&mut self, _obs: &[f64], logits: &mut [f64]) {
+        logits[0] = self.p[0];
+        logits[1] = 0.0;
+    }
+    fn logits_vjp(&mut self, _obs: &[f64], d: &[f64], grad: &mut [f64]) {
+        grad[0] += d[0];
+    }
+    fn l2_mask(&self) -> Vec<bool> {
+        vec![true]
+    }
+    fn describe(&self) -> String {
+        "blind".into()
+    }
+}
+
+/// `critic_input = "bounds"`: MountainCar's Box [-1.2, 0.6] x [-0.07, 0.07] maps onto [-1, 1]^2
+/// (an unbounded component passes unchanged), and an update through the map trains the critic
+/// exactly as an update on observations rescaled by hand, `((x + 0.3) / 0.9, v / 0.07)`: the
+/// map is applied to the values, the bootstrap values and the critic's gradient alike.
+#[test]
+fn critic_input_bounds_rescales_what_the_critic_sees() {
+    let m = CriticInput::from_bounds(&[-1.2, -0.07, f64::NEG_INFINITY], &[0.6, 0.07, 1.0]);
+    let mut out = Vec::new();
+    for (x, want) in [
+        ([-1.2, -0.07, 5.0], [-1.0, -1.0, 5.0]),
+        ([0.6, 0.07, -3.0], [1.0, 1.0, -3.0]),
+        ([-0.3, 0.035, 0.0], [0.0, 0.5, 0.0]),
+    ] {
+        let got = m.apply(&x, &mut out);
+        for (g, w) in got.iter().zip(want) {
+            assert!((g - w).abs() < 1e-15, "{x:?}: {got:?} != {want:?}");
+        }
+    }
+    let id = CriticInput::default();
+    assert!(id.is_identity());
+    assert_eq!(id.apply(&[0.25, -7.0], &mut out), &[0.25, -7.0]);
+
+    let mc = CriticInput::from_bounds(&[-1.2, -0.07], &[0.6, 0.07]);
+    let by_hand = |o: &[f64]| [(o[0] + 0.3) / 0.9, o[1] / 0.07];
+    let mut raw = Buffer::new(2, 1, 2, 32);
+    let mut scaled = Buffer::new(2, 1, 2, 32);
+    let mut lp = [0.0; 2];
+    log_softmax(&[0.0, 0.0], &mut lp);
+    for t in 0..20 {
+        let o = [-0.6 + 0.05 * t as f64, 0.004 * t as f64 - 0.03];
+        let n = [o[0] + o[1], o[1] + 0.001];
+        let (end, term) = (t == 9 || t == 19, t == 19);
+        let (a, r) = ([(t % 2) as f64], -1.0 + (t % 3) as f64 * 0.5);
+        raw.push(0, &o, &a, &lp, r, &n, term, end);
+        scaled.push(0, &by_hand(&o), &a, &lp, r, &by_hand(&n), term, end);
+    }
+    let train_on = |buf: &Buffer, map: &CriticInput| {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let mut critic = Mlp::glorot(2, 8, 1, &mut rng);
+        let mut actor = BlindPolicy { p: vec![0.2] };
+        let mut ao = Adam::new(1, 0.01, 0.9, 0.999, 1e-8);
+        let mut co = Adam::new(critic.params().len(), 0.01, 0.9, 0.999, 1e-8);
+        let s = ppo::update(
+            Models {
+                actor: &mut actor,
+                dist: &mut Categorical::new(2),
+                critic: &mut critic,
+                critic_input: map,
+                actor_opt: &mut ao,
+                critic_opt: &mut co,
+            },
+            buf,
+            &params(),
+            &mut rng,
+            &mut Scratch::default(),
+        );
+        assert!(s.steps > 0);
+        (critic.params().to_vec(), actor.p[0])
+    };
+    let (c_map, a_map) = train_on(&raw, &mc);
+    let (c_hand, a_hand) = train_on(&scaled, &CriticInput::default());
+    let (c_raw, _) = train_on(&raw, &CriticInput::default());
+    for (x, y) in c_map.iter().zip(&c_hand) {
+        assert!((x - y).abs() < 1e-9 * (1.0 + y.abs()), "{x} != {y}");
+    }
+    assert!((a_map - a_hand).abs() < 1e-9, "{a_map} != {a_hand}");
+    let moved = c_map
+        .iter()
+        .zip(&c_raw)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        moved > 1e-3,
+        "the map changes what the critic learns ({moved})"
+    );
+}
+
+/// The critic input's setting: `raw` by default and then absent from config.toml, `bounds`
+/// written and read back, anything else refused by name; the bounds follow `--obs`.
+#[test]
+fn critic_input_setting_and_view_bounds() {
+    let d = Config::default();
+    assert_eq!(d.critic_input, "raw");
+    assert!(!d.to_toml().expect("toml").contains("critic_input"));
+    let b = Config {
+        critic_input: "bounds".into(),
+        ..d.clone()
+    };
+    let text = b.to_toml().expect("toml");
+    assert!(text.contains("critic_input = \"bounds\""), "{text}");
+    assert_eq!(Config::from_toml_str(&text).expect("parse"), b);
+    let e = Config {
+        critic_input: "scaled".into(),
+        ..d.clone()
+    }
+    .validate()
+    .expect_err("unknown critic_input");
+    assert!(
+        e.contains("critic_input must be \"raw\" or \"bounds\" (got \"scaled\")"),
+        "{e}"
+    );
+    let cfg = Config {
+        env: "MountainCar-v0".into(),
+        obs: "1".into(),
+        ..d
+    };
+    let envs = cvc::rl::vec_env::VecEnv::new(&cfg, 0, 1).expect("env");
+    let (lo, hi) = envs.view_bounds();
+    assert_eq!((lo, hi), (vec![-0.07f32 as f64], vec![0.07f32 as f64]));
+}
+
 // ---------------------------------------------------------------- runs
 
 fn tmpdir(name: &str) -> PathBuf {
