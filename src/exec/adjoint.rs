@@ -8,8 +8,8 @@ use crate::exec::instance::{GateInst, KShape, PrepKind, Tables};
 use crate::exec::kernel::{
     contract, dense_adjoint, dense_apply_prepared, dense_prepared_len, dense_real_apply,
     dense_real_apply_prepared, dense_weights, diag_apply, diag_weights, group_weights, joint_apply,
-    joint_weights, sector_adjoint, sector_apply_real, sector_real_prepared_len, sector_weights,
-    Geometry, SectorAxes,
+    joint_weights, loss_apply, loss_prepared_len, sector_adjoint, sector_apply_real,
+    sector_real_prepared_len, sector_weights, Geometry, SectorAxes,
 };
 use crate::exec::ExecError;
 use crate::ir::tape::LeafGrads;
@@ -160,6 +160,10 @@ impl Circuit {
         {
             let head = self.dims.head;
             for i in (p..nk).rev() {
+                // A merged run of constant diagonals is undone at its first kernel.
+                if self.prepared.runs.inner[i] {
+                    continue;
+                }
                 let k = self.kernels[i];
                 let gate = &self.gates[k.gate];
                 // The pure head's kernels act on kets (see `Dims::head`); the ket at its end
@@ -248,7 +252,10 @@ impl Circuit {
                     );
                     let at = self.prepared.at[i];
                     let kind = self.prepared.kind[i];
-                    if let (KShape::Dense { s, .. }, true) = (k.shape, at != usize::MAX) {
+                    let run = self.prepared.runs.start[i];
+                    if run != usize::MAX {
+                        self.prepared.runs.apply(run, true, cot_out, cot_in);
+                    } else if let (KShape::Dense { s, .. }, true) = (k.shape, at != usize::MAX) {
                         // The adjoint's prepared matrices follow the forward ones.
                         let plen = dense_prepared_len(self.dims.cutoff);
                         let pre = &self.prepared.data[at + plen..at + 2 * plen];
@@ -260,6 +267,13 @@ impl Circuit {
                         } else {
                             dense_apply_prepared(geom, s, pre, cot_out, cot_in);
                         }
+                    } else if let (Some(ax), true) =
+                        (two, at != usize::MAX && kind == PrepKind::Loss)
+                    {
+                        let c = self.dims.cutoff;
+                        let pre = &self.prepared.data[at..at + loss_prepared_len(c)];
+                        let (sa, sb) = (ax.offs.stride_a, ax.offs.stride_b);
+                        loss_apply(c, sa, sb, pre, true, cot_out, cot_in);
                     } else if let (Some(ax), true) =
                         (two, at != usize::MAX && kind == PrepKind::SectorReal)
                     {

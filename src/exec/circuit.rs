@@ -5,6 +5,7 @@ use crate::exec::closed::ClosedPlan;
 use crate::exec::instance::{GateInst, KernelInst, PrepKind, Tables};
 use crate::exec::kernel::Geometry;
 use crate::exec::observe::Observables;
+use crate::exec::phase_runs::PhaseRuns;
 use crate::exec::ExecError;
 use crate::ir::tape::{NodeId, Tape};
 use num_complex::Complex64 as C;
@@ -128,6 +129,8 @@ pub(crate) struct Prepared {
     pub(super) kind: Vec<PrepKind>,
     /// Per gate: `bind_params` composes its fused matrix (see `fuse::compose_fused`).
     pub(super) fused_matrix: Vec<bool>,
+    /// The runs of constant diagonal kernels on the density matrix, one pass each.
+    pub(super) runs: PhaseRuns,
 }
 
 /// Closed-form derivative plans ([`crate::exec::closed`]) and their buffers.

@@ -16,11 +16,12 @@ use crate::exec::gates::{self, ClosedForm, Form};
 use crate::exec::init_state::{basis, constant_preparation, product_state, ModeInit};
 use crate::exec::instance::{real_core, GateInst, JointMap, KShape, KernelInst, PrepKind, Tables};
 use crate::exec::kernel::{
-    dense_prepared_len, dense_scratch_len, joint_scratch_len, sector_real_prepared_len, Geometry,
-    SectorOffsets, SectorTable,
+    dense_prepared_len, dense_scratch_len, joint_scratch_len, loss_prepared_len,
+    sector_real_prepared_len, Geometry, SectorOffsets, SectorTable,
 };
 use crate::exec::moments::{self, MomentMaps};
 use crate::exec::observe::Observables;
+use crate::exec::phase_runs::PhaseRuns;
 use crate::exec::ExecError;
 use crate::ir::program::{ObservableKind, Program};
 use crate::ir::tape::{Node, NodeId, ObsSlot, Tape};
@@ -780,6 +781,10 @@ impl Plan {
                     KShape::Sector { diff: false, .. } if real_core(tape, g) => {
                         PrepKind::SectorReal
                     }
+                    // Pure loss only lowers photon numbers: its triangular kernel.
+                    KShape::Sector { diff: true, .. } if g.def.name == "LossChannel" => {
+                        PrepKind::Loss
+                    }
                     KShape::Dense { .. } if real_core(tape, base) => PrepKind::DenseReal {
                         left: g.fuse.as_ref().is_some_and(|f| !f.left.is_empty()),
                         right: g.fuse.as_ref().is_some_and(|f| !f.right.is_empty()),
@@ -802,6 +807,9 @@ impl Plan {
                         sector_real_prepared_len(&self.sum)
                     }
                     KShape::Sector { diff: false, .. } => self.sum.data_len,
+                    KShape::Sector { diff: true, .. } if kind[i] == PrepKind::Loss => {
+                        loss_prepared_len(self.dims.cutoff)
+                    }
                     KShape::Sector { diff: true, .. } => self.diff.data_len,
                     KShape::Diag { .. } | KShape::Joint { .. } => 0,
                 };
@@ -823,11 +831,13 @@ impl Plan {
                 })
             })
             .collect();
+        let (geom, from) = (&self.dims.geom, prefix_len.max(self.dims.head));
         Prepared {
             data: vec![C::new(0.0, 0.0); n_prep],
             at,
             kind,
             fused_matrix,
+            runs: PhaseRuns::plan(&self.kernels, gates_v, geom, self.dims.mixed, from),
         }
     }
 

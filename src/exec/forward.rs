@@ -7,9 +7,9 @@ use crate::exec::fuse::{compose_fused, phase_product};
 use crate::exec::instance::{build_gate, KShape, PrepKind, Tables};
 use crate::exec::kernel::{
     dense_apply, dense_apply_prepared, dense_prepare, dense_prepared_len, dense_real_apply,
-    dense_real_apply_prepared, dense_real_prepare, diag_apply, joint_apply, sector_apply,
-    sector_apply_real, sector_apply_transposed, sector_real_prepare, sector_real_prepared_len,
-    sector_transpose, Geometry,
+    dense_real_apply_prepared, dense_real_prepare, diag_apply, joint_apply, loss_apply,
+    loss_prepare, loss_prepared_len, sector_apply, sector_apply_real, sector_apply_transposed,
+    sector_real_prepare, sector_real_prepared_len, sector_transpose, Geometry,
 };
 use crate::exec::observe::Observables;
 use crate::exec::ExecError;
@@ -72,6 +72,10 @@ impl Circuit {
             let g = &self.gates[k.gate];
             let m = &self.work.mats[g.u..g.u + g.len];
             match (self.prepared.kind[i], k.shape) {
+                (PrepKind::Loss, _) => {
+                    let n = loss_prepared_len(c);
+                    loss_prepare(&self.tables.diff, m, &mut self.prepared.data[at..at + n]);
+                }
                 (PrepKind::SectorReal, _) => {
                     let t = &self.tables.sum;
                     let n = sector_real_prepared_len(t);
@@ -112,6 +116,8 @@ impl Circuit {
                 (_, KShape::Diag { .. } | KShape::Joint { .. }) => {}
             }
         }
+        let (kernels, gates, mats) = (&self.kernels, &self.gates, &self.work.mats);
+        (self.prepared.runs).bind(kernels, gates, &self.dims.geom, mats);
         self.run_prefix_head();
         self.status.bound = true;
         Ok(())
@@ -238,6 +244,18 @@ impl Circuit {
                 let slot = &mut self.work.states[i * len..(i + 1) * len];
                 ket_to_dm(slot, &mut self.work.head_ket);
             }
+            // A run of constant diagonal kernels: one pass from its first input to its last
+            // output.
+            let run = self.prepared.runs.start[i];
+            if self.prepared.runs.inner[i] {
+                continue;
+            } else if run != usize::MAX {
+                let e = self.prepared.runs.runs[run].1;
+                let (done, rest) = self.work.states.split_at_mut((i + 1) * len);
+                let out = &mut rest[(e - i - 1) * len..(e - i) * len];
+                (self.prepared.runs).apply(run, false, &done[i * len..(i + 1) * len], out);
+                continue;
+            }
             let (geom, glen) = if i < head {
                 (&self.dims.ket_geom, first_len)
             } else {
@@ -265,7 +283,12 @@ impl Circuit {
                         &self.tables.sum
                     };
                     let offs = &self.tables.offsets[offs];
-                    if self.prepared.kind[i] == PrepKind::SectorReal {
+                    if self.prepared.kind[i] == PrepKind::Loss {
+                        let c = self.dims.cutoff;
+                        let pre = &self.prepared.data[at..at + loss_prepared_len(c)];
+                        let (sa, sb) = (offs.stride_a, offs.stride_b);
+                        loss_apply(c, sa, sb, pre, false, inp, out);
+                    } else if self.prepared.kind[i] == PrepKind::SectorReal {
                         let pre = &self.prepared.data[at..at + sector_real_prepared_len(t)];
                         sector_apply_real(t, offs, pre, false, inp, out, &mut self.work.scratch);
                     } else {

@@ -133,6 +133,9 @@ pub(crate) enum PrepKind {
     /// [`crate::exec::kernel::dense_real_prepare`]; `left` / `right`: `l` / `r` are not 1
     /// (fused Rgates or Kgates on that side).
     DenseReal { left: bool, right: bool },
+    /// A `LossChannel` on a density matrix: its triangular coefficients
+    /// ([`crate::exec::kernel::loss_prepare`]).
+    Loss,
 }
 
 /// Gate `g` has a real core at phase 0 (`GateDef::real_phase`; `split_real_phases` splits

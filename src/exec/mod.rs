@@ -58,6 +58,7 @@ pub mod kernel;
 pub mod moments;
 pub mod norm_lint;
 pub mod observe;
+pub(crate) mod phase_runs;
 pub mod run;
 pub mod shots;
 

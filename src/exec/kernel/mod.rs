@@ -13,7 +13,8 @@
 //! (one weight pass serves every real parameter of the gate).
 //!
 //! The kernel families, one file each: [`dense`] (complex and real-core GEMMs, banded maps),
-//! [`diag`] (phase products), [`sector`] (two-axis block maps), [`joint`] (a dense map on several axes) and [`groups`] (the row-pair
+//! [`diag`] (phase products), [`sector`] (two-axis block maps), [`loss`] (the loss channel's
+//! triangular map), [`joint`] (a dense map on several axes) and [`groups`] (the row-pair
 //! dot products of the closed-form derivatives), over the layouts of [`layout`]; the lane
 //! arithmetic and the run-time AVX2 dispatch they share with the simulator's GEMMs are in
 //! [`crate::sim::simd`].
@@ -23,6 +24,7 @@ pub mod diag;
 pub mod groups;
 pub mod joint;
 pub mod layout;
+pub mod loss;
 pub mod sector;
 #[cfg(test)]
 mod tests;
@@ -36,6 +38,7 @@ pub use diag::{diag_apply, diag_scale, diag_weights};
 pub use groups::{group_weights, Group, SectorAxes};
 pub use joint::{joint_apply, joint_scratch_len, joint_weights};
 pub use layout::{Geometry, SectorOffsets, SectorTable};
+pub use loss::{loss_apply, loss_prepare, loss_prepared_len};
 pub use sector::{
     sector_adjoint, sector_apply, sector_apply_real, sector_apply_transposed, sector_real_prepare,
     sector_real_prepared_len, sector_scratch_len, sector_transpose, sector_weights,

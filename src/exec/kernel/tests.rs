@@ -451,3 +451,47 @@ fn dispatched_kernels_are_bit_identical_to_baseline_bodies() {
         assert_eq!(bits(&a), bits(&b), "diag_scale s={s}");
     }
 }
+
+/// The triangular loss kernel, forward and adjoint, on each mode's (ket, bra) axes of one-
+/// and two-mode density matrices, equals the sector kernel on the same superoperator blocks
+/// (random real values wherever a loss map can be nonzero, `(m, n) <- (m + l, n + l)`), and
+/// its AVX2 build equals its portable body bit for bit.
+#[test]
+fn loss_kernel_matches_the_sector_kernel() {
+    let mut r = ChaCha8Rng::seed_from_u64(23);
+    for (c, modes) in [(5usize, 2usize), (4, 1), (7, 2), (1, 1)] {
+        let t = SectorTable::new(c, true);
+        let mut s = vec![C::new(0.0, 0.0); t.data_len];
+        for l in 0..c {
+            for m in 0..c - l {
+                for n in 0..c - l {
+                    let i = t.index((m, n), (m + l, n + l)).unwrap();
+                    s[i] = C::new(r.random::<f64>() - 0.5, 0.0);
+                }
+            }
+        }
+        let mut coef = vec![C::new(0.0, 0.0); loss_prepared_len(c)];
+        loss_prepare(&t, &s, &mut coef);
+        let g = Geometry::new(c, 2 * modes);
+        let inp = rnd(&mut r, g.len);
+        let mut scratch = vec![C::new(0.0, 0.0); sector_scratch_len(c) + t.data_len];
+        for k in 0..modes {
+            let offs = SectorOffsets::new(&g, k, modes + k, &t);
+            let (sa, sb) = (offs.stride_a, offs.stride_b);
+            for adjoint in [false, true] {
+                let mut want = vec![C::new(0.0, 0.0); g.len];
+                if adjoint {
+                    sector_adjoint(&t, &offs, &s, false, &inp, &mut want, &mut scratch);
+                } else {
+                    sector_apply(&t, &offs, &s, false, &inp, &mut want, &mut scratch);
+                }
+                let mut got = vec![C::new(0.0, 0.0); g.len];
+                loss_apply(c, sa, sb, &coef, adjoint, &inp, &mut got);
+                close(&got, &want);
+                let mut base = vec![C::new(0.0, 0.0); g.len];
+                super::loss::loss_apply_impl(c, sa, sb, &coef, adjoint, &inp, &mut base);
+                assert_eq!(bits(&got), bits(&base));
+            }
+        }
+    }
+}
