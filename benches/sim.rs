@@ -16,47 +16,38 @@ const CUTOFF: usize = 16;
 fn paper_ops(reupload: bool, theta: &[f64], x: &[f64; 2]) -> Vec<(Gate, Vec<usize>)> {
     let half_pi = std::f64::consts::FRAC_PI_2;
     let mut ops = vec![
-        (Gate::Sgate { r: 0.5, phi: 0.0 }, vec![0]),
-        (Gate::Sgate { r: 0.5, phi: 0.0 }, vec![1]),
+        (Gate::from_name("Sgate", &[0.5, 0.0]).unwrap(), vec![0]),
+        (Gate::from_name("Sgate", &[0.5, 0.0]).unwrap(), vec![1]),
     ];
     let mut t = theta.iter().copied();
     let mut nx = || t.next().unwrap_or(0.1);
     for layer in 0..3 {
         if layer == 0 || reupload {
             for (k, &xk) in x.iter().enumerate() {
-                ops.push((
-                    Gate::Dgate {
-                        r: xk,
-                        phi: half_pi,
-                    },
-                    vec![k],
-                ));
+                ops.push((Gate::from_name("Dgate", &[xk, half_pi]).unwrap(), vec![k]));
             }
         }
         // Two halves: BSgate, then Dgate (first half) or Sgate (second) and Rgate on each mode.
         for half in 0..2 {
             ops.push((
-                Gate::BSgate {
-                    theta: nx(),
-                    phi: nx(),
-                },
+                Gate::from_name("BSgate", &[nx(), nx()]).unwrap(),
                 vec![0, 1],
             ));
             for k in 0..2 {
                 let (r, phi) = (nx(), nx());
                 let g = if half == 0 {
-                    Gate::Dgate { r, phi }
+                    Gate::from_name("Dgate", &[r, phi]).unwrap()
                 } else {
-                    Gate::Sgate { r, phi }
+                    Gate::from_name("Sgate", &[r, phi]).unwrap()
                 };
                 ops.push((g, vec![k]));
             }
             for k in 0..2 {
-                ops.push((Gate::Rgate { phi: nx() }, vec![k]));
+                ops.push((Gate::from_name("Rgate", &[nx()]).unwrap(), vec![k]));
             }
         }
         for k in 0..2 {
-            ops.push((Gate::Kgate { kappa: nx() }, vec![k]));
+            ops.push((Gate::from_name("Kgate", &[nx()]).unwrap(), vec![k]));
         }
     }
     ops
@@ -91,29 +82,39 @@ fn bench_forward(c: &mut Criterion) {
 
 fn bench_gates(c: &mut Criterion) {
     let gates = [
-        ("Dgate", Gate::Dgate { r: 0.3, phi: 0.7 }, vec![0]),
-        ("Sgate", Gate::Sgate { r: 0.3, phi: 0.7 }, vec![0]),
-        ("Rgate", Gate::Rgate { phi: 0.7 }, vec![0]),
-        ("Kgate", Gate::Kgate { kappa: 0.2 }, vec![0]),
-        ("Vgate", Gate::Vgate { gamma: 0.2 }, vec![0]),
+        (
+            "Dgate",
+            Gate::from_name("Dgate", &[0.3, 0.7]).unwrap(),
+            vec![0],
+        ),
+        (
+            "Sgate",
+            Gate::from_name("Sgate", &[0.3, 0.7]).unwrap(),
+            vec![0],
+        ),
+        ("Rgate", Gate::from_name("Rgate", &[0.7]).unwrap(), vec![0]),
+        ("Kgate", Gate::from_name("Kgate", &[0.2]).unwrap(), vec![0]),
+        ("Vgate", Gate::from_name("Vgate", &[0.2]).unwrap(), vec![0]),
         (
             "BSgate",
-            Gate::BSgate {
-                theta: 0.4,
-                phi: 0.7,
-            },
+            Gate::from_name("BSgate", &[0.4, 0.7]).unwrap(),
             vec![0, 1],
         ),
-        ("S2gate", Gate::S2gate { r: 0.3, phi: 0.7 }, vec![0, 1]),
+        (
+            "S2gate",
+            Gate::from_name("S2gate", &[0.3, 0.7]).unwrap(),
+            vec![0, 1],
+        ),
         (
             "MZgate",
-            Gate::MZgate {
-                phi_in: 0.4,
-                phi_ex: 0.7,
-            },
+            Gate::from_name("MZgate", &[0.4, 0.7]).unwrap(),
             vec![0, 1],
         ),
-        ("CKgate", Gate::CKgate { kappa: 0.2 }, vec![0, 1]),
+        (
+            "CKgate",
+            Gate::from_name("CKgate", &[0.2]).unwrap(),
+            vec![0, 1],
+        ),
     ];
     let mut sim = Simulator::new(CUTOFF);
     let mut ket = Ket::vacuum(2, CUTOFF).unwrap();

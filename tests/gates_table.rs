@@ -430,6 +430,53 @@ fn every_simulated_op_has_a_reference_simulator_entry() {
     );
 }
 
+/// Every primitive registered in the simulator's catalogue (which the executor and the
+/// reference simulator both run) is a row of the gate table acting on as many modes as its
+/// storage form, and builds a matrix from the row's defaults and sample values; the one
+/// internal entry without a row is Passive2 (an Interferometer's two-mode factor).
+#[test]
+fn every_registered_primitive_is_a_row_of_the_table() {
+    use cvc::sim::gates::catalogue::PRIMITIVES;
+    use cvc::sim::{Gate, Simulator};
+    let mut sim = Simulator::new(CUTOFF);
+    for def in PRIMITIVES {
+        let Some(row) = gates::lookup(def.name) else {
+            assert_eq!(
+                def.name, "Passive2",
+                "{} is registered but has no row",
+                def.name
+            );
+            continue;
+        };
+        assert_eq!(row.name, def.name, "registered under an alias");
+        assert_eq!(
+            row.modes,
+            ModeCount::Exactly(def.form.modes()),
+            "{}: modes",
+            def.name
+        );
+        assert!(
+            row.simulated,
+            "{}: registered but not marked simulated",
+            def.name
+        );
+        if def.preparation {
+            assert_eq!(row.kind, OpKind::Preparation, "{}", def.name);
+            continue;
+        }
+        let params: Vec<f64> = row
+            .params
+            .iter()
+            .filter(|p| p.default.is_none())
+            .map(|_| 0.1)
+            .collect();
+        let g = Gate::from_name(def.name, &params).unwrap();
+        assert_eq!(g.args().len(), row.params.len(), "{}", def.name);
+        let u = sim.matrix(&g);
+        assert!(u.iter().all(|z| z.is_finite()) && u.iter().any(|z| z.norm() > 0.0));
+    }
+}
+
 #[test]
 fn suggest_finds_near_misses() {
     assert_eq!(gates::suggest("Sgat"), Some("Sgate"));

@@ -27,29 +27,27 @@ fn inner(a: &[C], b: &[C]) -> C {
     a.iter().zip(b).map(|(x, y)| x.conj() * y).sum()
 }
 
+/// Every unitary primitive registered in the catalogue (`cvc::sim::gates::catalogue`) that
+/// is a row of the gate table, its real arguments `p, q, p, ..` in the row's order: a newly
+/// registered primitive is checked here without an edit.
 fn all_gates(p: f64, q: f64) -> Vec<Gate> {
-    vec![
-        Gate::Dgate { r: p, phi: q },
-        Gate::Sgate { r: p, phi: q },
-        Gate::Rgate { phi: q },
-        Gate::Kgate { kappa: p },
-        Gate::Vgate { gamma: p },
-        Gate::BSgate { theta: p, phi: q },
-        Gate::S2gate { r: p, phi: q },
-        Gate::MZgate {
-            phi_in: p,
-            phi_ex: q,
-        },
-        Gate::CKgate { kappa: p },
-    ]
+    let gates: Vec<Gate> = cvc::sim::gates::catalogue::PRIMITIVES
+        .iter()
+        .filter(|d| !d.preparation)
+        .filter_map(|d| cvc::sema::gates::lookup(d.name))
+        .map(|row| {
+            let args: Vec<f64> = (0..row.params.len())
+                .map(|k| if k % 2 == 0 { p } else { q })
+                .collect();
+            Gate::from_name(row.name, &args).unwrap()
+        })
+        .collect();
+    assert!(gates.len() >= 9, "the catalogue lost its primitives");
+    gates
 }
 
 fn with_params(g: &Gate, v: &[f64]) -> Gate {
-    let mut p = g.params();
-    p.copy_from_slice(v);
-    let name = format!("{g:?}");
-    let name = name.split(' ').next().unwrap_or("");
-    Gate::from_name(name, &p).unwrap()
+    Gate::from_name(g.name(), v).unwrap()
 }
 
 fn total_photons(k: &Ket, n0: usize, n1: usize) -> usize {
@@ -67,7 +65,7 @@ proptest! {
         let c = 7;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut sim = Simulator::new(c);
-        for g in [Gate::BSgate { theta, phi }, Gate::MZgate { phi_in: theta, phi_ex: phi }, Gate::CKgate { kappa: theta }] {
+        for g in [Gate::from_name("BSgate", &[theta, phi]).unwrap(), Gate::from_name("MZgate", &[theta, phi]).unwrap(), Gate::from_name("CKgate", &[theta]).unwrap()] {
             let mut k = Ket::from_amps(2, c, random_vec(&mut rng, c * c)).unwrap();
             let before = k.clone();
             sim.apply(&mut k, &g, &[0, 1], Which::U).unwrap();
@@ -123,7 +121,7 @@ proptest! {
             sim.contract(st, &gv, &psi, 2, modes, &mut cb).unwrap();
             let (_, d) = sim.d_matrix(&g);
             let d: Vec<Vec<C>> = d.iter().map(|x| x.to_vec()).collect();
-            let params = g.params();
+            let params = g.args().to_vec();
             for (k, dk) in d.iter().enumerate().take(params.len()) {
                 let analytic = re_dot(dk, &cb);
                 let h = 1e-5;
@@ -149,8 +147,8 @@ fn nonpassive_gates_unitary_where_truncation_does_not_bite() {
     let c = 60;
     let mut sim = Simulator::new(c);
     for g in [
-        Gate::Dgate { r: 0.7, phi: 0.3 },
-        Gate::Sgate { r: 0.4, phi: -1.1 },
+        Gate::from_name("Dgate", &[0.7, 0.3]).unwrap(),
+        Gate::from_name("Sgate", &[0.4, -1.1]).unwrap(),
     ] {
         let u = sim.matrix(&g).to_vec();
         for m in 0..8 {
@@ -170,7 +168,7 @@ fn nonpassive_gates_unitary_where_truncation_does_not_bite() {
     k.amps[2 * c] = C::new(0.0, 0.8); // |2,0>
     sim.apply(
         &mut k,
-        &Gate::S2gate { r: 0.3, phi: 0.5 },
+        &Gate::from_name("S2gate", &[0.3, 0.5]).unwrap(),
         &[0, 1],
         Which::U,
     )
@@ -442,12 +440,27 @@ fn homodyne_sampling_matches_exact_moments() {
     let c = 14;
     let mut sim = Simulator::new(c);
     let mut k = Ket::vacuum(1, c).unwrap();
-    sim.apply(&mut k, &Gate::Sgate { r: 0.4, phi: 0.3 }, &[0], Which::U)
-        .unwrap();
-    sim.apply(&mut k, &Gate::Dgate { r: 0.6, phi: 1.0 }, &[0], Which::U)
-        .unwrap();
-    sim.apply(&mut k, &Gate::Kgate { kappa: 0.2 }, &[0], Which::U)
-        .unwrap();
+    sim.apply(
+        &mut k,
+        &Gate::from_name("Sgate", &[0.4, 0.3]).unwrap(),
+        &[0],
+        Which::U,
+    )
+    .unwrap();
+    sim.apply(
+        &mut k,
+        &Gate::from_name("Dgate", &[0.6, 1.0]).unwrap(),
+        &[0],
+        Which::U,
+    )
+    .unwrap();
+    sim.apply(
+        &mut k,
+        &Gate::from_name("Kgate", &[0.2]).unwrap(),
+        &[0],
+        Which::U,
+    )
+    .unwrap();
     let mut rho = vec![C::default(); c * c];
     observe::reduced_dm_ket(&k, 0, &mut rho);
     let tr = k.norm_sqr();

@@ -393,7 +393,7 @@ impl Plan {
                 let u = self.mats_len;
                 let d = u + len;
                 self.mats_len = d + len * ids.len();
-                self.has_vgate |= def.name == "Vgate" && self.operators == Operators::Sf;
+                self.has_vgate |= def.vgate_basis;
                 let m1 = if def.form.modes() == 2 {
                     gate_modes[1]
                 } else {

@@ -202,40 +202,18 @@ pub(crate) fn factor_parts(
     modes: &[usize],
     factors: Result<Vec<crate::sim::gates::interferometer::Factor>, crate::sim::SimError>,
 ) -> Result<Vec<Part>, ExecError> {
-    use crate::sim::Gate;
     let factors = factors.map_err(|e| ExecError::BadArgument {
         op: name.to_string(),
         why: e.to_string(),
     })?;
     let mut v = Vec::with_capacity(factors.len());
     for fac in factors {
-        let (gate, ids) = match fac.gate {
-            Gate::Rgate { phi } => ("Rgate", vec![tape.constant(phi)]),
-            Gate::Dgate { r, phi } => ("Dgate", vec![tape.constant(r), tape.constant(phi)]),
-            Gate::Sgate { r, phi } => ("Sgate", vec![tape.constant(r), tape.constant(phi)]),
-            Gate::BSgate { theta, phi } => {
-                ("BSgate", vec![tape.constant(theta), tape.constant(phi)])
-            }
-            Gate::Passive2 { w } => {
-                let mut ids = Vec::with_capacity(8);
-                for z in [w[0][0], w[0][1], w[1][0], w[1][1]] {
-                    ids.push(tape.constant(z.re));
-                    ids.push(tape.constant(z.im));
-                }
-                ("Passive2", ids)
-            }
-            other => {
-                return Err(ExecError::Unsupported {
-                    op: name.to_string(),
-                    why: format!("decomposition factor {other:?}"),
-                })
-            }
-        };
+        let ids = fac.gate.args().iter().map(|&x| tape.constant(x)).collect();
         let on = fac.modes[..fac.gate.num_modes()]
             .iter()
             .map(|&k| modes[k])
             .collect();
-        v.push((def(gate)?, ids, on));
+        v.push((fac.gate.def(), ids, on));
     }
     Ok(v)
 }

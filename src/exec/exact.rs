@@ -20,7 +20,7 @@
 //! Gaussian on two or more modes are refused under `Exact` rather than run inexactly.
 
 use crate::exec::decompose::{array_arg, value_f64};
-use crate::exec::gates::{ClosedForm, Ctx, Form, GateDef};
+use crate::exec::gates::{Ctx, Form, GateDef};
 use crate::exec::ExecError;
 use crate::ir::program::{Arg, Op};
 use crate::sim::gates::exact as ex;
@@ -89,15 +89,7 @@ pub(crate) fn is_joint(op: &Op) -> bool {
 
 /// Catalogue entry of a joint gate: its matrix lives with its kernel, built at compile time,
 /// so there is nothing to build per evaluation and no argument node.
-pub(crate) static JOINT_DEF: GateDef = GateDef {
-    name: "exact multi-mode gate",
-    form: Form::Joint,
-    active: &[],
-    build: b_joint,
-    real_phase: None,
-    preparation: false,
-    closed: &[],
-};
+pub(crate) static JOINT_DEF: GateDef = GateDef::new("exact multi-mode gate", Form::Joint, b_joint);
 
 fn b_joint(_: &[f64], _: &Ctx, _: &mut [C], _: Option<&mut [C]>) {}
 
@@ -247,41 +239,18 @@ fn b_vgate_exact(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
 /// The exact gates, under the names of the SF readings they replace.
 static EXACT_GATES: &[GateDef] = &[
     GateDef {
-        name: "Pgate",
-        form: Form::Dense,
         active: &[0],
-        build: b_pgate_exact,
-        real_phase: None,
-        preparation: false,
-        closed: &[None::<ClosedForm>],
+        ..GateDef::new("Pgate", Form::Dense, b_pgate_exact)
     },
-    GateDef {
-        name: "Vgate",
-        form: Form::Dense,
-        active: &[],
-        build: b_vgate_exact,
-        real_phase: None,
-        preparation: false,
-        closed: &[],
-    },
+    GateDef::new("Vgate", Form::Dense, b_vgate_exact),
     // A parametrised CXgate or CZgate: its `c^2 x c^2` matrix and derivative built per
     // binding (per evaluation when input-dependent) into the gate's own storage.
     GateDef {
-        name: "CXgate",
-        form: Form::Joint,
         active: &[0],
-        build: b_cx_exact,
-        real_phase: None,
-        preparation: false,
-        closed: &[],
+        ..GateDef::new("CXgate", Form::Joint, b_cx_exact)
     },
     GateDef {
-        name: "CZgate",
-        form: Form::Joint,
         active: &[0],
-        build: b_cz_exact,
-        real_phase: None,
-        preparation: false,
-        closed: &[],
+        ..GateDef::new("CZgate", Form::Joint, b_cz_exact)
     },
 ];

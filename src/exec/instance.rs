@@ -112,10 +112,8 @@ impl Tables {
     pub fn ctx(&self, c: usize) -> Ctx<'_> {
         Ctx {
             c,
-            sum: &self.sum,
-            diff: &self.diff,
-            sim_sum: &self.sim_sum,
-            sim_diff: &self.sim_diff,
+            sum: &self.sim_sum,
+            diff: &self.sim_diff,
             vgate: self.vgate.as_ref(),
         }
     }

@@ -3,7 +3,6 @@
 //! whole op lists including array arguments ([`SimOp`]).
 
 use super::apply::Which;
-use super::gate::{Gate, Prep};
 use super::gates::loss;
 use super::gates::passive::{self, W2};
 use super::gates::{composite, SectorKind, SectorTable, ZERO};
@@ -11,6 +10,7 @@ use super::gates::{gaussian_transform, interferometer};
 use super::run::Simulator;
 use super::state::{DensityMatrix, Ket};
 use super::SimError;
+use super::{Gate, Prep};
 use num_complex::Complex64 as C;
 
 /// Apply a gate to a density matrix: U on the row axes, conj(U) on the column axes
@@ -48,10 +48,10 @@ pub fn apply_gate(
 }
 
 /// In-place transpose of a stored matrix (dense, diagonal or sector data).
-fn transpose_structured(m: &mut [C], s: super::gate::Structure, sim: &Simulator) {
-    use super::gate::Structure;
+fn transpose_structured(m: &mut [C], s: super::Structure, sim: &Simulator) {
+    use super::Structure;
     match s {
-        Structure::Diagonal | Structure::Diag2 => {}
+        Structure::Diagonal => {}
         Structure::Dense1 => {
             let c = sim.cutoff;
             for i in 0..c {

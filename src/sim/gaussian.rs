@@ -10,11 +10,12 @@
 //! here they come in decreasing order (mode 0 gets the largest). Both are the same exact
 //! state; under truncation a different order may differ where the cutoff bites.
 
-use crate::sim::gate::{Gate, Prep};
+use crate::sim::gates::dgate;
 use crate::sim::gates::gaussian_transform::{self, symplectic_error};
 use crate::sim::gates::interferometer::Factor;
 use crate::sim::linalg::{matmul, sym_eigen, sym_fn, transpose};
 use crate::sim::SimError;
+use crate::sim::{Gate, Prep};
 use num_complex::Complex64 as C;
 
 /// SF's `_decomposition_tol`.
@@ -221,7 +222,7 @@ pub fn decompose(v: &[C], r: &[f64], m: usize, tol: f64) -> Result<Vec<Step>, Si
             let u = r.get(half * m + i).copied().unwrap_or(0.0);
             if u != 0.0 {
                 out.push(Step::Gate(Factor {
-                    gate: Gate::Dgate { r: u / 2.0, phi },
+                    gate: Gate::new(&dgate::DGATE, &[u / 2.0, phi]),
                     modes: [i, 0],
                 }));
             }
@@ -353,7 +354,7 @@ mod tests {
         let st = decompose(&v, &[0.4, 0.0], 1, 1e-6).unwrap();
         assert!(matches!(st[0], Step::Thermal { mode: 0, nbar } if (nbar - 1.0).abs() < 1e-15));
         assert!(
-            matches!(st[1], Step::Gate(Factor { gate: Gate::Dgate { r, .. }, .. }) if r == 0.2)
+            matches!(st[1], Step::Gate(Factor { gate, .. }) if gate.name() == "Dgate" && gate.args()[0] == 0.2)
         );
         // Not positive definite / not symmetric / bad shape.
         assert!(decompose(&cv(&[-1.0, 0.0, 0.0, 1.0]), &[], 1, 1e-6).is_err());

@@ -1,5 +1,5 @@
 //! Complex GEMMs with one real factor, for gates whose matrix is real once its phases are
-//! split off (`D(r, 0)`, `S(r, 0)`, see `exec::gates::GateDef::real_core`): half the fused
+//! split off (`D(r, 0)`, `S(r, 0)`, see `sim::gates::def::GateDef::real_phase`): half the fused
 //! multiply-adds of [`super::kernel`]'s complex product, because a real entry times a complex
 //! number is two real products, not four.
 //!

@@ -15,8 +15,10 @@
 //!   buffers and `d_matrix(params.., u, d_p0, d_p1..)` (U and dU/dparam for every real
 //!   parameter). Storage by structure: diagonal (`cutoff` entries: Rgate, Kgate), dense
 //!   one-mode (`cutoff^2` row-major: Dgate, Sgate, Vgate), sector data over a
-//!   [`gates::SectorTable`] (BSgate, MZgate: n0+n1 sectors; S2gate: n0-n1 sectors), never a
-//!   dense D^4 tensor.
+//!   [`gates::SectorTable`] (BSgate, MZgate, CKgate: n0+n1 sectors; S2gate: n0-n1 sectors),
+//!   never a dense D^4 tensor. Each primitive's file also holds its `pub const`
+//!   [`gates::def::GateDef`] (form, active parameters, closed-form derivatives, builder),
+//!   registered in [`gates::catalogue`], which both this simulator and the executor run.
 //! * [`apply`]: [`apply::apply_diag`], [`apply::apply_1mode`] (dense along an axis),
 //!   [`apply::apply_2mode`] (by sector), each with [`apply::Which`] = `U`, `Adjoint` (U^H, the
 //!   reverse pass: `g_in = U^H g_out` even though a truncated U is not unitary) or `Conj`
@@ -30,8 +32,9 @@
 //!   [`observe::mode_stats`], Fock probabilities, and the state gradients
 //!   [`observe::grad_expectation`] (`g = dL/dpsi^* = O psi` for a mean) /
 //!   [`observe::grad_expectation_dm`].
-//! * [`gate`]: [`gate::Gate`] (numeric primitive gate, its [`gate::Structure`]) and
-//!   [`gate::Prep`] (pure one-mode preparation), built from the gate table's rows.
+//! * [`gates::gate`]: [`Gate`] (a registered primitive with numeric arguments, its
+//!   [`Structure`]) and [`Prep`] (pure one-mode preparation), built from the gate table's
+//!   rows.
 //! * [`run`]: [`run::Simulator`] (owns sector tables, Vgate
 //!   eigenbasis, matrix and derivative buffers, workspace: `matrix`, `d_matrix`,
 //!   `apply_matrix`, `apply`), and [`run::run_ops`] for a resolved op list
@@ -61,7 +64,6 @@
 
 pub mod apply;
 pub mod dm;
-pub mod gate;
 pub mod gates;
 pub mod gaussian;
 pub mod kernel;
@@ -73,7 +75,7 @@ pub mod sample;
 pub mod simd;
 pub mod state;
 
-pub use gate::{Gate, Prep, Structure};
+pub use gates::gate::{Gate, Prep, Structure};
 pub use run::{prepare_mode, run_ops, OpSpec, Simulator};
 pub use state::{DensityMatrix, Ket};
 

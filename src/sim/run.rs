@@ -2,14 +2,13 @@
 //! [`Simulator`] that owns every cache and buffer and applies [`Gate`]s, and [`run_ops`].
 
 use super::apply::{
-    apply_1mode, apply_2mode, apply_diag, apply_diag2, contract_1mode, contract_2mode,
-    contract_diag, contract_diag2, Which, Workspace,
+    apply_1mode, apply_2mode, apply_diag, contract_1mode, contract_2mode, contract_diag, Which,
+    Workspace,
 };
-use super::gate::{Gate, Prep, Structure};
-use super::gates::{
-    bsgate, ckgate, dgate, kgate, mzgate, passive, rgate, s2gate, sgate, vgate, SectorKind,
-    SectorTable, ZERO,
-};
+use super::gates::def::Ctx;
+use super::gates::gate::{Gate, Prep, Structure, MAX_ARGS};
+use super::gates::vgate::VgateBasis;
+use super::gates::{SectorKind, SectorTable, ZERO};
 use super::state::Ket;
 use super::SimError;
 use num_complex::Complex64 as C;
@@ -21,11 +20,12 @@ pub struct Simulator {
     pub cutoff: usize,
     sum: SectorTable,
     diff: SectorTable,
-    vbasis: Option<vgate::VgateBasis>,
+    vbasis: Option<VgateBasis>,
     /// Matrix buffer (large enough for any structure).
     mat: Vec<C>,
-    /// Derivative buffers, one per real parameter (at most 2).
-    dmat: [Vec<C>; 2],
+    /// Derivative buffer: one slot per real argument of the last gate differentiated, grown
+    /// on demand.
+    dmat: Vec<C>,
     pub ws: Workspace,
 }
 
@@ -40,7 +40,7 @@ impl Simulator {
             diff,
             vbasis: None,
             mat: vec![ZERO; n],
-            dmat: [vec![ZERO; n], vec![ZERO; n]],
+            dmat: Vec::new(),
             ws: Workspace::new(),
         }
     }
@@ -57,104 +57,53 @@ impl Simulator {
     pub fn len_of(&self, s: Structure) -> usize {
         match s {
             Structure::Diagonal => self.cutoff,
-            Structure::Dense1 | Structure::Diag2 => self.cutoff * self.cutoff,
+            Structure::Dense1 => self.cutoff * self.cutoff,
             Structure::Sectors(k) => self.table(k).total,
         }
     }
 
-    fn vbasis(&mut self) -> &vgate::VgateBasis {
-        if self.vbasis.is_none() {
-            self.vbasis = Some(vgate::VgateBasis::new(self.cutoff));
+    /// Runs the gate's builder ([`crate::sim::gates::def::GateDef::build`]) into the matrix
+    /// buffer, and with `derivs` every derivative into the derivative buffer; returns the
+    /// matrix length.
+    fn build(&mut self, g: &Gate, derivs: bool) -> usize {
+        let n = self.len_of(g.structure());
+        if g.def().vgate_basis && self.vbasis.is_none() {
+            self.vbasis = Some(VgateBasis::new(self.cutoff));
         }
-        self.vbasis.get_or_insert_with(|| vgate::VgateBasis::new(0))
+        let nd = n * g.args().len();
+        if derivs && self.dmat.len() < nd {
+            self.dmat.resize(nd, ZERO);
+        }
+        let ctx = Ctx {
+            c: self.cutoff,
+            sum: &self.sum,
+            diff: &self.diff,
+            vgate: self.vbasis.as_ref(),
+        };
+        let d = if derivs {
+            Some(&mut self.dmat[..nd])
+        } else {
+            None
+        };
+        (g.def().build)(g.args(), &ctx, &mut self.mat[..n], d);
+        n
     }
 
     /// Build the gate's matrix into the internal buffer; returns it (length by structure).
     pub fn matrix(&mut self, g: &Gate) -> &[C] {
-        let c = self.cutoff;
-        let n = self.len_of(g.structure());
-        let mut mat = std::mem::take(&mut self.mat);
-        {
-            let out = &mut mat[..n];
-            match *g {
-                Gate::Dgate { r, phi } => dgate::matrix(r, phi, c, out),
-                Gate::Sgate { r, phi } => sgate::matrix(r, phi, c, out),
-                Gate::Rgate { phi } => rgate::matrix(phi, c, out),
-                Gate::Kgate { kappa } => kgate::matrix(kappa, c, out),
-                Gate::Vgate { gamma } => vgate::matrix(gamma, self.vbasis(), out),
-                Gate::BSgate { theta, phi } => bsgate::matrix(theta, phi, &self.sum, out),
-                Gate::S2gate { r, phi } => s2gate::matrix(r, phi, &self.diff, out),
-                Gate::MZgate { phi_in, phi_ex } => mzgate::matrix(phi_in, phi_ex, &self.sum, out),
-                Gate::CKgate { kappa } => ckgate::matrix(kappa, c, out),
-                Gate::Passive2 { w } => passive::matrix(&w, &self.sum, out),
-            }
-        }
-        self.mat = mat;
+        let n = self.build(g, false);
         &self.mat[..n]
     }
 
-    /// Build U and dU/dparam_k for every real parameter into internal buffers; returns
-    /// (U, [dU/dp0, dU/dp1]) — unused derivative slots are empty.
-    pub fn d_matrix(&mut self, g: &Gate) -> (&[C], [&[C]; 2]) {
-        let c = self.cutoff;
-        let n = self.len_of(g.structure());
-        let mut mat = std::mem::take(&mut self.mat);
-        let [mut d0, mut d1] = std::mem::take(&mut self.dmat);
-        let np = {
-            let (u, a, b) = (&mut mat[..n], &mut d0[..n], &mut d1[..n]);
-            match *g {
-                Gate::Dgate { r, phi } => {
-                    dgate::d_matrix(r, phi, c, u, a, b);
-                    2
-                }
-                Gate::Sgate { r, phi } => {
-                    sgate::d_matrix(r, phi, c, u, a, b);
-                    2
-                }
-                Gate::Rgate { phi } => {
-                    rgate::matrix(phi, c, u);
-                    rgate::d_matrix(phi, c, a);
-                    1
-                }
-                Gate::Kgate { kappa } => {
-                    kgate::matrix(kappa, c, u);
-                    kgate::d_matrix(kappa, c, a);
-                    1
-                }
-                Gate::Vgate { gamma } => {
-                    let vb = self.vbasis().clone();
-                    vgate::matrix(gamma, &vb, u);
-                    vgate::d_matrix(gamma, &vb, a);
-                    1
-                }
-                Gate::BSgate { theta, phi } => {
-                    bsgate::d_matrix(theta, phi, &self.sum, u, a, b);
-                    2
-                }
-                Gate::S2gate { r, phi } => {
-                    s2gate::d_matrix(r, phi, &self.diff, u, a, b);
-                    2
-                }
-                Gate::MZgate { phi_in, phi_ex } => {
-                    mzgate::d_matrix(phi_in, phi_ex, &self.sum, u, a, b);
-                    2
-                }
-                Gate::CKgate { kappa } => {
-                    ckgate::matrix(kappa, c, u);
-                    ckgate::d_matrix(kappa, c, a);
-                    1
-                }
-                Gate::Passive2 { w } => {
-                    passive::matrix(&w, &self.sum, u);
-                    0
-                }
-            }
-        };
-        self.mat = mat;
-        self.dmat = [d0, d1];
-        let d0n = if np >= 1 { n } else { 0 };
-        let d1n = if np == 2 { n } else { 0 };
-        (&self.mat[..n], [&self.dmat[0][..d0n], &self.dmat[1][..d1n]])
+    /// Build U and dU/darg_k for every real argument into internal buffers; returns (U,
+    /// [dU/darg_0, dU/darg_1, ..]), the slots past the gate's arguments empty.
+    pub fn d_matrix(&mut self, g: &Gate) -> (&[C], [&[C]; MAX_ARGS]) {
+        let n = self.build(g, true);
+        let mut d: [&[C]; MAX_ARGS] = [&[]; MAX_ARGS];
+        for (k, slot) in d.iter_mut().enumerate().take(g.args().len()) {
+            *slot = &self.dmat[k * n..(k + 1) * n];
+        }
+        (&self.mat[..n], d)
     }
 
     /// Apply an already built matrix `m` of structure `s` to a tensor of `axes` axes.
@@ -169,12 +118,11 @@ impl Simulator {
         which: Which,
     ) -> Result<(), SimError> {
         let c = self.cutoff;
-        let two = matches!(s, Structure::Sectors(_) | Structure::Diag2);
+        let two = matches!(s, Structure::Sectors(_));
         check_modes(modes, axes, if two { 2 } else { 1 })?;
         match s {
             Structure::Diagonal => apply_diag(data, axes, c, modes[0], m, which),
             Structure::Dense1 => apply_1mode(data, axes, c, modes[0], m, which, &mut self.ws),
-            Structure::Diag2 => apply_diag2(data, axes, c, modes[0], modes[1], m, which),
             Structure::Sectors(k) => {
                 let t = match k {
                     SectorKind::Sum => &self.sum,
@@ -199,12 +147,11 @@ impl Simulator {
         out: &mut [C],
     ) -> Result<(), SimError> {
         let c = self.cutoff;
-        let two = matches!(s, Structure::Sectors(_) | Structure::Diag2);
+        let two = matches!(s, Structure::Sectors(_));
         check_modes(modes, axes, if two { 2 } else { 1 })?;
         match s {
             Structure::Diagonal => contract_diag(g, psi_in, axes, c, modes[0], out),
             Structure::Dense1 => contract_1mode(g, psi_in, axes, c, modes[0], out),
-            Structure::Diag2 => contract_diag2(g, psi_in, axes, c, modes[0], modes[1], out),
             Structure::Sectors(k) => {
                 let t = match k {
                     SectorKind::Sum => &self.sum,

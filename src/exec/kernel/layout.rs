@@ -142,3 +142,35 @@ impl SectorOffsets {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::SectorTable;
+    use crate::sim::gates::{SectorKind, SectorTable as SimTable};
+
+    /// The catalogue's builders write sector data by the reference simulator's table
+    /// (`sim::gates::SectorTable`) and the kernels read it by this one: the two must agree
+    /// on every offset.
+    #[test]
+    fn kernel_and_catalogue_sector_layouts_agree() {
+        for c in 1..8 {
+            for (diff, kind) in [(false, SectorKind::Sum), (true, SectorKind::Diff)] {
+                let (ours, theirs) = (SectorTable::new(c, diff), SimTable::new(kind, c));
+                assert_eq!(ours.data_len, theirs.total);
+                for m in 0..c {
+                    for n in 0..c {
+                        for p in 0..c {
+                            for q in 0..c {
+                                assert_eq!(
+                                    ours.index((m, n), (p, q)),
+                                    theirs.index(m, n, p, q),
+                                    "c {c} diff {diff} <{m} {n}|{p} {q}>"
+                                );
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}

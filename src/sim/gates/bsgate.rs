@@ -4,6 +4,7 @@
 //! `B|alpha, 0> = |alpha cos(theta), alpha e^{i phi} sin(theta)>`. Mode matrix
 //! `W = [[cos t, -e^{-i phi} sin t], [e^{i phi} sin t, cos t]]` (see [`super::passive`]).
 
+use super::def::{split2, ClosedForm, Ctx, Form, GateDef};
 use super::passive::{self, W2};
 use super::{with_phase_table, SectorKind, SectorTable, I};
 use num_complex::Complex64 as C;
@@ -120,3 +121,27 @@ pub fn edge_columns(theta: f64, phi: f64, table: &SectorTable, u: &[C], ext: &mu
         }
     }
 }
+
+fn build_def(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
+    match d {
+        None => matrix(a[0], a[1], x.sum, u),
+        Some(d) => {
+            let (dt, dp) = split2(d, u.len());
+            d_matrix(a[0], a[1], x.sum, u, dt, dp)
+        }
+    }
+}
+
+/// BSgate(theta, phi): n0 + n1 sectors, a real core at phase 0 (`B(theta, phi) = R_0(-phi)
+/// B(theta, 0) R_0(phi)` up to the global rotation), `theta` in closed form at phase 0.
+pub const BSGATE: GateDef = GateDef {
+    closed: &[
+        Some(ClosedForm::Beamsplitter {
+            edges: |a, t, u, ext| edge_columns(a[0], a[1], t, u, ext),
+        }),
+        // phi: split off as two Rgates (`real_phase`), so never live on the BSgate itself.
+        None,
+    ],
+    real_phase: Some(-1.0),
+    ..GateDef::new("BSgate", Form::SectorSum, build_def)
+};

@@ -15,10 +15,10 @@
 //! Pgate's r = |asinh(s/2)| is not differentiable at s = 0; there the derivative is the
 //! tape's `d|x|/dx = sign(x) = 0`.
 
+use super::gate::{numeric_params, Gate};
 use crate::ir::program::Func;
 use crate::ir::tape::{self, Binary, Node, NodeId, Tape};
 use crate::sema::gates::{self as gates_table, ModeCount};
-use crate::sim::gate::{numeric_params, Gate};
 use crate::sim::SimError;
 use std::f64::consts::{FRAC_PI_2, PI};
 

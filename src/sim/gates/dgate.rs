@@ -8,6 +8,7 @@
 //! R(-phi)`, `D[m,n] = e^{i phi (m - n)} D(r,0)[m,n]`. d/dr: forward mode of the real
 //! recurrence, with the same phases. d/dphi: `dD/dphi[m,n] = i (m - n) D[m,n]`.
 
+use super::def::{split2, ClosedForm, Ctx, Form, GateDef};
 use super::{sq, with_phase_table, I, ZERO};
 use num_complex::Complex64 as C;
 
@@ -108,3 +109,39 @@ pub fn generator(r: f64, phi: f64, c: usize, u: &[C], up: &mut [C], down: &mut [
         ext[m] = (sq(m) * diag - ac * u[m * c + c - 1]) * f;
     }
 }
+
+/// `r` by its generator (band 1), `phi` by conjugation with `R(phi)`.
+const CLOSED: &[Option<ClosedForm>] = &[
+    Some(ClosedForm::Generator {
+        band: 1,
+        generator: |a, c, u, up, down, ext| generator(a[0], a[1], c, u, up, down, ext),
+    }),
+    Some(ClosedForm::Conjugation(1.0)),
+];
+
+fn build_def(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
+    match d {
+        None => matrix(a[0], a[1], x.c, u),
+        Some(d) => {
+            let (dr, dp) = split2(d, u.len());
+            d_matrix(a[0], a[1], x.c, u, dr, dp)
+        }
+    }
+}
+
+/// Dgate(r, phi): dense, `r` active, a real core at phase 0 (`D(r, phi) = R(phi) D(r, 0)
+/// R(-phi)`).
+pub const DGATE: GateDef = GateDef {
+    active: &[0],
+    closed: CLOSED,
+    real_phase: Some(1.0),
+    ..GateDef::new("Dgate", Form::Dense, build_def)
+};
+
+/// Coherent(r, phi) = Dgate(r, phi) on a vacuum mode.
+pub const COHERENT: GateDef = GateDef {
+    active: &[0],
+    closed: CLOSED,
+    preparation: true,
+    ..GateDef::new("Coherent", Form::Dense, build_def)
+};

@@ -13,6 +13,7 @@
 //! truncated state is the exact state truncated once. Derivatives: the forward mode of the
 //! same recurrence.
 
+use super::def::{Ctx, Form, GateDef};
 use super::{isq, sq, I, ZERO};
 use num_complex::Complex64 as C;
 
@@ -85,3 +86,20 @@ fn build(
         }
     }
 }
+
+/// On a vacuum mode only the first column is ever used; the others are zero.
+fn build_def(a: &[f64], x: &Ctx, u: &mut [C], mut d: Option<&mut [C]>) {
+    u.fill(ZERO);
+    if let Some(d) = d.as_deref_mut() {
+        d.fill(ZERO);
+    }
+    column([a[0], a[1], a[2], a[3]], x.c, u, d);
+}
+
+/// DisplacedSqueezed(r_d, phi_d, r_s, phi_s) on a vacuum mode: dense (its first column),
+/// `r_d` and `r_s` active.
+pub const DISPLACED_SQUEEZED: GateDef = GateDef {
+    active: &[0, 2],
+    preparation: true,
+    ..GateDef::new("DisplacedSqueezed", Form::Dense, build_def)
+};

@@ -13,8 +13,9 @@
 //! modes (D = +-1 commutes with squeezing) but may be truncated differently by the
 //! interferometer mesh on three or more modes (not so for the corpus programs: every sign
 //! choice gives the same observables to 1e-15 there).
+use super::gate::Gate;
 use super::interferometer::{self, Factor};
-use crate::sim::gate::Gate;
+use super::sgate;
 use crate::sim::linalg::{matmul, sym_eigen, transpose};
 use crate::sim::SimError;
 use num_complex::Complex64 as C;
@@ -232,7 +233,7 @@ pub fn decompose(s: &[C], m: usize, vacuum: bool, tol: f64) -> Result<Vec<Factor
             let l = x.ln();
             let phi = if l < 0.0 { std::f64::consts::PI } else { 0.0 };
             out.push(Factor {
-                gate: Gate::Sgate { r: -l.abs(), phi },
+                gate: Gate::new(&sgate::SGATE, &[-l.abs(), phi]),
                 modes: [i, 0],
             });
         }
@@ -244,14 +245,17 @@ pub fn decompose(s: &[C], m: usize, vacuum: bool, tol: f64) -> Result<Vec<Factor
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sim::gates::{bsgate, passive, rgate};
 
     /// Symplectic matrix of a factor on n modes (xxpp): Rgate, BSgate(theta, 0), Sgate(r, 0).
     fn factor_symplectic(n: usize, f: &Factor) -> Vec<f64> {
         let d = 2 * n;
         let mut m = identity(d);
         let mut set = |i: usize, j: usize, v: f64| m[i * d + j] = v;
-        match f.gate {
-            Gate::Rgate { phi } => {
+        let a = f.gate.args();
+        match f.gate.name() {
+            "Rgate" => {
+                let phi = a[0];
                 let (s, c) = phi.sin_cos();
                 let a = f.modes[0];
                 set(a, a, c);
@@ -259,14 +263,16 @@ mod tests {
                 set(n + a, a, s);
                 set(n + a, n + a, c);
             }
-            Gate::Sgate { r, phi } => {
+            "Sgate" => {
+                let (r, phi) = (a[0], a[1]);
                 assert!(phi == 0.0 || phi == std::f64::consts::PI);
                 let r = if phi == 0.0 { r } else { -r };
                 let a = f.modes[0];
                 set(a, a, (-r).exp());
                 set(n + a, n + a, r.exp());
             }
-            Gate::BSgate { theta, phi } => {
+            "BSgate" => {
+                let (theta, phi) = (a[0], a[1]);
                 assert_eq!(phi, 0.0);
                 let (s, c) = theta.sin_cos();
                 let [a, b] = f.modes;
@@ -277,7 +283,8 @@ mod tests {
                     set(off + b, off + b, c);
                 }
             }
-            Gate::Passive2 { w } => {
+            "Passive2" => {
+                let w = passive::w_from_args(a);
                 let [a, b] = f.modes;
                 let idx = [a, b];
                 for (ii, &i) in idx.iter().enumerate() {
@@ -290,7 +297,7 @@ mod tests {
                     }
                 }
             }
-            other => panic!("unexpected factor {other:?}"),
+            other => panic!("unexpected factor {other}"),
         }
         m
     }
@@ -310,25 +317,19 @@ mod tests {
             let mut fs = Vec::new();
             for a in 0..n {
                 fs.push(Factor {
-                    gate: Gate::Rgate { phi: 6.0 * rnd() },
+                    gate: Gate::new(&rgate::RGATE, &[6.0 * rnd()]),
                     modes: [a, 0],
                 });
                 if layer == 1 {
                     fs.push(Factor {
-                        gate: Gate::Sgate {
-                            r: 1.2 * rnd() - 0.6,
-                            phi: 0.0,
-                        },
+                        gate: Gate::new(&sgate::SGATE, &[1.2 * rnd() - 0.6, 0.0]),
                         modes: [a, 0],
                     });
                 }
             }
             for a in 0..n.saturating_sub(1) {
                 fs.push(Factor {
-                    gate: Gate::BSgate {
-                        theta: 3.0 * rnd(),
-                        phi: 0.0,
-                    },
+                    gate: Gate::new(&bsgate::BSGATE, &[3.0 * rnd(), 0.0]),
                     modes: [a, a + 1],
                 });
             }
@@ -379,51 +380,21 @@ mod tests {
         let f = |gate, modes| Factor { gate, modes };
         let cases = [
             vec![
-                f(Gate::Rgate { phi: 0.5 }, [1, 0]),
-                f(Gate::Sgate { r: 0.3, phi: 0.0 }, [0, 0]),
-                f(Gate::Sgate { r: 0.3, phi: 0.0 }, [1, 0]),
-                f(Gate::Sgate { r: 0.3, phi: 0.0 }, [2, 0]),
-                f(
-                    Gate::BSgate {
-                        theta: 0.7,
-                        phi: 0.0,
-                    },
-                    [0, 1],
-                ),
-                f(Gate::Rgate { phi: -1.2 }, [2, 0]),
-                f(
-                    Gate::BSgate {
-                        theta: 0.4,
-                        phi: 0.0,
-                    },
-                    [1, 2],
-                ),
+                f(Gate::new(&rgate::RGATE, &[0.5]), [1, 0]),
+                f(Gate::new(&sgate::SGATE, &[0.3, 0.0]), [0, 0]),
+                f(Gate::new(&sgate::SGATE, &[0.3, 0.0]), [1, 0]),
+                f(Gate::new(&sgate::SGATE, &[0.3, 0.0]), [2, 0]),
+                f(Gate::new(&bsgate::BSGATE, &[0.7, 0.0]), [0, 1]),
+                f(Gate::new(&rgate::RGATE, &[-1.2]), [2, 0]),
+                f(Gate::new(&bsgate::BSGATE, &[0.4, 0.0]), [1, 2]),
             ],
             vec![
-                f(Gate::Rgate { phi: 0.9 }, [0, 0]),
-                f(
-                    Gate::BSgate {
-                        theta: 0.3,
-                        phi: 0.0,
-                    },
-                    [0, 1],
-                ),
-                f(Gate::Sgate { r: -0.5, phi: 0.0 }, [2, 0]),
-                f(
-                    Gate::BSgate {
-                        theta: 1.1,
-                        phi: 0.0,
-                    },
-                    [1, 2],
-                ),
-                f(Gate::Rgate { phi: 2.0 }, [1, 0]),
-                f(
-                    Gate::BSgate {
-                        theta: -0.6,
-                        phi: 0.0,
-                    },
-                    [0, 1],
-                ),
+                f(Gate::new(&rgate::RGATE, &[0.9]), [0, 0]),
+                f(Gate::new(&bsgate::BSGATE, &[0.3, 0.0]), [0, 1]),
+                f(Gate::new(&sgate::SGATE, &[-0.5, 0.0]), [2, 0]),
+                f(Gate::new(&bsgate::BSGATE, &[1.1, 0.0]), [1, 2]),
+                f(Gate::new(&rgate::RGATE, &[2.0]), [1, 0]),
+                f(Gate::new(&bsgate::BSGATE, &[-0.6, 0.0]), [0, 1]),
             ],
         ];
         for (k, fs) in cases.iter().enumerate() {
@@ -431,10 +402,7 @@ mod tests {
             let out = decompose(&as_c(&s), n, false, 1e-10).unwrap();
             let e = frob_diff(&product(n, &out), &s);
             assert!(e < 1e-10, "case {k}: |prod - S| = {e}");
-            let squeezers = out
-                .iter()
-                .filter(|f| matches!(f.gate, Gate::Sgate { .. }))
-                .count();
+            let squeezers = out.iter().filter(|f| f.gate.name() == "Sgate").count();
             assert_eq!(squeezers, if k == 0 { 3 } else { 1 }, "case {k}");
         }
     }
@@ -445,21 +413,15 @@ mod tests {
         let mut s = identity(2 * n);
         for (k, f) in [
             Factor {
-                gate: Gate::BSgate {
-                    theta: 0.7,
-                    phi: 0.0,
-                },
+                gate: Gate::new(&bsgate::BSGATE, &[0.7, 0.0]),
                 modes: [0, 1],
             },
             Factor {
-                gate: Gate::Rgate { phi: 1.1 },
+                gate: Gate::new(&rgate::RGATE, &[1.1]),
                 modes: [2, 0],
             },
             Factor {
-                gate: Gate::BSgate {
-                    theta: -0.4,
-                    phi: 0.0,
-                },
+                gate: Gate::new(&bsgate::BSGATE, &[-0.4, 0.0]),
                 modes: [1, 2],
             },
         ]
@@ -470,7 +432,7 @@ mod tests {
             s = matmul(2 * n, &factor_symplectic(n, f), &s);
         }
         let fs = decompose(&as_c(&s), n, false, 1e-10).unwrap();
-        assert!(fs.iter().all(|f| !matches!(f.gate, Gate::Sgate { .. })));
+        assert!(fs.iter().all(|f| f.gate.name() != "Sgate"));
         assert!(frob_diff(&product(n, &fs), &s) < 1e-10);
         assert!(decompose(&as_c(&s), n, true, 1e-10).unwrap().is_empty());
     }

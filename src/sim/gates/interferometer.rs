@@ -5,9 +5,10 @@
 //! on two modes is R * BS * R, and diagonal R commutes with truncation, so both are the exact
 //! restriction. More modes: SF 0.23's own `rectangular` (Clements) mesh, gate for gate
 //! (Rgate, BSgate(theta, 0)), so truncation between the factors is the same as SF's.
+use super::gate::Gate;
 use super::passive::W2;
 use super::ZERO;
-use crate::sim::gate::Gate;
+use super::{bsgate, rgate};
 use crate::sim::SimError;
 use num_complex::Complex64 as C;
 
@@ -40,14 +41,14 @@ pub fn decompose(u: &[C], m: usize) -> Result<Vec<Factor>, SimError> {
     }
     if m == 1 {
         return Ok(vec![Factor {
-            gate: Gate::Rgate { phi: u[0].arg() },
+            gate: Gate::new(&rgate::RGATE, &[u[0].arg()]),
             modes: [0, 0],
         }]);
     }
     if m == 2 {
         let w: W2 = [[u[0], u[1]], [u[2], u[3]]];
         return Ok(vec![Factor {
-            gate: Gate::Passive2 { w },
+            gate: Gate::passive2(&w),
             modes: [0, 1],
         }]);
     }
@@ -142,16 +143,13 @@ fn clements(u: &[C], m: usize) -> Vec<Factor> {
         let (th, ph) = (clip(th), clip(ph));
         if ph != 0.0 {
             out.push(Factor {
-                gate: Gate::Rgate { phi: ph },
+                gate: Gate::new(&rgate::RGATE, &[ph]),
                 modes: [n, 0],
             });
         }
         if th != 0.0 {
             out.push(Factor {
-                gate: Gate::BSgate {
-                    theta: th,
-                    phi: 0.0,
-                },
+                gate: Gate::new(&bsgate::BSGATE, &[th, 0.0]),
                 modes: [n, n + 1],
             });
         }
@@ -162,7 +160,7 @@ fn clements(u: &[C], m: usize) -> Vec<Factor> {
             let q = d.arg().rem_euclid(2.0 * std::f64::consts::PI);
             if q != 0.0 {
                 out.push(Factor {
-                    gate: Gate::Rgate { phi: q },
+                    gate: Gate::new(&rgate::RGATE, &[q]),
                     modes: [i, 0],
                 });
             }
@@ -172,16 +170,13 @@ fn clements(u: &[C], m: usize) -> Vec<Factor> {
         let (th, ph) = (clip(th), clip(ph));
         if th != 0.0 {
             out.push(Factor {
-                gate: Gate::BSgate {
-                    theta: -th,
-                    phi: 0.0,
-                },
+                gate: Gate::new(&bsgate::BSGATE, &[-th, 0.0]),
                 modes: [n, n + 1],
             });
         }
         if ph != 0.0 {
             out.push(Factor {
-                gate: Gate::Rgate { phi: -ph },
+                gate: Gate::new(&rgate::RGATE, &[-ph]),
                 modes: [n, 0],
             });
         }

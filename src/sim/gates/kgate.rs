@@ -1,5 +1,6 @@
 //! Kgate(kappa): Kerr interaction `exp(i kappa n^2)`, diagonal.
 
+use super::def::{ClosedForm, Ctx, Form, GateDef};
 use super::I;
 use num_complex::Complex64 as C;
 
@@ -20,3 +21,16 @@ pub fn d_matrix(kappa: f64, cutoff: usize, d_kappa: &mut [C]) {
         *o = I * n2 * C::from_polar(1.0, kappa * n2);
     }
 }
+
+fn build_def(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
+    matrix(a[0], x.c, u);
+    if let Some(d) = d {
+        d_matrix(a[0], x.c, d);
+    }
+}
+
+/// Kgate(kappa): diagonal, `dU/dkappa = i N^2 U` in closed form.
+pub const KGATE: GateDef = GateDef {
+    closed: &[Some(ClosedForm::Diagonal(|n| (n * n) as f64))],
+    ..GateDef::new("Kgate", Form::Diag, build_def)
+};

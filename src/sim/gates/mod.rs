@@ -1,4 +1,6 @@
-//! Gate matrices: one file per gate (convention, `matrix`, `d_matrix`), plus the shared
+//! Gate matrices: one file per primitive (convention, `matrix`, `d_matrix`, and its `pub
+//! const` [`def::GateDef`], registered in [`catalogue`]), the reference simulator's numeric
+//! gate ([`gate::Gate`]), the composite gates' decompositions, and the shared
 //! photon-number-sector layout of two-mode gates.
 //!
 //! One-mode dense gates write a row-major `cutoff x cutoff` matrix, `out[m * c + n] = <m|U|n>`.
@@ -17,11 +19,14 @@
 //! Buffer lengths are the caller's contract: a wrong length is a programming error and panics.
 
 pub mod bsgate;
+pub mod catalogue;
 pub mod ckgate;
 pub mod composite;
+pub mod def;
 pub mod dgate;
 pub mod displaced_squeezed;
 pub mod exact;
+pub mod gate;
 pub mod gaussian_transform;
 pub mod interferometer;
 pub mod kgate;
@@ -32,6 +37,7 @@ pub mod rgate;
 pub mod s2gate;
 pub mod sgate;
 pub mod vgate;
+pub mod vgate_basis;
 
 use num_complex::Complex64 as C;
 

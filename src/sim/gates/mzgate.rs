@@ -5,6 +5,7 @@
 //! `W = W_B diag(e^{i phi_in}, 1) W_B diag(e^{i phi_ex}, 1)`, so the truncated matrix is the
 //! exact restriction of the full operator (not a product of truncated factors).
 
+use super::def::{split2, Ctx, Form, GateDef};
 use super::passive::{self, W2};
 use super::{bsgate, SectorTable, I, ZERO};
 use num_complex::Complex64 as C;
@@ -52,3 +53,16 @@ pub fn d_matrix(
     let (w, dwi, dwe) = mode_matrix_with_grad(phi_in, phi_ex);
     passive::matrix_with_grad(&w, &[dwi, dwe], table, u, &mut [d_in, d_ex]);
 }
+
+fn build_def(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
+    match d {
+        None => matrix(a[0], a[1], x.sum, u),
+        Some(d) => {
+            let (di, de) = split2(d, u.len());
+            d_matrix(a[0], a[1], x.sum, u, di, de)
+        }
+    }
+}
+
+/// MZgate(phi_in, phi_ex): one passive gate in n0 + n1 sectors.
+pub const MZGATE: GateDef = GateDef::new("MZgate", Form::SectorSum, build_def);

@@ -8,6 +8,7 @@
 //! with `Z[0,0,0,0] = 1`. Derivatives are the forward-mode derivatives of these recurrences for
 //! given dW (exact: every element is a polynomial in the entries of W).
 
+use super::def::{Ctx, Form, GateDef};
 use super::{isq, sq, SectorKind, SectorTable, ZERO};
 use num_complex::Complex64 as C;
 
@@ -222,6 +223,35 @@ pub fn matrix_real(w: &[[f64; 2]; 2], t: &SectorTable, out: &mut [C]) {
         }
     }
 }
+
+/// The mode matrix of a [`PASSIVE2`] from its eight arguments (re, im of W00, W01, W10, W11).
+pub fn w_from_args(a: &[f64]) -> W2 {
+    let z = |i: usize| C::new(a[2 * i], a[2 * i + 1]);
+    [[z(0), z(1)], [z(2), z(3)]]
+}
+
+/// The eight arguments of a [`PASSIVE2`] with mode matrix `w`.
+pub fn args_from_w(w: &W2) -> [f64; 8] {
+    let mut a = [0.0; 8];
+    for (i, z) in [w[0][0], w[0][1], w[1][0], w[1][1]].into_iter().enumerate() {
+        a[2 * i] = z.re;
+        a[2 * i + 1] = z.im;
+    }
+    a
+}
+
+/// A constant passive gate: its arguments are constants of a decomposition, so its
+/// derivatives are zero.
+fn build_def(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
+    matrix(&w_from_args(a), x.sum, u);
+    if let Some(d) = d {
+        d.fill(ZERO);
+    }
+}
+
+/// A constant passive two-mode gate from its 2x2 mode matrix (no row in the gate table: the
+/// two-mode factors of an Interferometer or GaussianTransform).
+pub const PASSIVE2: GateDef = GateDef::new("Passive2", Form::SectorSum, build_def);
 
 #[cfg(test)]
 mod tests {

@@ -8,6 +8,7 @@
 //! Elements with m + n odd vanish. d/dr: forward mode of the recurrence. d/dphi:
 //! `S(r,phi) = R(phi/2) S(r,0) R(-phi/2)`, so `dS/dphi[m,n] = i (m - n)/2 S[m,n]`.
 
+use super::def::{split2, ClosedForm, Ctx, Form, GateDef};
 use super::{sq, I, ZERO};
 use num_complex::Complex64 as C;
 
@@ -113,3 +114,39 @@ pub fn generator(r: f64, phi: f64, c: usize, u: &[C], up: &mut [C], down: &mut [
         }
     }
 }
+
+/// `r` by its generator (band 2), `phi` by conjugation with `R(phi / 2)`.
+const CLOSED: &[Option<ClosedForm>] = &[
+    Some(ClosedForm::Generator {
+        band: 2,
+        generator: |a, c, u, up, down, ext| generator(a[0], a[1], c, u, up, down, ext),
+    }),
+    Some(ClosedForm::Conjugation(0.5)),
+];
+
+fn build_def(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
+    match d {
+        None => matrix(a[0], a[1], x.c, u),
+        Some(d) => {
+            let (dr, dp) = split2(d, u.len());
+            d_matrix(a[0], a[1], x.c, u, dr, dp)
+        }
+    }
+}
+
+/// Sgate(r, phi): dense, `r` active, a real core at phase 0 (`S(r, phi) = R(phi / 2)
+/// S(r, 0) R(-phi / 2)`).
+pub const SGATE: GateDef = GateDef {
+    active: &[0],
+    closed: CLOSED,
+    real_phase: Some(0.5),
+    ..GateDef::new("Sgate", Form::Dense, build_def)
+};
+
+/// Squeezed(r, phi) = Sgate(r, phi) on a vacuum mode.
+pub const SQUEEZED: GateDef = GateDef {
+    active: &[0],
+    closed: CLOSED,
+    preparation: true,
+    ..GateDef::new("Squeezed", Form::Dense, build_def)
+};

@@ -6,61 +6,9 @@
 //! per cutoff ([`VgateBasis`]) and form `U = V e^{i gamma L/6} V^T`,
 //! `dU/dgamma = V (i L/6) e^{i gamma L/6} V^T`.
 
-use super::{sq, ZERO};
-use crate::sim::linalg::sym_eigen;
+use super::def::{Ctx, Form, GateDef};
+pub use super::vgate_basis::VgateBasis;
 use num_complex::Complex64 as C;
-
-/// The eigenbasis of the truncated x^3 at one cutoff.
-#[derive(Clone, Debug)]
-pub struct VgateBasis {
-    pub cutoff: usize,
-    vals: Vec<f64>,
-    /// Row-major, column k = eigenvector k.
-    vecs: Vec<f64>,
-}
-
-impl VgateBasis {
-    pub fn new(cutoff: usize) -> Self {
-        let c = cutoff;
-        let mut x = vec![0.0; c * c];
-        for n in 1..c {
-            x[(n - 1) * c + n] = sq(n);
-            x[n * c + n - 1] = sq(n);
-        }
-        let mul = |a: &[f64], b: &[f64]| {
-            let mut r = vec![0.0; c * c];
-            for i in 0..c {
-                for k in 0..c {
-                    let aik = a[i * c + k];
-                    if aik != 0.0 {
-                        for j in 0..c {
-                            r[i * c + j] += aik * b[k * c + j];
-                        }
-                    }
-                }
-            }
-            r
-        };
-        let x3 = mul(&mul(&x, &x), &x);
-        let (vals, vecs) = sym_eigen(c, &x3);
-        VgateBasis { cutoff, vals, vecs }
-    }
-
-    fn spectral(&self, f: impl Fn(f64) -> C, out: &mut [C]) {
-        let c = self.cutoff;
-        assert_eq!(out.len(), c * c);
-        out.fill(ZERO);
-        for k in 0..c {
-            let w = f(self.vals[k]);
-            for i in 0..c {
-                let vik = w * self.vecs[i * c + k];
-                for j in 0..c {
-                    out[i * c + j] += vik * self.vecs[j * c + k];
-                }
-            }
-        }
-    }
-}
 
 /// Row-major matrix of Vgate(gamma) at the basis' cutoff.
 pub fn matrix(gamma: f64, basis: &VgateBasis, out: &mut [C]) {
@@ -74,3 +22,20 @@ pub fn d_matrix(gamma: f64, basis: &VgateBasis, d_gamma: &mut [C]) {
         d_gamma,
     );
 }
+
+/// Nothing to build without the basis (a caller that builds a Vgate makes one,
+/// [`GateDef::vgate_basis`]).
+fn build_def(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
+    if let Some(v) = x.vgate {
+        matrix(a[0], v, u);
+        if let Some(d) = d {
+            d_matrix(a[0], v, d);
+        }
+    }
+}
+
+/// Vgate(gamma): dense, from the basis of the truncated `x^3` in [`Ctx::vgate`].
+pub const VGATE: GateDef = GateDef {
+    vgate_basis: true,
+    ..GateDef::new("Vgate", Form::Dense, build_def)
+};

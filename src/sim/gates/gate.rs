@@ -1,10 +1,14 @@
-//! The reference simulator's numeric operations: [`Gate`] (a primitive gate with numeric
-//! parameters, and the [`Structure`] its matrix is stored in) and [`Prep`] (a pure one-mode
-//! preparation), each built from an op name with the gate table's parameters and defaults.
+//! The reference simulator's numeric operations: [`Gate`] (a registered primitive with
+//! numeric arguments, and the [`Structure`] its matrix is stored in) and [`Prep`] (a pure
+//! one-mode preparation), each built from an op name with the gate table's parameters and
+//! defaults.
 
-use super::gates::{dgate, passive, sgate, SectorKind, ZERO};
-use super::SimError;
+use super::catalogue;
+use super::def::{Form, GateDef};
+use super::passive::{self, W2};
+use super::{dgate, sgate, SectorKind, ZERO};
 use crate::sema::gates::{self as gates_table, DefaultValue, GateSpec, OpKind};
+use crate::sim::SimError;
 use num_complex::Complex64 as C;
 
 /// `get(i)`: the `i`-th numeric parameter of an op of row `spec` given as `p`, or the row's
@@ -34,46 +38,23 @@ pub(crate) fn numeric_params<'a>(
     })
 }
 
-/// A gate with numeric parameters in SF 0.23 argument order.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Gate {
-    Dgate {
-        r: f64,
-        phi: f64,
-    },
-    Sgate {
-        r: f64,
-        phi: f64,
-    },
-    Rgate {
-        phi: f64,
-    },
-    Kgate {
-        kappa: f64,
-    },
-    Vgate {
-        gamma: f64,
-    },
-    BSgate {
-        theta: f64,
-        phi: f64,
-    },
-    S2gate {
-        r: f64,
-        phi: f64,
-    },
-    MZgate {
-        phi_in: f64,
-        phi_ex: f64,
-    },
-    CKgate {
-        kappa: f64,
-    },
-    /// Any passive two-mode gate from its 2x2 mode matrix (no real parameters): the factors
-    /// of an Interferometer.
-    Passive2 {
-        w: passive::W2,
-    },
+/// The most real arguments a [`Gate`] holds (a [`passive::PASSIVE2`]'s eight).
+pub const MAX_ARGS: usize = 8;
+
+/// A primitive gate with numeric arguments in SF 0.23 argument order: a registered
+/// [`GateDef`] ([`super::catalogue`]) and its arguments, which its builder turns into a
+/// matrix ([`crate::sim::Simulator::matrix`]).
+#[derive(Clone, Copy, Debug)]
+pub struct Gate {
+    def: &'static GateDef,
+    args: [f64; MAX_ARGS],
+    len: usize,
+}
+
+impl PartialEq for Gate {
+    fn eq(&self, other: &Gate) -> bool {
+        self.def.name == other.def.name && self.args() == other.args()
+    }
 }
 
 /// How a gate's matrix is stored (and so which `apply_*` runs it).
@@ -83,87 +64,101 @@ pub enum Structure {
     Diagonal,
     /// `cutoff x cutoff` row-major.
     Dense1,
-    /// Sector data over a [`SectorTable`](super::gates::SectorTable) of this kind.
+    /// Sector data over a [`SectorTable`](super::SectorTable) of this kind.
     Sectors(SectorKind),
-    /// Two-mode diagonal, `cutoff^2` entries `d[n0 * c + n1]`.
-    Diag2,
 }
 
 impl Gate {
     /// Build from an op name (SF spelling or alias) and its numeric parameters in the gate
     /// table's order; the table's defaults ([`crate::sema::gates`]) fill omitted trailing
-    /// parameters.
+    /// parameters. Refuses an op with no registered unitary primitive.
     pub fn from_name(name: &str, p: &[f64]) -> Result<Gate, SimError> {
+        let unsupported = || SimError::Unsupported(name.to_string());
         let spec = gates_table::lookup(name)
             .filter(|s| s.kind == OpKind::Gate)
-            .ok_or_else(|| SimError::Unsupported(name.to_string()))?;
+            .ok_or_else(unsupported)?;
+        let def = catalogue::lookup(spec.name)
+            .filter(|d| !d.preparation && Structure::of(d.form).is_some())
+            .ok_or_else(unsupported)?;
+        if spec.params.len() > MAX_ARGS {
+            return Err(unsupported());
+        }
         let get = numeric_params(spec, p)?;
-        Ok(match spec.name {
-            "Dgate" => Gate::Dgate {
-                r: get(0)?,
-                phi: get(1)?,
-            },
-            "Sgate" => Gate::Sgate {
-                r: get(0)?,
-                phi: get(1)?,
-            },
-            "Rgate" => Gate::Rgate { phi: get(0)? },
-            "Kgate" => Gate::Kgate { kappa: get(0)? },
-            "Vgate" => Gate::Vgate { gamma: get(0)? },
-            "BSgate" => Gate::BSgate {
-                theta: get(0)?,
-                phi: get(1)?,
-            },
-            "S2gate" => Gate::S2gate {
-                r: get(0)?,
-                phi: get(1)?,
-            },
-            "MZgate" => Gate::MZgate {
-                phi_in: get(0)?,
-                phi_ex: get(1)?,
-            },
-            "CKgate" => Gate::CKgate { kappa: get(0)? },
-            _ => return Err(SimError::Unsupported(name.to_string())),
+        let mut args = [0.0; MAX_ARGS];
+        for (i, a) in args.iter_mut().enumerate().take(spec.params.len()) {
+            *a = get(i)?;
+        }
+        Ok(Gate {
+            def,
+            args,
+            len: spec.params.len(),
         })
+    }
+
+    /// The gate `def` with arguments `args` (a decomposition's factor). Panics when `def` is
+    /// not a unitary primitive or takes more than [`MAX_ARGS`] arguments: a programming
+    /// error, never input.
+    pub fn new(def: &'static GateDef, args: &[f64]) -> Gate {
+        assert!(
+            Structure::of(def.form).is_some() && args.len() <= MAX_ARGS,
+            "{}: not a unitary primitive with at most {MAX_ARGS} arguments",
+            def.name
+        );
+        let mut a = [0.0; MAX_ARGS];
+        a[..args.len()].copy_from_slice(args);
+        Gate {
+            def,
+            args: a,
+            len: args.len(),
+        }
+    }
+
+    /// The constant passive two-mode gate with mode matrix `w`.
+    pub fn passive2(w: &W2) -> Gate {
+        Gate::new(&passive::PASSIVE2, &passive::args_from_w(w))
+    }
+
+    /// The registered definition.
+    pub fn def(&self) -> &'static GateDef {
+        self.def
+    }
+
+    /// The gate table's canonical name.
+    pub fn name(&self) -> &'static str {
+        self.def.name
+    }
+
+    /// The real arguments in SF order.
+    pub fn args(&self) -> &[f64] {
+        &self.args[..self.len]
+    }
+
+    /// The same gate with other arguments (as many).
+    pub fn with_args(&self, args: &[f64]) -> Gate {
+        assert_eq!(args.len(), self.len, "{}: argument count", self.def.name);
+        Gate::new(self.def, args)
     }
 
     /// Number of modes the gate acts on.
     pub fn num_modes(&self) -> usize {
-        match self {
-            Gate::BSgate { .. }
-            | Gate::S2gate { .. }
-            | Gate::MZgate { .. }
-            | Gate::CKgate { .. }
-            | Gate::Passive2 { .. } => 2,
-            _ => 1,
-        }
-    }
-
-    /// The real parameters in SF order.
-    pub fn params(&self) -> Vec<f64> {
-        match *self {
-            Gate::Dgate { r, phi } | Gate::Sgate { r, phi } | Gate::S2gate { r, phi } => {
-                vec![r, phi]
-            }
-            Gate::Rgate { phi } => vec![phi],
-            Gate::Kgate { kappa } => vec![kappa],
-            Gate::Vgate { gamma } => vec![gamma],
-            Gate::BSgate { theta, phi } => vec![theta, phi],
-            Gate::MZgate { phi_in, phi_ex } => vec![phi_in, phi_ex],
-            Gate::CKgate { kappa } => vec![kappa],
-            Gate::Passive2 { .. } => vec![],
-        }
+        self.def.form.modes()
     }
 
     pub fn structure(&self) -> Structure {
-        match self {
-            Gate::Rgate { .. } | Gate::Kgate { .. } => Structure::Diagonal,
-            Gate::BSgate { .. } | Gate::MZgate { .. } | Gate::Passive2 { .. } => {
-                Structure::Sectors(SectorKind::Sum)
-            }
-            Gate::CKgate { .. } => Structure::Diag2,
-            Gate::S2gate { .. } => Structure::Sectors(SectorKind::Diff),
-            _ => Structure::Dense1,
+        Structure::of(self.def.form).unwrap_or(Structure::Dense1)
+    }
+}
+
+impl Structure {
+    /// The storage of a unitary primitive of form `f`; `None` for the executor's channels and
+    /// joint gates.
+    pub fn of(f: Form) -> Option<Structure> {
+        match f {
+            Form::Dense => Some(Structure::Dense1),
+            Form::Diag => Some(Structure::Diagonal),
+            Form::SectorSum => Some(Structure::Sectors(SectorKind::Sum)),
+            Form::SectorDiff => Some(Structure::Sectors(SectorKind::Diff)),
+            Form::Channel | Form::Joint => None,
         }
     }
 }
@@ -263,7 +258,7 @@ impl Prep {
                 phi_s,
             } => {
                 // The exact amplitudes, truncated once (not D applied to the truncated S|0>).
-                super::gates::displaced_squeezed::ket(r_d, phi_d, r_s, phi_s, out);
+                super::displaced_squeezed::ket(r_d, phi_d, r_s, phi_s, out);
             }
             Prep::Fock { n } => {
                 if n >= c {
