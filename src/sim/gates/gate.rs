@@ -44,11 +44,18 @@ pub const MAX_ARGS: usize = 8;
 /// A primitive gate with numeric arguments in SF 0.23 argument order: a registered
 /// [`GateDef`] ([`super::catalogue`]) and its arguments, which its builder turns into a
 /// matrix ([`crate::sim::Simulator::matrix`]).
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy)]
 pub struct Gate {
     def: &'static GateDef,
     args: [f64; MAX_ARGS],
     len: usize,
+}
+
+/// `Name[args..]`: what a failing test names.
+impl std::fmt::Debug for Gate {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}{:?}", self.def.name, self.args())
+    }
 }
 
 impl PartialEq for Gate {
