@@ -4,7 +4,7 @@
 //! `B|alpha, 0> = |alpha cos(theta), alpha e^{i phi} sin(theta)>`. Mode matrix
 //! `W = [[cos t, -e^{-i phi} sin t], [e^{i phi} sin t, cos t]]` (see [`super::passive`]).
 
-use super::def::{split2, ClosedForm, Ctx, Form, GateDef};
+use super::def::{build_two, ClosedForm, Ctx, Form, GateDef};
 use super::passive::{self, W2};
 use super::{with_phase_table, SectorKind, SectorTable, I};
 use num_complex::Complex64 as C;
@@ -123,13 +123,13 @@ pub fn edge_columns(theta: f64, phi: f64, table: &SectorTable, u: &[C], ext: &mu
 }
 
 fn build_def(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
-    match d {
-        None => matrix(a[0], a[1], x.sum, u),
-        Some(d) => {
-            let (dt, dp) = split2(d, u.len());
-            d_matrix(a[0], a[1], x.sum, u, dt, dp)
-        }
-    }
+    let (a0, a1, t) = (a[0], a[1], x.sum);
+    build_two(
+        u,
+        d,
+        |u| matrix(a0, a1, t, u),
+        |u, d0, d1| d_matrix(a0, a1, t, u, d0, d1),
+    )
 }
 
 /// BSgate(theta, phi): n0 + n1 sectors, a real core at phase 0 (`B(theta, phi) = R_0(-phi)

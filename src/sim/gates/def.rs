@@ -127,8 +127,20 @@ impl GateDef {
     }
 }
 
-/// `d` as its first two derivative slots of length `n` each.
-pub(crate) fn split2(d: &mut [C], n: usize) -> (&mut [C], &mut [C]) {
-    let (a, b) = d.split_at_mut(n);
-    (a, &mut b[..n])
+/// The body of a builder for two real arguments: `matrix(u)` alone, or `d_matrix(u, d_0,
+/// d_1)` with the two derivative slots of `d`.
+pub(crate) fn build_two(
+    u: &mut [C],
+    d: Option<&mut [C]>,
+    matrix: impl FnOnce(&mut [C]),
+    d_matrix: impl FnOnce(&mut [C], &mut [C], &mut [C]),
+) {
+    match d {
+        None => matrix(u),
+        Some(d) => {
+            let (d0, rest) = d.split_at_mut(u.len());
+            let d1 = &mut rest[..u.len()];
+            d_matrix(u, d0, d1)
+        }
+    }
 }

@@ -8,7 +8,7 @@
 //! R(-phi)`, `D[m,n] = e^{i phi (m - n)} D(r,0)[m,n]`. d/dr: forward mode of the real
 //! recurrence, with the same phases. d/dphi: `dD/dphi[m,n] = i (m - n) D[m,n]`.
 
-use super::def::{split2, ClosedForm, Ctx, Form, GateDef};
+use super::def::{build_two, ClosedForm, Ctx, Form, GateDef};
 use super::{sq, with_phase_table, I, ZERO};
 use num_complex::Complex64 as C;
 
@@ -120,13 +120,13 @@ const CLOSED: &[Option<ClosedForm>] = &[
 ];
 
 fn build_def(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
-    match d {
-        None => matrix(a[0], a[1], x.c, u),
-        Some(d) => {
-            let (dr, dp) = split2(d, u.len());
-            d_matrix(a[0], a[1], x.c, u, dr, dp)
-        }
-    }
+    let (a0, a1, t) = (a[0], a[1], x.c);
+    build_two(
+        u,
+        d,
+        |u| matrix(a0, a1, t, u),
+        |u, d0, d1| d_matrix(a0, a1, t, u, d0, d1),
+    )
 }
 
 /// Dgate(r, phi): dense, `r` active, a real core at phase 0 (`D(r, phi) = R(phi) D(r, 0)
@@ -140,8 +140,8 @@ pub const DGATE: GateDef = GateDef {
 
 /// Coherent(r, phi) = Dgate(r, phi) on a vacuum mode.
 pub const COHERENT: GateDef = GateDef {
-    active: &[0],
-    closed: CLOSED,
+    name: "Coherent",
     preparation: true,
-    ..GateDef::new("Coherent", Form::Dense, build_def)
+    real_phase: None,
+    ..DGATE
 };

@@ -5,7 +5,7 @@
 //! `W = W_B diag(e^{i phi_in}, 1) W_B diag(e^{i phi_ex}, 1)`, so the truncated matrix is the
 //! exact restriction of the full operator (not a product of truncated factors).
 
-use super::def::{split2, Ctx, Form, GateDef};
+use super::def::{build_two, Ctx, Form, GateDef};
 use super::passive::{self, W2};
 use super::{bsgate, SectorTable, I, ZERO};
 use num_complex::Complex64 as C;
@@ -55,13 +55,13 @@ pub fn d_matrix(
 }
 
 fn build_def(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
-    match d {
-        None => matrix(a[0], a[1], x.sum, u),
-        Some(d) => {
-            let (di, de) = split2(d, u.len());
-            d_matrix(a[0], a[1], x.sum, u, di, de)
-        }
-    }
+    let (a0, a1, t) = (a[0], a[1], x.sum);
+    build_two(
+        u,
+        d,
+        |u| matrix(a0, a1, t, u),
+        |u, d0, d1| d_matrix(a0, a1, t, u, d0, d1),
+    )
 }
 
 /// MZgate(phi_in, phi_ex): one passive gate in n0 + n1 sectors.

@@ -10,7 +10,7 @@
 //! d/dr: forward mode of the recurrence. d/dphi: `S2(phi) = R0(phi) S2(r,0) R0(-phi)`, so
 //! `dZ/dphi = i (m - p) Z`.
 
-use super::def::{split2, Ctx, Form, GateDef};
+use super::def::{build_two, Ctx, Form, GateDef};
 use super::{sq, SectorKind, SectorTable, I, ZERO};
 use num_complex::Complex64 as C;
 
@@ -124,13 +124,13 @@ fn build(r: f64, phi: f64, t: &SectorTable, out: &mut [C], mut dr: Option<&mut [
 }
 
 fn build_def(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
-    match d {
-        None => matrix(a[0], a[1], x.diff, u),
-        Some(d) => {
-            let (dr, dp) = split2(d, u.len());
-            d_matrix(a[0], a[1], x.diff, u, dr, dp)
-        }
-    }
+    let (a0, a1, t) = (a[0], a[1], x.diff);
+    build_two(
+        u,
+        d,
+        |u| matrix(a0, a1, t, u),
+        |u, d0, d1| d_matrix(a0, a1, t, u, d0, d1),
+    )
 }
 
 /// S2gate(r, phi): n0 - n1 sectors, `r` active.

@@ -8,7 +8,7 @@
 //! Elements with m + n odd vanish. d/dr: forward mode of the recurrence. d/dphi:
 //! `S(r,phi) = R(phi/2) S(r,0) R(-phi/2)`, so `dS/dphi[m,n] = i (m - n)/2 S[m,n]`.
 
-use super::def::{split2, ClosedForm, Ctx, Form, GateDef};
+use super::def::{build_two, ClosedForm, Ctx, Form, GateDef};
 use super::{sq, I, ZERO};
 use num_complex::Complex64 as C;
 
@@ -125,13 +125,13 @@ const CLOSED: &[Option<ClosedForm>] = &[
 ];
 
 fn build_def(a: &[f64], x: &Ctx, u: &mut [C], d: Option<&mut [C]>) {
-    match d {
-        None => matrix(a[0], a[1], x.c, u),
-        Some(d) => {
-            let (dr, dp) = split2(d, u.len());
-            d_matrix(a[0], a[1], x.c, u, dr, dp)
-        }
-    }
+    let (a0, a1, t) = (a[0], a[1], x.c);
+    build_two(
+        u,
+        d,
+        |u| matrix(a0, a1, t, u),
+        |u, d0, d1| d_matrix(a0, a1, t, u, d0, d1),
+    )
 }
 
 /// Sgate(r, phi): dense, `r` active, a real core at phase 0 (`S(r, phi) = R(phi / 2)
@@ -145,8 +145,8 @@ pub const SGATE: GateDef = GateDef {
 
 /// Squeezed(r, phi) = Sgate(r, phi) on a vacuum mode.
 pub const SQUEEZED: GateDef = GateDef {
-    active: &[0],
-    closed: CLOSED,
+    name: "Squeezed",
     preparation: true,
-    ..GateDef::new("Squeezed", Form::Dense, build_def)
+    real_phase: None,
+    ..SGATE
 };
