@@ -480,7 +480,8 @@ fn gate_arguments_known_at_run_time_are_checked_against_their_domain_in_e0233s_w
         err.contains("got 1.5") && err.contains("runtime_domain.cv:10:1"),
         "{err}"
     );
-    // Inside the domain, the run-time values give what the same constants give.
+    // Inside the domain, the run-time values give what the same constants give (to rounding:
+    // a constant loss runs on its own real kernel, an input-dependent one on the sector kernel).
     let constant = temp_file(
         "runtime_domain_const.cv",
         &src.replace("input x\n", "")
@@ -488,7 +489,10 @@ fn gate_arguments_known_at_run_time_are_checked_against_their_domain_in_e0233s_w
     );
     let (at_input, _) = run_json_with(path, &["--input", "x=0.25"]);
     let (at_const, _) = run_json_with(constant.to_str().expect("utf-8 path"), &[]);
-    assert_eq!(at_input, at_const);
+    assert!(
+        (at_input - at_const).abs() <= 1e-13 * at_const.abs(),
+        "{at_input} vs {at_const}"
+    );
     assert!(at_input > 0.0);
 }
 

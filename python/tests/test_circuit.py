@@ -252,9 +252,10 @@ def test_an_input_outside_a_gates_domain_is_refused_in_checks_words():
     c = cvc.Circuit.from_source(src.format("x"), name="rt.cv")
     with pytest.raises(cvc.CircuitError, match=r"LossChannel: `T` must be in \[0, 1\], got 2"):
         c.run([2.0])
-    # Inside the domain the input gives what the same constant gives.
+    # Inside the domain the input gives what the same constant gives (to rounding: a constant
+    # loss runs on its own real kernel).
     constant = cvc.Circuit.from_source(src.format("0.25").replace("input x\n", ""), name="rc.cv")
-    assert c.run([0.25])["n"].item() == constant.run()["n"].item()
+    assert c.run([0.25])["n"].item() == pytest.approx(constant.run()["n"].item(), rel=1e-13)
 
 
 def test_dialect_xbb_from_source():
