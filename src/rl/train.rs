@@ -1,91 +1,31 @@
 //! Run orchestration: per-agent training loops (rayon, one task per agent, so results never
-//! depend on --jobs; each agent steps its environment copies in lockstep rounds), the run
-//! directory (taken under an exclusive lock, trained from its own `circuit.cv`), checkpoints
-//! and resume, progress reporting, `eval`.
+//! depend on --jobs; each agent steps its environment copies in lockstep rounds), checkpoints
+//! and resume, progress reporting. The run directory is `run_dir.rs`, `cvc eval` is `eval.rs`.
 
-use super::actor::{build_actor, circuit_name, circuit_source, ActorError};
+use super::actor::{build_actor, circuit_source};
 use super::adam::Adam;
-use super::checkpoint::{self, AgentState, ChaChaState, CheckpointError};
-use super::circuit_policy::compile_source;
+use super::checkpoint::{self, AgentState, ChaChaState};
 use super::config::{Config, Filter};
 use super::dist::ActionDist;
-use super::env::EnvError;
+use super::error::io;
+pub use super::error::TrainError;
+pub use super::eval::{eval, EvalResult};
 use super::log::{self, AgentSummary, CsvLog, EpisodeRow, Summary};
 use super::mlp::Mlp;
 use super::policy::PolicyModel;
 use super::ppo::{Algorithm, Buffer, CriticInput, Models, Ppo, UpdateStats};
+pub use super::run_dir::{
+    agent_dir, circuit_hash, fresh_run_dir, load_run_config, lock_run, RunLock,
+};
+use super::run_dir::{check_circuit_hash, run_circuit, RunCircuit};
 use super::seed::agent_seed;
 use super::vec_env::VecEnv;
-use crate::ir::params::{named_params, params_from_json};
-use crate::ir::program::Program;
+use crate::ir::params::named_params;
 use rand_chacha::rand_core::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
-
-/// Why training could not run.
-#[derive(Debug, thiserror::Error)]
-pub enum TrainError {
-    #[error("invalid configuration: {0}")]
-    Config(String),
-    #[error("{0}")]
-    Policy(String),
-    #[error("{path}: {error}")]
-    Io {
-        path: PathBuf,
-        /// Not a `#[source]`: the message already says it, and a source would repeat it
-        /// as the "Caused by:" line of the binary's report.
-        error: std::io::Error,
-    },
-    #[error(transparent)]
-    Checkpoint(#[from] CheckpointError),
-    #[error("{0}")]
-    Resume(String),
-    /// A buffer sized by the settings would exceed the memory limit.
-    #[error("{0}")]
-    Memory(String),
-    #[error("run interrupted after episode {0}")]
-    Interrupted(usize),
-    /// The environment could not be made.
-    #[error(transparent)]
-    Env(#[from] EnvError),
-    /// The environment failed during a run (e.g. a bridged process died): the checkpoint
-    /// written before it is intact, so `--resume` continues from there.
-    /// The policy gave no finite output, or an update left a parameter non-finite: training
-    /// stops at once (the rows and checkpoint written before it are kept) instead of acting on
-    /// NaN or skipping every later update.
-    #[error("agent {agent}, episode {episode}: {why}")]
-    PolicyFault {
-        agent: usize,
-        episode: usize,
-        why: String,
-    },
-    #[error("agent {agent}, episode {episode}: {error}")]
-    EnvStep {
-        agent: usize,
-        episode: usize,
-        /// Not a `#[source]`: the message already says it, and a source would repeat it
-        /// as the "Caused by:" line of the binary's report.
-        error: EnvError,
-    },
-}
-
-impl From<ActorError> for TrainError {
-    fn from(e: ActorError) -> Self {
-        match e {
-            ActorError::Policy(m) => TrainError::Policy(m),
-            ActorError::Io { path, error } => TrainError::Io { path, error },
-        }
-    }
-}
-
-fn io(path: &Path) -> impl Fn(std::io::Error) -> TrainError + '_ {
-    move |error| TrainError::Io {
-        path: path.to_path_buf(),
-        error,
-    }
-}
 
 /// Receives per-agent progress; must be cheap (called once per episode).
 pub trait Progress: Sync {
@@ -280,83 +220,6 @@ fn check_memory(
              {per_transition} bytes x {live} agents training at once; set by horizon, \
              memory_size, update_every and num_envs), over the limit of {limit} bytes; lower \
              those settings or raise the limit with --max-bytes"
-        )));
-    }
-    Ok(())
-}
-
-/// Exclusive hold on a run directory (an advisory lock on `RUN/.lock`), released when dropped:
-/// two trainings into one directory cannot both proceed.
-pub struct RunLock {
-    _file: std::fs::File,
-}
-
-/// Takes `run`'s lock, refusing when another training holds it.
-pub fn lock_run(run: &Path) -> Result<RunLock, TrainError> {
-    let path = run.join(".lock");
-    let file = std::fs::OpenOptions::new()
-        .create(true)
-        .truncate(false)
-        .write(true)
-        .open(&path)
-        .map_err(io(&path))?;
-    match file.try_lock() {
-        Ok(()) => Ok(RunLock { _file: file }),
-        Err(std::fs::TryLockError::WouldBlock) => Err(TrainError::Resume(format!(
-            "{}: another training is using this run directory (it holds {})",
-            run.display(),
-            path.display()
-        ))),
-        Err(std::fs::TryLockError::Error(e)) => Err(io(&path)(e)),
-    }
-}
-
-/// What every agent of a run is built from: the config with its circuit read from the run's
-/// own `circuit.cv` (so editing or moving the original changes nothing), that source's hash,
-/// and its program (to name the parameters in checkpoints).
-struct RunCircuit {
-    built: Config,
-    hash: String,
-    program: Option<Program>,
-}
-
-/// FNV-1a 64 of a circuit's source text, hex (the hash checkpoints record).
-pub fn circuit_hash(text: &str) -> String {
-    format!("{:016x}", checkpoint::fnv1a64(text.as_bytes()))
-}
-
-fn run_circuit(cfg: &Config, run: Option<&Path>) -> Result<RunCircuit, TrainError> {
-    let mut built = cfg.clone();
-    if cfg.policy != "circuit" {
-        return Ok(RunCircuit {
-            built,
-            hash: String::new(),
-            program: None,
-        });
-    }
-    if let Some(copy) = run.map(|r| r.join("circuit.cv")).filter(|c| c.is_file()) {
-        built.circuit = copy.display().to_string();
-    }
-    let text = circuit_source(&built)?;
-    // A circuit that does not compile is reported when the agents build their actors.
-    let program = compile_source(&circuit_name(&built), &text).ok();
-    Ok(RunCircuit {
-        hash: circuit_hash(&text),
-        built,
-        program,
-    })
-}
-
-/// Refuses a checkpoint trained on another circuit than `rc`'s.
-fn check_circuit_hash(st: &AgentState, rc: &RunCircuit, ckpt: &Path) -> Result<(), TrainError> {
-    if !st.circuit_hash.is_empty() && st.circuit_hash != rc.hash {
-        return Err(TrainError::Resume(format!(
-            "{}: trained on a circuit with hash {}, but {} now hashes to {}; the circuit \
-             changed since (restore it, or start a new run)",
-            ckpt.display(),
-            st.circuit_hash,
-            circuit_name(&rc.built),
-            rc.hash
         )));
     }
     Ok(())
@@ -564,11 +427,6 @@ impl Agent {
         self.buffer.clear();
         s
     }
-}
-
-/// Run directory of agent `i`.
-pub fn agent_dir(run: &Path, i: usize) -> PathBuf {
-    run.join(format!("agent_{i:03}"))
 }
 
 fn merge_stats(acc: &mut Option<(UpdateStats, usize)>, s: &UpdateStats) {
@@ -845,18 +703,6 @@ fn run_agent(
     })
 }
 
-/// The first of `runs/<label>`, `runs/<label>-2`, ... that holds no run yet.
-pub fn fresh_run_dir(label: &str) -> PathBuf {
-    let base = Path::new("runs");
-    (1..)
-        .map(|i| match i {
-            1 => base.join(label),
-            _ => base.join(format!("{label}-{i}")),
-        })
-        .find(|d| !d.join("config.toml").exists())
-        .unwrap_or_else(|| base.join(label))
-}
-
 /// Builds one environment and actor (where the circuit/environment contract is checked) and
 /// estimates the buffers' memory, so bad settings fail before any file is created.
 fn preflight(cfg: &Config, opts: &RunOptions) -> Result<(), TrainError> {
@@ -918,11 +764,6 @@ pub fn train(
     }
     let rc = run_circuit(cfg, Some(run))?;
     run_all(cfg, &rc, run, false, opts, progress)
-}
-
-/// Load `run/config.toml` (the resolved config of an earlier run, older forms mapped).
-pub fn load_run_config(run: &Path) -> Result<Config, TrainError> {
-    Config::from_toml_file(&run.join("config.toml")).map_err(TrainError::Resume)
 }
 
 /// Continue the run in `run` to `cfg.episodes`. `cfg` must equal the stored config except for
@@ -1004,83 +845,4 @@ fn run_all(
         serde_json::to_string_pretty(&summary).map_err(|e| TrainError::Config(e.to_string()))?;
     std::fs::write(&spath, text).map_err(io(&spath))?;
     Ok(summary)
-}
-
-/// Result of `cvc eval`.
-#[derive(Clone, Debug, PartialEq)]
-pub struct EvalResult {
-    pub returns: Vec<f64>,
-}
-
-/// Replay the policy of a checkpoint for `episodes` episodes on fresh resets seeded by `seed`;
-/// `greedy` takes the distribution's mode (the most probable action, or the Gaussian's mean),
-/// otherwise samples.
-pub fn eval(
-    ckpt: &Path,
-    episodes: usize,
-    greedy: bool,
-    seed: u64,
-) -> Result<EvalResult, TrainError> {
-    let st = checkpoint::load(ckpt)?;
-    let mut cfg = st.config.clone();
-    cfg.normalize();
-    // A checkpoint at RUN/agent_NNN/checkpoint.json replays on RUN/circuit.cv, the circuit
-    // the run trained; one moved elsewhere falls back to the configured file.
-    let run = ckpt
-        .parent()
-        .and_then(Path::parent)
-        .filter(|r| !r.as_os_str().is_empty());
-    let rc = run_circuit(&cfg, run)?;
-    check_circuit_hash(&st, &rc, ckpt)?;
-    let cfg = rc.built.clone();
-    let mut envs = VecEnv::new(&cfg, seed, 1)?;
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let (mut actor, mut dist) = build_actor(&cfg, envs.spec(), envs.view(), &mut rng)?;
-    // The circuit's parameters come from the checkpoint's named `params` (the file
-    // `cvc run --params` reads) where it has them.
-    let actor_params = match &rc.program {
-        Some(p) if !st.params.is_empty() => {
-            let text = std::fs::read_to_string(ckpt).map_err(io(ckpt))?;
-            params_from_json(p, &text)
-                .map_err(|e| TrainError::Resume(format!("{}: {e}", ckpt.display())))?
-        }
-        _ => st.actor_params.clone(),
-    };
-    if actor_params.len() != actor.num_params() || st.dist_params.len() != dist.params().len() {
-        return Err(TrainError::Resume(format!(
-            "{}: parameter count does not match its policy",
-            ckpt.display()
-        )));
-    }
-    actor.set_params(&actor_params);
-    dist.set_params(&st.dist_params);
-    let mut obs = vec![0.0; envs.obs_dim()];
-    let mut z = vec![0.0; dist.input_len()];
-    let mut action = vec![0.0; dist.action_len()];
-    let mut returns = Vec::with_capacity(episodes.min(1 << 16));
-    for e in 0..episodes {
-        let env_err = |error| TrainError::EnvStep {
-            agent: 0,
-            episode: e + 1,
-            error,
-        };
-        envs.reset(0, &mut obs).map_err(env_err)?;
-        let mut ret = 0.0;
-        loop {
-            actor.logits(&obs, &mut z);
-            dist.set_input(&z);
-            if greedy {
-                dist.mode(&mut action);
-            } else {
-                dist.sample(&mut rng, &mut action);
-            }
-            let s = envs.step(0, &action, &mut obs).map_err(env_err)?;
-            ret += s.reward;
-            if s.terminated || s.truncated {
-                break;
-            }
-        }
-        returns.push(ret);
-    }
-    Ok(EvalResult { returns })
 }
