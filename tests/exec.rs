@@ -1373,3 +1373,91 @@ fn thermal_loss_channel_runs_and_matches_the_reference_simulator() {
         .expect("refused");
     assert!(err.to_string().contains("derivatives"), "{err}");
 }
+
+/// Every registered primitive gate that provides derivatives, taken from the registry (so a
+/// new primitive is checked without editing this test): the executor's reverse-mode
+/// Jacobian with respect to each of its real parameters against central finite differences,
+/// on a displaced, squeezed state, on the ket and on the density matrix.
+#[test]
+fn every_registered_primitive_gate_differentiates_as_finite_differences_say() {
+    use cvc::exec::build::{mean, num, param, var, ProgramBuilder};
+    use cvc::ir::program::{Arg, ObservableKind::*, ParamInit};
+    use cvc::sema::gates::{lookup, OpKind, ParamKind};
+    use cvc::sim::gates::catalogue::PRIMITIVES;
+    let mut checked = Vec::new();
+    for def in PRIMITIVES
+        .iter()
+        .filter(|d| d.derivatives && !d.preparation)
+    {
+        let Some(row) = lookup(def.name).filter(|r| r.kind == OpKind::Gate) else {
+            continue;
+        };
+        let reals = row
+            .params
+            .iter()
+            .filter(|p| p.kind == ParamKind::Real)
+            .count();
+        assert_eq!(reals, row.params.len(), "{}: non-real parameters", def.name);
+        let modes = def.form.modes();
+        let mut b = ProgramBuilder::new("one_gate", modes, 6);
+        b.param("theta", reals, ParamInit::Zeros);
+        for m in 0..modes {
+            b.op("Sgate", vec![num(0.2), num(0.0)], &[m]);
+            b.op("Dgate", vec![num(0.3 + 0.1 * m as f64), num(0.4)], &[m]);
+        }
+        let args = (0..reals).map(|i| Arg::Expr(param(0, i))).collect();
+        let all: Vec<usize> = (0..modes).collect();
+        b.op(def.name, args, &all);
+        let last = modes - 1;
+        b.output(
+            "y",
+            vec![mean(X(0)), mean(P(last)), var(X(last)), mean(N(0))],
+        );
+        let prog = b.build();
+        // Small values keep the state inside the cutoff; distinct ones make every parameter
+        // matter (a zero phase can hide a wrong derivative).
+        let params: Vec<f64> = (0..reals).map(|i| 0.15 + 0.1 * i as f64).collect();
+        for mixed in [false, true] {
+            let opts = CompileOptions {
+                mixed,
+                ..CompileOptions::default()
+            };
+            let mut c =
+                Circuit::compile(&prog, &opts).unwrap_or_else(|e| panic!("{}: {e}", def.name));
+            let n_out = c.output_len();
+            c.bind_params(&params).unwrap();
+            let (mut out, mut jac) = (vec![0.0; n_out], vec![0.0; n_out * reals]);
+            c.jacobian(&[], &mut out, &mut jac, None).unwrap();
+            let h = 1e-5;
+            for j in 0..reals {
+                let mut at = |d: f64| {
+                    let mut p = params.clone();
+                    p[j] += d;
+                    c.bind_params(&p).unwrap();
+                    let mut o = vec![0.0; n_out];
+                    c.eval(&[], &mut o).unwrap();
+                    o
+                };
+                let (up, down) = (at(h), at(-h));
+                for i in 0..n_out {
+                    let fd = (up[i] - down[i]) / (2.0 * h);
+                    let an = jac[i * reals + j];
+                    assert!(
+                        (fd - an).abs() < 1e-6 * (1.0 + fd.abs()),
+                        "{} (mixed {mixed}): d out {i} / d {}: finite differences {fd}, \
+                         reverse mode {an}",
+                        def.name,
+                        row.params[j].name
+                    );
+                }
+            }
+        }
+        checked.push(def.name);
+    }
+    // The registry's differentiable gates, as of writing; a new one joins this list by itself.
+    for name in [
+        "Dgate", "Sgate", "Rgate", "Kgate", "Vgate", "BSgate", "MZgate", "S2gate", "CKgate",
+    ] {
+        assert!(checked.contains(&name), "{name} not checked: {checked:?}");
+    }
+}
