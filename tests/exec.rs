@@ -1428,29 +1428,8 @@ fn every_registered_primitive_gate_differentiates_as_finite_differences_say() {
             c.bind_params(&params).unwrap();
             let (mut out, mut jac) = (vec![0.0; n_out], vec![0.0; n_out * reals]);
             c.jacobian(&[], &mut out, &mut jac, None).unwrap();
-            let h = 1e-5;
-            for j in 0..reals {
-                let mut at = |d: f64| {
-                    let mut p = params.clone();
-                    p[j] += d;
-                    c.bind_params(&p).unwrap();
-                    let mut o = vec![0.0; n_out];
-                    c.eval(&[], &mut o).unwrap();
-                    o
-                };
-                let (up, down) = (at(h), at(-h));
-                for i in 0..n_out {
-                    let fd = (up[i] - down[i]) / (2.0 * h);
-                    let an = jac[i * reals + j];
-                    assert!(
-                        (fd - an).abs() < 1e-6 * (1.0 + fd.abs()),
-                        "{} (mixed {mixed}): d out {i} / d {}: finite differences {fd}, \
-                         reverse mode {an}",
-                        def.name,
-                        row.params[j].name
-                    );
-                }
-            }
+            let what = format!("{} (mixed {mixed})", def.name);
+            assert_jacobian_matches_fd(&mut c, &params, &[], &jac, &what);
         }
         checked.push(def.name);
     }

@@ -25,7 +25,6 @@ import json
 import os
 import platform
 import sys
-import time
 
 
 def parse_args():
@@ -52,15 +51,11 @@ os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
 import numpy as np  # noqa: E402
 import strawberryfields as sf  # noqa: E402
 from strawberryfields import ops  # noqa: E402
+from timing import encode, stats, timed  # noqa: E402
 
 LAYERS, PER_LAYER = 3, 14
 NPARAMS = LAYERS * PER_LAYER
 HALF_PI = np.pi / 2
-
-
-def encode(s):
-    s = np.asarray(s, dtype=np.float64)
-    return np.sign(s) * (4 / np.pi) * np.abs(np.arctan(s)) ** (1 / 3)
 
 
 def gate_list(reupload, theta, x):
@@ -131,24 +126,6 @@ def sf_program(circuit):
     return prog
 
 
-def stats(samples):
-    wall = np.asarray([w for w, _ in samples]) * 1e6
-    cpu = np.asarray([c for _, c in samples]) * 1e6
-    return {"median": float(np.median(wall)), "cpu_median": float(np.median(cpu)),
-            "n": int(wall.size)}
-
-
-def timed(fn, repeats, warmup=1):
-    for _ in range(warmup):
-        fn()
-    out = []
-    for _ in range(repeats):
-        t0, c0 = time.perf_counter(), time.process_time()
-        fn()
-        out.append((time.perf_counter() - t0, time.process_time() - c0))
-    return out
-
-
 def bench(reupload, per, cutoff, theta, inputs):
     it = iter(range(10**9))
 
@@ -162,7 +139,7 @@ def bench(reupload, per, cutoff, theta, inputs):
     def fwd():
         return run_backend(backend, noisy(reupload, theta, next_x(), per, ARGS.loss), cutoff)
 
-    row["fock_forward_us"] = stats(timed(fwd, ARGS.repeats))
+    row["fock_forward_us"] = stats(timed(fwd, ARGS.repeats, warmup=1))
     x0 = encode(inputs[0])
     row["fock_logits_input0"] = [float(v) for v in
                                  run_backend(backend, noisy(reupload, theta, x0, per, ARGS.loss),
@@ -195,8 +172,8 @@ def bench(reupload, per, cutoff, theta, inputs):
         g = tape.gradient(logp, tf_theta)
         assert g.shape == (NPARAMS,)
 
-    row["tf_forward_us"] = stats(timed(tf_fwd, ARGS.tf_repeats))
-    row["tf_grad_us"] = stats(timed(tf_grad, ARGS.tf_repeats))
+    row["tf_forward_us"] = stats(timed(tf_fwd, ARGS.tf_repeats, warmup=1))
+    row["tf_grad_us"] = stats(timed(tf_grad, ARGS.tf_repeats, warmup=1))
     row["tf_logits_input0"] = [float(v) for v in run(x0).numpy()]
     return row
 

@@ -69,17 +69,12 @@ os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
 import numpy as np  # noqa: E402
 import strawberryfields as sf  # noqa: E402
 from strawberryfields import ops  # noqa: E402
+from timing import encode, stats, timed  # noqa: E402
 
 LAYERS = 3
 PER_LAYER = 14
 NPARAMS = LAYERS * PER_LAYER
 HALF_PI = np.pi / 2
-
-
-def encode(s):
-    """x = sign(s) * (4/pi) * |arctan(s)|^(1/3), elementwise (the paper's squashing)."""
-    s = np.asarray(s, dtype=np.float64)
-    return np.sign(s) * (4 / np.pi) * np.abs(np.arctan(s)) ** (1 / 3)
 
 
 def build_program(reupload, theta=None, x=None):
@@ -138,32 +133,6 @@ def run_on_backend(backend, reupload, theta, x):
         b.kerr_interaction(t[13], 1)
     st = b.state()
     return [st.quad_expectation(k, HALF_PI)[0] / ARGS.tau for k in (0, 1)]
-
-
-def stats(samples):
-    """Median and spread of (wall, cpu) second pairs, in microseconds. `cpu_median` is this
-    process's CPU time (time.process_time), less sensitive than wall time to other processes
-    sharing the cores; with one thread it is close to the wall time of a quiet machine."""
-    wall = np.asarray([w for w, _ in samples]) * 1e6
-    cpu = np.asarray([c for _, c in samples]) * 1e6
-    return {
-        "median": float(np.median(wall)),
-        "p10": float(np.percentile(wall, 10)),
-        "p90": float(np.percentile(wall, 90)),
-        "cpu_median": float(np.median(cpu)),
-        "n": int(wall.size),
-    }
-
-
-def timed(fn, repeats, warmup=2):
-    for _ in range(warmup):
-        fn()
-    out = []
-    for _ in range(repeats):
-        t0, c0 = time.perf_counter(), time.process_time()
-        fn()
-        out.append((time.perf_counter() - t0, time.process_time() - c0))
-    return out
 
 
 def bench_fock(prog, reupload, theta, inputs):

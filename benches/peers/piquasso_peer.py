@@ -25,7 +25,6 @@ import json
 import os
 import platform
 import sys
-import time
 
 ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 ap.add_argument("--repeats", type=int, default=20)
@@ -44,6 +43,7 @@ os.environ.setdefault("JAX_ENABLE_X64", "1")
 
 import numpy as np  # noqa: E402
 import piquasso as pq  # noqa: E402
+from timing import stats, timed  # noqa: E402
 
 LAYERS, PER_LAYER = 3, 14
 NPARAMS = LAYERS * PER_LAYER
@@ -83,25 +83,6 @@ def logits(sim, reupload, th, x):
     return [st.quadratures_mean_variance(modes=(k,), phi=HALF_PI)[0] for k in (0, 1)]
 
 
-def timed(fn, repeats, warmup=2):
-    for _ in range(warmup):
-        fn()
-    wall, cpu = [], []
-    for _ in range(repeats):
-        t0, c0 = time.perf_counter(), time.process_time()
-        fn()
-        wall.append(time.perf_counter() - t0)
-        cpu.append(time.process_time() - c0)
-    w, c = np.asarray(wall) * 1e6, np.asarray(cpu) * 1e6
-    return {
-        "median": float(np.median(w)),
-        "p10": float(np.percentile(w, 10)),
-        "p90": float(np.percentile(w, 90)),
-        "cpu_median": float(np.median(c)),
-        "n": int(w.size),
-    }
-
-
 def main():
     rng = np.random.default_rng(ARGS.seed)
     theta = rng.normal(0.0, 0.1, size=NPARAMS)
@@ -135,9 +116,9 @@ def main():
         for name, reupload in (("cartpole_single", False), ("cartpole_reupload", True)):
             row = {}
             sim = pq.PureFockSimulator(d=2, config=pq.Config(cutoff=cutoff))
-            row["forward_us"] = timed(
+            row["forward_us"] = stats(timed(
                 lambda: logits(sim, reupload, theta, encode(next_s())), ARGS.repeats
-            )
+            ))
             if jax is not None:
                 jsim = pq.PureFockSimulator(
                     d=2, config=pq.Config(cutoff=cutoff), connector=pq.JaxConnector()
@@ -160,17 +141,17 @@ def main():
                 def xs():
                     return jnp.asarray(encode(np.stack([next_s() for _ in range(ARGS.batch)])))
 
-                row["jax_forward_us"] = timed(
+                row["jax_forward_us"] = stats(timed(
                     lambda: fwd(jt, jnp.asarray(encode(next_s()))).block_until_ready(),
                     ARGS.repeats,
-                )
-                row["jax_grad_us"] = timed(
+                ))
+                row["jax_grad_us"] = stats(timed(
                     lambda: grad(jt, jnp.asarray(encode(next_s())), 0).block_until_ready(),
                     ARGS.repeats,
-                )
-                row["jax_batch_grad_us"] = timed(
+                ))
+                row["jax_batch_grad_us"] = stats(timed(
                     lambda: batch_loss(jt, xs(), acts).block_until_ready(), ARGS.repeats
-                )
+                ))
                 s0 = jnp.asarray(encode(inputs[0]))
                 row["check"] = {
                     "numpy_logits": [float(v) for v in logits(sim, reupload, theta, encode(inputs[0]))],

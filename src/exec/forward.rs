@@ -145,12 +145,10 @@ impl Circuit {
         };
         self.tape
             .forward_subset(&leaves, &mut self.work.values, &self.schedules.input);
-        for &gi in &self.inputs.builds {
-            check_domains(&self.gates[gi], &self.work.values, self.dims.cutoff)?;
-        }
         let ctx = self.tables.ctx(self.dims.cutoff);
         for &gi in &self.inputs.builds {
             let g = &self.gates[gi];
+            check_domains(g, &self.work.values, self.dims.cutoff)?;
             build_gate(
                 g,
                 &self.work.values,

@@ -3,6 +3,7 @@
 use super::actor::build_actor;
 use super::checkpoint;
 use super::error::{io, TrainError};
+use super::policy::non_finite_output;
 use super::run_dir::{check_circuit_hash, run_circuit};
 use super::vec_env::VecEnv;
 use crate::ir::params::params_from_json;
@@ -72,17 +73,11 @@ pub fn eval(
         let mut ret = 0.0;
         loop {
             actor.logits(&obs, &mut z);
-            if let Some(k) = z.iter().position(|v| !v.is_finite()) {
+            if let Some((_, why)) = non_finite_output(&*actor, &z, z.len(), &obs, obs.len()) {
                 return Err(TrainError::PolicyFault {
                     agent: 0,
                     episode: e + 1,
-                    why: match actor.fault() {
-                        Some(f) => format!("the policy cannot be evaluated: {f}"),
-                        None => format!(
-                            "the policy's output {k} is {} for the observation {obs:?}",
-                            z[k]
-                        ),
-                    },
+                    why,
                 });
             }
             dist.set_input(&z);

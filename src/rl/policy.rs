@@ -75,6 +75,30 @@ pub trait PolicyModel: Send {
     fn set_shot_rng(&mut self, _rng: ChaCha8Rng) {}
 }
 
+/// The first row of `outputs` (rows of `out_len`, evaluated by `model` on the rows of `obs`,
+/// each `obs_len` long) holding a non-finite value, and why: the model's own fault where it
+/// knows one (a gate argument outside its domain), else the value and its observation. `None`
+/// when every value is finite. The trainer and `cvc eval` stop on it.
+pub fn non_finite_output(
+    model: &dyn PolicyModel,
+    outputs: &[f64],
+    out_len: usize,
+    obs: &[f64],
+    obs_len: usize,
+) -> Option<(usize, String)> {
+    let k = outputs.iter().position(|z| !z.is_finite())?;
+    let (row, o) = (k / out_len.max(1), k % out_len.max(1));
+    let why = match model.fault() {
+        Some(f) => format!("the policy cannot be evaluated: {f}"),
+        None => format!(
+            "the policy's output {o} is {} for the observation {:?}",
+            outputs[k],
+            &obs[row * obs_len..(row + 1) * obs_len]
+        ),
+    };
+    Some((row, why))
+}
+
 /// `logits / tau` around another policy.
 pub struct Tempered {
     inner: Box<dyn PolicyModel>,

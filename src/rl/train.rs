@@ -12,7 +12,7 @@ pub use super::error::TrainError;
 pub use super::eval::{eval, EvalResult};
 use super::log::{self, AgentSummary, CsvLog, EpisodeRow, Summary};
 use super::mlp::Mlp;
-use super::policy::PolicyModel;
+use super::policy::{non_finite_output, PolicyModel};
 use super::ppo::{Algorithm, Buffer, CriticInput, Models, Ppo, UpdateStats};
 pub use super::run_dir::{
     agent_dir, circuit_hash, fresh_run_dir, load_run_config, lock_run, RunLock,
@@ -530,16 +530,8 @@ fn play_round(
         let b = sc.live.len();
         a.actor
             .logits_batch(&sc.batch_obs[..b * od], &mut sc.batch_out[..b * zl]);
-        if let Some(k) = sc.batch_out[..b * zl].iter().position(|z| !z.is_finite()) {
-            let (r, o) = (k / zl, k % zl);
-            let why = match a.actor.fault() {
-                Some(f) => format!("the policy cannot be evaluated: {f}"),
-                None => format!(
-                    "the policy's output {o} is {} for the observation {:?}",
-                    sc.batch_out[k],
-                    &sc.batch_obs[r * od..(r + 1) * od]
-                ),
-            };
+        let outputs = &sc.batch_out[..b * zl];
+        if let Some((r, why)) = non_finite_output(&*a.actor, outputs, zl, &sc.batch_obs, od) {
             return Err(TrainError::PolicyFault {
                 agent: i,
                 episode: episode + 1 + sc.live[r],
